@@ -1,0 +1,387 @@
+"""Robot description: loading, validation and the built-in default.
+
+The description file is TOML in millimetres and degrees (hardware people think in mm).
+Everything in the returned :class:`RobotDescription` is SI: metres, radians, seconds.
+The original (validated, mm) mapping is kept as :attr:`RobotDescription.document`, which is
+what ``plan.json`` carries under ``robot`` and what ``tendril robot show --json`` prints.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from tendril_model.errors import RobotInputError
+
+SECTION_NAMES = ("base", "middle", "tip")
+N_SECTIONS = 3
+TENDONS_PER_SECTION = 3
+N_MOTORS = 9
+MM = 1e-3
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Per-section calibration (model.md section 9). Dimensionless gains; length in m."""
+
+    bending_gain: float
+    extension_gain: float
+    zero_length_m: float
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of the robot. Lengths in m, angles in rad, in the section's own base frame."""
+
+    name: str
+    extensible: bool
+    length_min_m: float
+    length_max_m: float
+    outer_radius_m: float
+    spacer_count: int
+    tendon_radius_m: float
+    tendon_angles_rad: tuple[float, float, float]
+    motors: tuple[int, int, int]
+    bend_max_rad: float
+    capsules: int
+    calibration: Calibration
+
+
+@dataclass(frozen=True)
+class Motors:
+    """Motor side: counts per mm of tendon pay-out, rate limits in counts/s, count sign."""
+
+    counts_per_mm: tuple[float, ...]
+    rate_limit_counts_per_s: tuple[float, ...]
+    count_sign: int
+
+    @property
+    def counts_per_m(self) -> tuple[float, ...]:
+        return tuple(c * 1e3 for c in self.counts_per_mm)
+
+
+@dataclass(frozen=True)
+class Prickles:
+    """Attachment hardware. Lengths in m, angles in rad.
+
+    ``design`` is ``"ring"`` (design A: ``hooks`` hooks around one spacer of ``section``)
+    or ``"opposed"`` (design B: one set on the tip's distal spacer pointing proximally and
+    one on the middle's distal spacer pointing distally; they grasp when the middle
+    extends while the tip compresses; our reading of model.md section 1).
+    """
+
+    design: str
+    section: str
+    spacer: int
+    hooks: int
+    hook_angle_offset_rad: float
+    collar_radius_m: float
+    hook_length_m: float
+    capture_distance_m: float
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """The validated robot, in SI, plus the mm document it came from."""
+
+    name: str
+    sections: tuple[Section, Section, Section]
+    motors: Motors
+    prickles: Prickles
+    strain_rate_max_per_s: float
+    document: dict[str, Any] = field(repr=False, compare=False)
+    source: str = "builtin:default"
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The description as the JSON object plan.json carries under ``robot`` (units mm)."""
+        return copy.deepcopy(self.document)
+
+    def sha256(self) -> str:
+        """SHA-256 of the canonical JSON form (sorted keys), stable across file formatting."""
+        blob = json.dumps(self.document, sort_keys=True, separators=(",", ":")).encode()
+        return hashlib.sha256(blob).hexdigest()
+
+    def section(self, name: str) -> Section:
+        for s in self.sections:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    def motor_of_tendon(self) -> tuple[int, ...]:
+        """Motor index driving each of the 9 tendons, in section-major tendon order."""
+        return tuple(m for s in self.sections for m in s.motors)
+
+
+# ----------------------------------------------------------------------------------------
+# loading
+
+
+def default_robot_text() -> str:
+    """The TOML text of the built-in default robot (with its ASSUMED comments)."""
+    return resources.files("tendril_model").joinpath("data/default_robot.toml").read_text()
+
+
+def load_default_robot() -> RobotDescription:
+    """The paper's robot with the design note's assumed values."""
+    return parse_robot(tomllib.loads(default_robot_text()), source="builtin:default")
+
+
+def load_robot(path: str | Path | None) -> RobotDescription:
+    """Load and validate a robot description TOML; ``None`` gives the built-in default."""
+    if path is None:
+        return load_default_robot()
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise RobotInputError(f"{p}: file not found (expected a robot description .toml)") from None
+    except OSError as exc:
+        raise RobotInputError(f"{p}: cannot read file ({exc.strerror})") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotInputError(f"{p}: not valid TOML ({exc})") from None
+    return parse_robot(doc, source=str(p))
+
+
+class _Fields:
+    """Typed field access that raises one clear line naming the file and the field."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, field_name: str, expected: str, got: Any = None) -> RobotInputError:
+        got_txt = "" if got is None else f", got {got!r}"
+        return RobotInputError(f"{self.source}: {field_name}: expected {expected}{got_txt}")
+
+    def get(self, table: dict[str, Any], key: str, where: str) -> Any:
+        if key not in table:
+            raise self.fail(f"{where}{key}", "a value (missing)")
+        return table[key]
+
+    def number(self, table: dict[str, Any], key: str, where: str, *, positive: bool = False,
+               nonneg: bool = False, default: float | None = None) -> float:
+        if key not in table and default is not None:
+            return float(default)
+        v = self.get(table, key, where)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.fail(f"{where}{key}", "a finite number", v)
+        if positive and v <= 0:
+            raise self.fail(f"{where}{key}", "a positive number", v)
+        if nonneg and v < 0:
+            raise self.fail(f"{where}{key}", "a non-negative number", v)
+        return float(v)
+
+    def integer(self, table: dict[str, Any], key: str, where: str, *, minimum: int | None = None,
+                default: int | None = None) -> int:
+        if key not in table and default is not None:
+            return default
+        v = self.get(table, key, where)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.fail(f"{where}{key}", "an integer", v)
+        if minimum is not None and v < minimum:
+            raise self.fail(f"{where}{key}", f"an integer >= {minimum}", v)
+        return v
+
+    def vector(self, table: dict[str, Any], key: str, where: str, n: int) -> list[float]:
+        v = self.get(table, key, where)
+        if not isinstance(v, list) or len(v) != n:
+            raise self.fail(f"{where}{key}", f"a list of {n} numbers", v)
+        for x in v:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise self.fail(f"{where}{key}", f"a list of {n} finite numbers", v)
+        return [float(x) for x in v]
+
+
+def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescription:
+    """Validate a robot document (mm, deg) and convert it to SI.
+
+    Raises :class:`RobotInputError` with one line naming ``source`` and the field.
+    """
+    f = _Fields(source)
+    if doc.get("format", "tendril-robot/1") != "tendril-robot/1":
+        raise f.fail("format", '"tendril-robot/1"', doc.get("format"))
+    units = doc.get("units", {})
+    if not isinstance(units, dict):
+        raise f.fail("units", "a table with length/angle/time")
+    for key, allowed in (("length", "mm"), ("angle", "deg"), ("time", "s")):
+        if key in units and units[key] != allowed:
+            raise f.fail(f"units.{key}", f'"{allowed}" (robot files are written in mm, deg, s)', units[key])
+    sections_doc = doc.get("sections")
+    if not isinstance(sections_doc, list):
+        raise f.fail("sections", "an array of 3 [[sections]] tables (base, middle, tip)")
+    names = [s.get("name") if isinstance(s, dict) else None for s in sections_doc]
+    for want in SECTION_NAMES:
+        if want not in names:
+            raise f.fail("sections", f"a section named {want!r} (missing section)", names)
+    if len(sections_doc) != N_SECTIONS or names != list(SECTION_NAMES):
+        raise f.fail("sections", "exactly the sections base, middle, tip in that order", names)
+
+    sections: list[Section] = []
+    used_motors: dict[int, str] = {}
+    for j, sd in enumerate(sections_doc):
+        w = f"sections[{j}].{sd['name']}."
+        lmin = f.number(sd, "length_min_mm", w, positive=True)
+        lmax = f.number(sd, "length_max_mm", w, positive=True)
+        if lmin > lmax:
+            raise f.fail(f"{w}length_min_mm", f"<= length_max_mm ({lmax})", lmin)
+        extensible = sd.get("extensible", j > 0)
+        if not isinstance(extensible, bool):
+            raise f.fail(f"{w}extensible", "true or false", extensible)
+        if not extensible and lmin != lmax:
+            raise f.fail(f"{w}length_max_mm", f"equal to length_min_mm ({lmin}) for a non-extensible section", lmax)
+        spacer_d = f.number(sd, "spacer_diameter_mm", w, positive=True)
+        spacer_count = f.integer(sd, "spacer_count", w, minimum=2)
+        r_tendon = f.number(sd, "tendon_radius_mm", w, positive=True)
+        if r_tendon > spacer_d / 2:
+            raise f.fail(f"{w}tendon_radius_mm", f"<= spacer radius ({spacer_d / 2} mm)", r_tendon)
+        angles = sd.get("tendon_angles_deg")
+        if not isinstance(angles, list) or len(angles) != TENDONS_PER_SECTION:
+            raise f.fail(f"{w}tendon_angles_deg", f"{TENDONS_PER_SECTION} tendon angles (wrong tendon count)",
+                         angles)
+        angles = f.vector(sd, "tendon_angles_deg", w, TENDONS_PER_SECTION)
+        motors = sd.get("motors")
+        if not isinstance(motors, list) or len(motors) != TENDONS_PER_SECTION:
+            raise f.fail(f"{w}motors", f"{TENDONS_PER_SECTION} motor indices (one per tendon)", motors)
+        for m in motors:
+            if isinstance(m, bool) or not isinstance(m, int) or not 0 <= m < N_MOTORS:
+                raise f.fail(f"{w}motors", f"motor indices 0..{N_MOTORS - 1}", motors)
+            if m in used_motors:
+                raise f.fail(f"{w}motors", f"each motor used once (motor {m} is also used by {used_motors[m]})",
+                             motors)
+            used_motors[m] = sd["name"]
+        bend_max = f.number(sd, "bend_max_deg", w, positive=True)
+        capsules = f.integer(sd, "capsules", w, minimum=1)
+        cal = sd.get("calibration", {})
+        if not isinstance(cal, dict):
+            raise f.fail(f"{w}calibration", "a table")
+        cw = f"{w}calibration."
+        g_b = f.number(cal, "bending_gain", cw, positive=True, default=1.0)
+        g_e = f.number(cal, "extension_gain", cw, positive=True, default=1.0)
+        z_len = f.number(cal, "zero_length_mm", cw, positive=True, default=lmin)
+        if not lmin <= z_len <= lmax:
+            raise f.fail(f"{cw}zero_length_mm", f"within [{lmin}, {lmax}] mm", z_len)
+        if "spring" in sd:
+            sp = sd["spring"]
+            if not isinstance(sp, dict):
+                raise f.fail(f"{w}spring", "a table")
+            f.number(sp, "free_length_mm", f"{w}spring.", positive=True)
+            f.number(sp, "rate_n_per_mm", f"{w}spring.", positive=True)
+            f.integer(sp, "count", f"{w}spring.", minimum=1)
+        for tube in ("tube_od_mm", "tube_id_mm"):
+            if tube in sd:
+                f.number(sd, tube, w, positive=True)
+        sections.append(Section(
+            name=sd["name"], extensible=extensible,
+            length_min_m=lmin * MM, length_max_m=lmax * MM,
+            outer_radius_m=spacer_d / 2 * MM, spacer_count=spacer_count,
+            tendon_radius_m=r_tendon * MM,
+            tendon_angles_rad=tuple(a * DEG for a in angles),  # type: ignore[arg-type]
+            motors=tuple(motors),  # type: ignore[arg-type]
+            bend_max_rad=bend_max * DEG, capsules=capsules,
+            calibration=Calibration(g_b, g_e, z_len * MM),
+        ))
+        # geometric validity: every tendon length stays positive (R kappa < 1) at max bend
+        if r_tendon * bend_max * DEG >= lmin:
+            raise f.fail(f"{w}bend_max_deg", "small enough that R*bend < length_min (R kappa < 1)", bend_max)
+
+    md = doc.get("motors")
+    if not isinstance(md, dict):
+        raise f.fail("motors", "a [motors] table with counts_per_mm and rate_limit_counts_per_s")
+    cpm = f.vector(md, "counts_per_mm", "motors.", N_MOTORS)
+    if any(c <= 0 for c in cpm):
+        raise f.fail("motors.counts_per_mm", "positive numbers", cpm)
+    rate = f.vector(md, "rate_limit_counts_per_s", "motors.", N_MOTORS)
+    if any(r <= 0 for r in rate):
+        raise f.fail("motors.rate_limit_counts_per_s", "positive numbers", rate)
+    sign = md.get("count_sign", 1)
+    if sign not in (1, -1) or isinstance(sign, bool):
+        raise f.fail("motors.count_sign", "1 or -1", sign)
+    motors = Motors(tuple(cpm), tuple(rate), int(sign))
+
+    ld = doc.get("limits", {})
+    if not isinstance(ld, dict):
+        raise f.fail("limits", "a table")
+    strain_max = f.number(ld, "strain_rate_max_per_s", "limits.", positive=True, default=0.05)
+
+    pd = doc.get("prickles", {})
+    if not isinstance(pd, dict):
+        raise f.fail("prickles", "a table")
+    design = pd.get("design", "ring")
+    if design not in ("ring", "opposed"):
+        raise f.fail("prickles.design", '"ring" or "opposed"', design)
+    psec = pd.get("section", "tip")
+    if psec not in ("middle", "tip"):
+        raise f.fail("prickles.section", '"middle" or "tip"', psec)
+    pspacer = f.integer(pd, "spacer", "prickles.", default=-1)
+    n_sp = sections[SECTION_NAMES.index(psec)].spacer_count
+    if not -n_sp <= pspacer < n_sp:
+        raise f.fail("prickles.spacer", f"a spacer index in [{-n_sp}, {n_sp - 1}]", pspacer)
+    prickles = Prickles(
+        design=design, section=psec, spacer=pspacer,
+        hooks=f.integer(pd, "hooks", "prickles.", minimum=1, default=4),
+        hook_angle_offset_rad=f.number(pd, "hook_angle_offset_deg", "prickles.", default=45.0) * DEG,
+        collar_radius_m=f.number(pd, "collar_radius_mm", "prickles.", positive=True, default=8.0) * MM,
+        hook_length_m=f.number(pd, "hook_length_mm", "prickles.", positive=True, default=4.0) * MM,
+        capture_distance_m=f.number(pd, "capture_distance_mm", "prickles.", positive=True, default=5.0) * MM,
+    )
+    name = doc.get("name", "robot")
+    if not isinstance(name, str):
+        raise f.fail("name", "a string", name)
+    document = copy.deepcopy(doc)
+    document.setdefault("format", "tendril-robot/1")
+    document["units"] = {"length": "mm", "angle": "deg", "time": "s"}
+    return RobotDescription(name=name, sections=tuple(sections), motors=motors,  # type: ignore[arg-type]
+                            prickles=prickles, strain_rate_max_per_s=strain_max,
+                            document=document, source=source)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+def _unit_of(key: str) -> str:
+    for suffix, unit in (("_mm", "mm"), ("_deg", "deg"), ("_n_per_mm", "N/mm"), ("_counts_per_s", "counts/s"),
+                         ("_per_mm", "counts/mm"), ("_per_s", "1/s")):
+        if key.endswith(suffix):
+            return unit
+    return ""
+
+
+def describe_robot(robot: RobotDescription) -> str:
+    """Human-readable listing of every value with its unit (for ``tendril robot show``)."""
+    doc = robot.document
+    lines = [f"robot {robot.name}  (source: {robot.source}, sha256 {robot.sha256()[:12]})"]
+
+    def walk(table: dict[str, Any], indent: str) -> None:
+        for k, v in table.items():
+            if isinstance(v, dict):
+                lines.append(f"{indent}{k}:")
+                walk(v, indent + "  ")
+            else:
+                unit = _unit_of(k)
+                lines.append(f"{indent}{k} = {_fmt(v)}" + (f" {unit}" if unit else ""))
+
+    for k, v in doc.items():
+        if k == "sections":
+            for s in v:
+                lines.append(f"section {s['name']}:")
+                walk({kk: vv for kk, vv in s.items() if kk != "name"}, "  ")
+        elif isinstance(v, dict):
+            lines.append(f"{k}:")
+            walk(v, "  ")
+        else:
+            lines.append(f"{k} = {_fmt(v)}")
+    return "\n".join(lines)

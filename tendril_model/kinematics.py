@@ -1,0 +1,354 @@
+"""The whole robot's kinematics as CasADi Functions: one source of truth.
+
+:class:`TendrilModel` builds, once per robot description, CasADi ``Function`` objects that
+the optimiser calls symbolically and the rest of the code evaluates numerically (vectorised
+over many knots through :meth:`TendrilModel.evaluate`, which uses ``Function.map``).
+
+Conventions (model.md sections 2-6, interfaces.md):
+
+* ``q`` is the 9-vector ``(s, b_x, b_y)`` of base, middle and tip, SI (m, rad), each in its
+  own section base frame. It is the *effective* (calibrated) shape: forward kinematics uses
+  it directly. Calibration enters on the tendon side: the geometric shape that the tendons
+  see is ``s_g = z + (s - z)/g_e`` and ``b_g = b/g_b`` (z: zero-reference length).
+* Tendon path lengths ``L`` (m) run from the actuator package at the robot base to each
+  tendon's termination at the distal end of its section; they are in section-major tendon
+  order (base 1..3, middle 1..3, tip 1..3). ``L = M q_g`` with the block lower-triangular
+  coupling matrix ``M`` (model.md eq. C1/M).
+* Strain rates are path strain rates ``eps_dot = L_dot / L`` (1/s), with coupling.
+* Positions are in the robot base frame (origin at the base of the base section, +z along
+  the backbone tangent there, +x towards base tendon 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from tendril_model.arc import arc_sagitta, arc_transform
+from tendril_model.description import N_SECTIONS, RobotDescription
+
+NQ = 9
+
+
+def section_tendon_matrix(radius: float, angles: tuple[float, ...] | np.ndarray) -> np.ndarray:
+    """A with rows [1, -R cos th_i, -R sin th_i]: l = A q for one section's tendons (m)."""
+    th = np.asarray(angles, dtype=float)
+    return np.column_stack([np.ones_like(th), -radius * np.cos(th), -radius * np.sin(th)])
+
+
+@dataclass(frozen=True)
+class CapsuleLayout:
+    """Where the collision capsules sit: per capsule, its section and arc fractions."""
+
+    section: np.ndarray        # (C,) int
+    frac_start: np.ndarray     # (C,) float in [0, 1]
+    frac_end: np.ndarray       # (C,)
+    pieces: np.ndarray         # (C,) capsules in that section
+
+
+class TendrilModel:
+    """CasADi Functions for one robot description (see module docstring for conventions).
+
+    Functions (inputs/outputs SI; ``q`` is 9x1):
+
+    * ``tendon_lengths(q) -> L`` (9x1, m), exact and affine in q.
+    * ``q_from_lengths(L) -> q`` by forward substitution through the blocks of M.
+    * ``tip_pose(q) -> (p 3x1, R 3x3)`` in the robot base frame.
+    * ``section_frame[j](q, frac) -> (p, R)``: frame at fraction ``frac`` of section j.
+    * ``backbone(q) -> P`` (3 x n), points at ``backbone_fractions`` of each section.
+    * ``capsules(q) -> (A 3xC, B 3xC, r 1xC, chord_error 1xC)``; radius = outer radius +
+      chord error (the sagitta), so the straight capsules cover the arc.
+    * ``prickles(q) -> (P 3xH, D 3xH)``: hook tip points and the unit direction they face.
+    * ``strain_jacobian(q) -> J`` (9x9): eps_dot = J q_dot, exact, with coupling.
+    * ``qdot_from_strain(q, eps_dot) -> q_dot``: the dynamics, q_dot = J^-1 eps_dot.
+    * ``step(q, eps_dot, dt) -> q_next``: exact for piecewise-constant strain rates
+      (L' = L * exp(eps_dot dt), q' = M^-1 L').
+    * ``base_inextensibility(q, eps_dot, dt) -> c``: sum_i L_base,i (exp(eps_i dt) - 1),
+      which must be 0: the base's three tendons carry two degrees of freedom.
+    """
+
+    def __init__(self, robot: RobotDescription, backbone_points_per_section: int = 5) -> None:
+        self.robot = robot
+        secs = robot.sections
+        self.section_A = [section_tendon_matrix(s.tendon_radius_m, s.tendon_angles_rad) for s in secs]
+        # Coupling: tendon i of section j crosses every proximal section k <= j at its own
+        # radius R_j and angle theta_{j,i} (torsion-free frames; model.md section 6).
+        M = np.zeros((NQ, NQ))
+        for j in range(N_SECTIONS):
+            for k in range(j + 1):
+                M[3 * j:3 * j + 3, 3 * k:3 * k + 3] = self.section_A[j]
+        self.M = M
+        self.gain = np.array([g for s in secs for g in (1 / s.calibration.extension_gain,
+                                                       1 / s.calibration.bending_gain,
+                                                       1 / s.calibration.bending_gain)])
+        self.zero_length = np.array([s.calibration.zero_length_m for s in secs])
+        self.q_zero = np.array([v for s in secs for v in (s.calibration.zero_length_m, 0.0, 0.0)])
+        self.q_lower = np.array([v for s in secs for v in (s.length_min_m, -s.bend_max_rad, -s.bend_max_rad)])
+        self.q_upper = np.array([v for s in secs for v in (s.length_max_m, s.bend_max_rad, s.bend_max_rad)])
+        self.bend_max = np.array([s.bend_max_rad for s in secs])
+        self.backbone_fractions = np.arange(1, backbone_points_per_section + 1) / backbone_points_per_section
+        self._build()
+        self._mapped: dict[tuple[str, int], ca.Function] = {}
+        self._keep: list[ca.Function] = []
+
+    # ------------------------------------------------------------------------------------
+    # symbolic building blocks (SX)
+
+    def geometric_q(self, q: ca.SX) -> ca.SX:
+        """The shape the tendons see, from the effective shape (inverse calibration gains)."""
+        z = ca.DM(np.repeat(self.zero_length, 3) * np.tile([1.0, 0.0, 0.0], 3))
+        return z + ca.DM(self.gain) * (q - z)
+
+    def effective_q(self, q_geom: ca.SX) -> ca.SX:
+        """Inverse of :meth:`geometric_q`: the calibrated shape from the geometric one."""
+        z = ca.DM(np.repeat(self.zero_length, 3) * np.tile([1.0, 0.0, 0.0], 3))
+        return z + (q_geom - z) / ca.DM(self.gain)
+
+    def _chain(self, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+        """Base frames of each section (R, p) plus the tip frame, in the robot frame."""
+        frames = [(ca.SX.eye(3), ca.SX.zeros(3))]
+        for j in range(N_SECTIONS):
+            Rj, pj = arc_transform(q[3 * j], q[3 * j + 1], q[3 * j + 2])
+            R0, p0 = frames[-1]
+            frames.append((R0 @ Rj, p0 + R0 @ pj))
+        return frames
+
+    def _point(self, q: ca.SX, frames: list, j: int, frac: float | ca.SX) -> tuple[ca.SX, ca.SX]:
+        """Frame at arc fraction ``frac`` of section j: the arc formula with (frac s, frac b)."""
+        R0, p0 = frames[j]
+        Rf, pf = arc_transform(frac * q[3 * j], frac * q[3 * j + 1], frac * q[3 * j + 2])
+        return p0 + R0 @ pf, R0 @ Rf
+
+    def capsule_layout(self) -> CapsuleLayout:
+        sec, fa, fb, pieces = [], [], [], []
+        for j, s in enumerate(self.robot.sections):
+            n = s.capsules
+            for i in range(n):
+                sec.append(j)
+                fa.append(i / n)
+                fb.append((i + 1) / n)
+                pieces.append(n)
+        return CapsuleLayout(np.array(sec), np.array(fa), np.array(fb), np.array(pieces))
+
+    def _build(self) -> None:
+        q = ca.SX.sym("q", NQ)
+        L_sym = ca.SX.sym("L", NQ)
+        eps = ca.SX.sym("eps_dot", NQ)
+        dt = ca.SX.sym("dt")
+        frac = ca.SX.sym("frac")
+        M = ca.DM(self.M)
+        qg = self.geometric_q(q)
+        L = M @ qg
+        self.tendon_lengths = ca.Function("tendon_lengths", [q], [L], ["q"], ["L"])
+
+        # forward substitution through the diagonal blocks of M
+        blocks = []
+        for j in range(N_SECTIONS):
+            rhs = L_sym[3 * j:3 * j + 3]
+            for k in range(j):
+                rhs = rhs - ca.DM(self.M[3 * j:3 * j + 3, 3 * k:3 * k + 3]) @ blocks[k]
+            blocks.append(ca.DM(np.linalg.inv(self.section_A[j])) @ rhs)
+        q_from_L = self.effective_q(ca.vertcat(*blocks))
+        self.q_from_lengths = ca.Function("q_from_lengths", [L_sym], [q_from_L], ["L"], ["q"])
+
+        frames = self._chain(q)
+        R_tip, p_tip = frames[-1]
+        self.tip_pose = ca.Function("tip_pose", [q], [p_tip, R_tip], ["q"], ["p", "R"])
+        self.section_frame = []
+        for j in range(N_SECTIONS):
+            p_f, R_f = self._point(q, frames, j, frac)
+            self.section_frame.append(ca.Function(f"frame_{self.robot.sections[j].name}", [q, frac],
+                                                  [p_f, R_f], ["q", "frac"], ["p", "R"]))
+
+        pts = [self._point(q, frames, j, f)[0] for j in range(N_SECTIONS) for f in self.backbone_fractions]
+        self.backbone = ca.Function("backbone", [q], [ca.horzcat(*pts)], ["q"], ["P"])
+
+        lay = self.capsule_layout()
+        self.layout = lay
+        A_pts, B_pts, radii, chord = [], [], [], []
+        cache: dict[tuple[int, float], ca.SX] = {}
+
+        def pt(j: int, f: float) -> ca.SX:
+            key = (j, round(float(f), 12))
+            if key not in cache:
+                # section ends are the next section's base frame; reuse it
+                cache[key] = frames[j + 1][1] if f == 1.0 else (frames[j][1] if f == 0.0
+                                                                 else self._point(q, frames, j, f)[0])
+            return cache[key]
+
+        sag = [arc_sagitta(q[3 * j], q[3 * j + 1], q[3 * j + 2], s.capsules)
+               for j, s in enumerate(self.robot.sections)]
+        for c in range(len(lay.section)):
+            j = int(lay.section[c])
+            A_pts.append(pt(j, lay.frac_start[c]))
+            B_pts.append(pt(j, lay.frac_end[c]))
+            chord.append(sag[j])
+            radii.append(self.robot.sections[j].outer_radius_m + sag[j])
+        self.capsules = ca.Function("capsules", [q], [ca.horzcat(*A_pts), ca.horzcat(*B_pts),
+                                                      ca.horzcat(*radii), ca.horzcat(*chord)],
+                                    ["q"], ["A", "B", "r", "chord_error"])
+
+        P_h, D_h, self.prickle_names = self._prickle_expressions(q, frames)
+        self.prickles = ca.Function("prickles", [q], [P_h, D_h], ["q"], ["P", "D"])
+
+        J = ca.densify(ca.diag(1 / L) @ M @ ca.diag(ca.DM(self.gain)))
+        self.strain_jacobian = ca.Function("strain_jacobian", [q], [J], ["q"], ["J"])
+        qdot = ca.solve(M @ ca.diag(ca.DM(self.gain)), L * eps)
+        self.qdot_from_strain = ca.Function("qdot_from_strain", [q, eps], [qdot], ["q", "eps_dot"], ["q_dot"])
+        L_next = L * ca.exp(eps * dt)
+        q_next = ca.substitute(q_from_L, L_sym, L_next)
+        self.step = ca.Function("step", [q, eps, dt], [q_next], ["q", "eps_dot", "dt"], ["q_next"])
+        c_base = ca.sum1(L[0:3] * (ca.exp(eps[0:3] * dt) - 1))
+        self.base_inextensibility = ca.Function("base_inextensibility", [q, eps, dt], [c_base],
+                                                ["q", "eps_dot", "dt"], ["c"])
+
+        # Exact section-local rates (s_dot/s, u_dot) from the section's own tendon strain
+        # rates, and the paper's first-order form (corrected, model.md section 3), which is
+        # a constant map and only an approximation: its errors are O(R kappa) and O(strain).
+        self.section_rates_exact = []
+        self.section_rates_first_order = []
+        eps3 = ca.SX.sym("eps_local", 3)
+        for j in range(N_SECTIONS):
+            A = ca.DM(self.section_A[j])
+            qj = qg[3 * j:3 * j + 3]
+            qdot_j = ca.solve(A, (A @ qj) * eps3)
+            s_j, b_j = qj[0], qj[1:3]
+            u_dot = (qdot_j[1:3] * s_j - b_j * qdot_j[0]) / s_j**2
+            self.section_rates_exact.append(ca.Function(
+                f"section_rates_exact_{j}", [q, eps3], [ca.vertcat(qdot_j[0] / s_j, u_dot)],
+                ["q", "eps_local"], ["rates"]))
+            th = np.asarray(self.robot.sections[j].tendon_angles_rad)
+            R_t = self.robot.sections[j].tendon_radius_m
+            n = np.column_stack([np.cos(th), np.sin(th)])
+            F = np.vstack([np.full((1, 3), 1 / 3), -(2 / (3 * R_t)) * n.T])
+            self.section_rates_first_order.append(ca.Function(
+                f"section_rates_first_order_{j}", [eps3], [ca.DM(F) @ eps3], ["eps_local"], ["rates"]))
+
+        # Section-local strain Jacobian (one section's own tendons inside it), for analysis.
+        self.section_strain_jacobian = []
+        for j in range(N_SECTIONS):
+            A = ca.DM(self.section_A[j])
+            G = ca.diag(ca.DM(self.gain[3 * j:3 * j + 3]))
+            lj = A @ qg[3 * j:3 * j + 3]
+            Jj = ca.densify(ca.diag(1 / lj) @ A @ G)
+            self.section_strain_jacobian.append(ca.Function(
+                f"section_strain_jacobian_{j}", [q], [Jj], ["q"], ["J"]))
+
+    def _prickle_expressions(self, q: ca.SX, frames: list) -> tuple[ca.SX, ca.SX, list[str]]:
+        pk = self.robot.prickles
+        names: list[str] = []
+        P, D = [], []
+        if pk.design == "ring":
+            j = [s.name for s in self.robot.sections].index(pk.section)
+            n_sp = self.robot.sections[j].spacer_count
+            idx = pk.spacer % n_sp
+            p_s, R_s = self._point(q, frames, j, idx / (n_sp - 1))
+            for h in range(pk.hooks):
+                a = pk.hook_angle_offset_rad + 2 * np.pi * h / pk.hooks
+                radial = R_s @ ca.DM([np.cos(a), np.sin(a), 0.0])
+                P.append(p_s + (pk.collar_radius_m + pk.hook_length_m) * radial)
+                D.append(radial)
+                names.append(f"ring_{pk.section}_{idx}_hook{h}")
+        else:
+            # Design B: tip distal spacer hooks face proximally, middle distal hooks face distally.
+            for j, sign, label in ((2, -1.0, "tip_set"), (1, 1.0, "middle_set")):
+                p_s, R_s = frames[j + 1][1], frames[j + 1][0]
+                axial = R_s @ ca.DM([0.0, 0.0, sign])
+                for h in range(pk.hooks):
+                    a = pk.hook_angle_offset_rad + 2 * np.pi * h / pk.hooks
+                    radial = R_s @ ca.DM([np.cos(a), np.sin(a), 0.0])
+                    P.append(p_s + pk.collar_radius_m * radial + pk.hook_length_m * axial)
+                    D.append(axial)
+                    names.append(f"{label}_hook{h}")
+        return ca.horzcat(*P), ca.horzcat(*D), names
+
+    # ------------------------------------------------------------------------------------
+    # numeric evaluation, vectorised over knots
+
+    def mapped(self, fn: ca.Function, n: int) -> ca.Function:
+        """``fn.map(n)`` cached by (name, n)."""
+        key = (f"{fn.name()}@{id(fn)}", n)
+        if key not in self._mapped:
+            self._keep.append(fn)  # keeps id(fn) unique while the map is cached
+            self._mapped[key] = fn.map(n)
+        return self._mapped[key]
+
+    def evaluate(self, fn: ca.Function, *columns: np.ndarray) -> list[np.ndarray]:
+        """Evaluate ``fn`` on K knots at once through ``fn.map(K)``.
+
+        Each argument is (K, n_in) or broadcastable (a 1-D vector is one knot). Returns per
+        output an array (K, rows, cols), squeezed to (K, rows) for column outputs. Data move
+        through CasADi's buffer interface (no per-element conversion): a C-ordered (K, n)
+        array is exactly the column-major memory of the mapped n x K input.
+        """
+        arrays = [np.atleast_2d(np.asarray(c, dtype=float)) for c in columns]
+        K = max(a.shape[0] for a in arrays)
+        args = [np.ascontiguousarray(np.broadcast_to(a, (K, a.shape[1]))) for a in arrays]
+        fm = self.mapped(fn, K)
+        buf, run = fm.buffer()
+        for i, a in enumerate(args):
+            if a.shape[1] != fn.numel_in(i):
+                raise ValueError(f"{fn.name()}: input {i} needs {fn.numel_in(i)} values per knot, got {a.shape[1]}")
+            buf.set_arg(i, memoryview(a))
+        outs = []
+        for i in range(fn.n_out()):
+            if not fn.sparsity_out(i).is_dense():
+                raise ValueError(f"{fn.name()}: output {i} must be dense for evaluate()")
+            rows, cols = fn.size_out(i)
+            o = np.empty((K, cols, rows))
+            buf.set_res(i, memoryview(o))
+            outs.append((o, cols))
+        run()
+        return [o[:, 0, :] if cols == 1 else o.transpose(0, 2, 1) for o, cols in outs]
+
+    def numeric(self, fn: ca.Function) -> ca.Function:
+        """A compiled twin of ``fn`` for fast numeric evaluation (same formula, see compiled.py)."""
+        from tendril_model.compiled import compiled
+
+        return compiled(fn)
+
+    def evaluate_fast(self, fn: ca.Function, *columns: np.ndarray) -> list[np.ndarray]:
+        """As :meth:`evaluate`, through the compiled twin of ``fn``."""
+        return self.evaluate(self.numeric(fn), *columns)
+
+    def bundle(self) -> ca.Function:
+        """One Function with tip pose, capsule chain and strain Jacobian (shared subexpressions)."""
+        if not hasattr(self, "_bundle"):
+            q = ca.SX.sym("q", NQ)
+            outs = [*self.tip_pose(q), *self.capsules(q), self.strain_jacobian(q)]
+            self._bundle = ca.Function("bundle", [q], outs, ["q"], ["p_tip", "R_tip", "A", "B", "r",
+                                                                    "chord_error", "J"])
+        return self._bundle
+
+    def frame_at_arclength(self, q: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+        """Backbone frame (p (3,), R (3,3)) at arclength ``sigma`` (m) from the robot base."""
+        q = np.asarray(q, dtype=float)
+        lengths = q[0::3]
+        if not 0.0 <= sigma <= lengths.sum() + 1e-12:
+            raise ValueError(f"arclength {sigma} m outside [0, {lengths.sum()}] m")
+        start = 0.0
+        for j in range(N_SECTIONS):
+            if sigma <= start + lengths[j] or j == N_SECTIONS - 1:
+                frac = min(max((sigma - start) / lengths[j], 0.0), 1.0)
+                p, R = self.section_frame[j](q, frac)
+                return np.asarray(p).ravel(), np.asarray(R)
+            start += lengths[j]
+        raise AssertionError("unreachable")
+
+    def decoupled_tendon_change(self, q: np.ndarray, section: int, dq: np.ndarray) -> np.ndarray:
+        """Tendon length changes (9, m) that move only ``section`` by ``dq`` = (ds, dbx, dby).
+
+        Every tendon of every section distal to (and including) the moving one changes by
+        Delta s - R_j Delta b . n (model.md section 6): this is the coupling compensation.
+        """
+        q = np.asarray(q, dtype=float)
+        q2 = q.copy()
+        q2[3 * section:3 * section + 3] += dq
+        L = self.evaluate(self.tendon_lengths, np.vstack([q, q2]))[0]
+        return L[1] - L[0]
+
+    def q_reference(self) -> np.ndarray:
+        """The zero reference (extensible sections at their zero-reference length, straight)."""
+        return self.q_zero.copy()
