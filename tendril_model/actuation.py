@@ -17,8 +17,14 @@ from tendril_model.kinematics import TendrilModel
 
 
 def round_counts(x: np.ndarray) -> np.ndarray:
-    """Deterministic rounding to integer counts: half up, independent of platform."""
-    return np.floor(np.asarray(x, dtype=float) + 0.5).astype(np.int64)
+    """Deterministic rounding to integer counts: half up, independent of platform.
+
+    ``x - floor(x)`` is exact in floating point, unlike ``floor(x + 0.5)``, which rounds
+    0.49999999999999994 up.
+    """
+    x = np.asarray(x, dtype=float)
+    f = np.floor(x)
+    return (f + (x - f >= 0.5)).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -106,4 +112,5 @@ class Actuation:
         c_hi = self.counts_exact(hi_len)[0]
         lo = np.minimum(c_lo, c_hi)
         hi = np.maximum(c_lo, c_hi)
-        return np.ceil(lo - 1e-9).astype(np.int64), np.floor(hi + 1e-9).astype(np.int64)
+        # rounding is monotone, so the rounded limits contain every rounded feasible count
+        return round_counts(lo), round_counts(hi)

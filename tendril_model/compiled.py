@@ -20,6 +20,7 @@ from pathlib import Path
 import casadi as ca
 
 _loaded: dict[str, ca.Function] = {}
+_by_object: dict[int, tuple[ca.Function, ca.Function]] = {}
 
 
 def cache_dir() -> Path:
@@ -34,6 +35,15 @@ def compiler() -> str | None:
 
 def compiled(fn: ca.Function) -> ca.Function:
     """A compiled equivalent of ``fn`` (same name, inputs and outputs), or ``fn`` itself."""
+    cached = _by_object.get(id(fn))
+    if cached is not None and cached[0] is fn:
+        return cached[1]
+    out = _compile(fn)
+    _by_object[id(fn)] = (fn, out)
+    return out
+
+
+def _compile(fn: ca.Function) -> ca.Function:
     cc = compiler()
     if cc is None:
         return fn
@@ -46,9 +56,9 @@ def compiled(fn: ca.Function) -> ca.Function:
         lib.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory() as tmp:
             src = Path(tmp) / f"{name}.c"
-            fn.generate(str(src.name), {"with_header": False, "main": False})
-            # generate() writes into the current directory; move it into the temp dir
-            Path(src.name).replace(src)
+            gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "main": False})
+            gen.add(fn)
+            gen.generate(tmp + "/")
             tmp_lib = Path(tmp) / "lib.so"
             proc = subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(tmp_lib), "-lm"],
                                   capture_output=True, text=True)

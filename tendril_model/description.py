@@ -83,6 +83,7 @@ class Prickles:
     spacer: int
     hooks: int
     hook_angle_offset_rad: float
+    hook_bend_rad: float
     collar_radius_m: float
     hook_length_m: float
     capture_distance_m: float
@@ -289,8 +290,10 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
             bend_max_rad=bend_max * DEG, capsules=capsules,
             calibration=Calibration(g_b, g_e, z_len * MM),
         ))
-        # geometric validity: every tendon length stays positive (R kappa < 1) at max bend
-        if r_tendon * bend_max * DEG >= lmin:
+        # geometric validity: every tendon length stays positive (R kappa < 1) at max bend,
+        # for the geometric shape the tendons see (after the inverse calibration gains)
+        s_geom_min = z_len + (lmin - z_len) / g_e
+        if r_tendon * bend_max * DEG / g_b >= s_geom_min:
             raise f.fail(f"{w}bend_max_deg", "small enough that R*bend < length_min (R kappa < 1)", bend_max)
 
     md = doc.get("motors")
@@ -329,6 +332,7 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
         design=design, section=psec, spacer=pspacer,
         hooks=f.integer(pd, "hooks", "prickles.", minimum=1, default=4),
         hook_angle_offset_rad=f.number(pd, "hook_angle_offset_deg", "prickles.", default=45.0) * DEG,
+        hook_bend_rad=f.number(pd, "hook_bend_deg", "prickles.", positive=True, default=90.0) * DEG,
         collar_radius_m=f.number(pd, "collar_radius_mm", "prickles.", positive=True, default=8.0) * MM,
         hook_length_m=f.number(pd, "hook_length_mm", "prickles.", positive=True, default=4.0) * MM,
         capture_distance_m=f.number(pd, "capture_distance_mm", "prickles.", positive=True, default=5.0) * MM,

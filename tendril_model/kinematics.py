@@ -237,31 +237,39 @@ class TendrilModel:
                 f"section_strain_jacobian_{j}", [q], [Jj], ["q"], ["J"]))
 
     def _prickle_expressions(self, q: ca.SX, frames: list) -> tuple[ca.SX, ca.SX, list[str]]:
+        """Hook tips and the unit direction each tip points along (robot frame).
+
+        A hook is a nail leaving its collar radially at the collar radius and bent by
+        ``hook_bend`` (90-120 deg) towards the side it grasps from: its tip is
+        collar_radius * radial + hook_length * D, with D = cos(bend) radial + sin(bend) a,
+        where a is the grasp side along the backbone. Ring design (A): a = proximal, so
+        shortening the section pulls the hooks onto a bar just proximal of them. Opposed
+        design (B): the tip's distal set has a = proximal, the middle's distal set a = distal.
+        """
         pk = self.robot.prickles
         names: list[str] = []
         P, D = [], []
+        cb, sb = np.cos(pk.hook_bend_rad), np.sin(pk.hook_bend_rad)
+
+        def hook_set(p_s, R_s, side: float, label: str) -> None:
+            axial = R_s @ ca.DM([0.0, 0.0, side])
+            for h in range(pk.hooks):
+                a = pk.hook_angle_offset_rad + 2 * np.pi * h / pk.hooks
+                radial = R_s @ ca.DM([np.cos(a), np.sin(a), 0.0])
+                direction = cb * radial + sb * axial
+                P.append(p_s + pk.collar_radius_m * radial + pk.hook_length_m * direction)
+                D.append(direction)
+                names.append(f"{label}_hook{h}")
+
         if pk.design == "ring":
             j = [s.name for s in self.robot.sections].index(pk.section)
             n_sp = self.robot.sections[j].spacer_count
             idx = pk.spacer % n_sp
             p_s, R_s = self._point(q, frames, j, idx / (n_sp - 1))
-            for h in range(pk.hooks):
-                a = pk.hook_angle_offset_rad + 2 * np.pi * h / pk.hooks
-                radial = R_s @ ca.DM([np.cos(a), np.sin(a), 0.0])
-                P.append(p_s + (pk.collar_radius_m + pk.hook_length_m) * radial)
-                D.append(radial)
-                names.append(f"ring_{pk.section}_{idx}_hook{h}")
+            hook_set(p_s, R_s, -1.0, f"ring_{pk.section}_{idx}")
         else:
-            # Design B: tip distal spacer hooks face proximally, middle distal hooks face distally.
-            for j, sign, label in ((2, -1.0, "tip_set"), (1, 1.0, "middle_set")):
-                p_s, R_s = frames[j + 1][1], frames[j + 1][0]
-                axial = R_s @ ca.DM([0.0, 0.0, sign])
-                for h in range(pk.hooks):
-                    a = pk.hook_angle_offset_rad + 2 * np.pi * h / pk.hooks
-                    radial = R_s @ ca.DM([np.cos(a), np.sin(a), 0.0])
-                    P.append(p_s + pk.collar_radius_m * radial + pk.hook_length_m * axial)
-                    D.append(axial)
-                    names.append(f"{label}_hook{h}")
+            hook_set(frames[3][1], frames[3][0], -1.0, "tip_set")
+            hook_set(frames[2][1], frames[2][0], 1.0, "middle_set")
         return ca.horzcat(*P), ca.horzcat(*D), names
 
     # ------------------------------------------------------------------------------------
