@@ -1,0 +1,288 @@
+"""The report page in a real headless browser (Debian's chromium), driven over the DevTools protocol.
+
+Checks: the page loads with no console errors or uncaught exceptions; WebGL works and the
+plotly 3-D scene draws a non-empty canvas (screenshot pixel statistics of the canvas region);
+all animation frames reach the browser and the Play button advances the time slider; no
+network request other than ``file:``/``data:``/``blob:`` is made (every other request is
+intercepted with ``Fetch`` and failed, and the test fails).
+
+Chromium is launched with ``--headless --no-sandbox --disable-gpu --disable-quic --no-first-run
+--disable-background-networking --disable-component-update --disable-sync
+--user-data-dir=<fresh tmp dir>`` and, for WebGL without a GPU, SwiftShader through ANGLE:
+``--use-gl=angle --use-angle=swiftshader --enable-unsafe-swiftshader``.
+
+Without chromium the test is skipped, unless ``TENDRIL_REQUIRE_BROWSER=1`` (CI), then it fails.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import os
+import shutil
+import subprocess
+import time
+import urllib.request
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from planner.plots import write_plots
+from planner.report import MAX_FRAMES, write_report
+
+CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser")
+CHROMIUM_FLAGS = (
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    "--disable-extensions", "--disable-default-apps", "--mute-audio", "--hide-scrollbars",
+    "--window-size=1280,1000", "--remote-debugging-port=0", "--remote-allow-origins=*",
+)
+LOCAL_SCHEMES = ("file:", "data:", "blob:", "about:", "chrome-error:", "devtools:")
+
+
+def _synth():  # noqa: ANN202 - module
+    import importlib.util
+    import sys
+
+    name = "_tendril_report_synth"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("test_report_synth.py"))
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules[name]
+
+
+def _chromium() -> str | None:
+    for c in CHROMIUM_CANDIDATES:
+        if os.path.exists(c) and os.access(c, os.X_OK):
+            return c
+    return shutil.which("chromium")
+
+
+class DevTools:
+    """Minimal Chrome DevTools Protocol client over one page's websocket (websocket-client)."""
+
+    def __init__(self, ws_url: str) -> None:
+        import websocket
+
+        self.ws = websocket.create_connection(ws_url, timeout=60, suppress_origin=True)
+        self.next_id = 0
+        self.events: list[dict[str, Any]] = []
+
+    def _handle_event(self, msg: dict[str, Any]) -> None:
+        self.events.append(msg)
+        if msg.get("method") == "Fetch.requestPaused":  # a non-local request: record (done) and fail it
+            self.send_nowait("Fetch.failRequest", requestId=msg["params"]["requestId"],
+                             errorReason="BlockedByClient")
+
+    def send_nowait(self, method: str, **params: Any) -> int:
+        self.next_id += 1
+        self.ws.send(json.dumps({"id": self.next_id, "method": method, "params": params}))
+        return self.next_id
+
+    def call(self, method: str, **params: Any) -> dict[str, Any]:
+        mid = self.send_nowait(method, **params)
+        while True:
+            msg = json.loads(self.ws.recv())
+            if msg.get("id") == mid:
+                if "error" in msg:
+                    raise RuntimeError(f"{method}: {msg['error']}")
+                return msg.get("result", {})
+            if "method" in msg:
+                self._handle_event(msg)
+
+    def pump(self, seconds: float) -> None:
+        """Collect events for ``seconds``."""
+        import websocket
+
+        end = time.monotonic() + seconds
+        self.ws.settimeout(0.1)
+        try:
+            while time.monotonic() < end:
+                try:
+                    msg = json.loads(self.ws.recv())
+                except websocket.WebSocketTimeoutException:
+                    continue
+                if "method" in msg:
+                    self._handle_event(msg)
+        finally:
+            self.ws.settimeout(60)
+
+    def evaluate(self, expression: str, await_promise: bool = False) -> Any:
+        res = self.call("Runtime.evaluate", expression=expression, returnByValue=True,
+                        awaitPromise=await_promise)
+        if "exceptionDetails" in res:
+            raise RuntimeError(f"JS error in {expression!r}: {res['exceptionDetails']}")
+        return res["result"].get("value")
+
+    def wait_for(self, expression: str, timeout_s: float = 60.0) -> Any:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            value = self.evaluate(expression)
+            if value:
+                return value
+            self.pump(0.25)
+        raise TimeoutError(f"timed out waiting for {expression}")
+
+    def close(self) -> None:
+        self.ws.close()
+
+
+@pytest.fixture
+def browser(tmp_path: Path):  # noqa: ANN201 - yields (DevTools, Popen)
+    exe = _chromium()
+    if exe is None:
+        if os.environ.get("TENDRIL_REQUIRE_BROWSER") == "1":
+            pytest.fail("chromium is not installed (/usr/bin/chromium) but TENDRIL_REQUIRE_BROWSER=1")
+        pytest.skip("chromium is not installed (/usr/bin/chromium); `apt-get install chromium` to run it")
+    profile = tmp_path / "chromium-profile"
+    profile.mkdir()
+    log = open(tmp_path / "chromium.log", "wb")  # noqa: SIM115 - closed below
+    proc = subprocess.Popen([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "about:blank"],
+                            stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    dt = None
+    try:
+        port_file = profile / "DevToolsActivePort"
+        end = time.monotonic() + 60
+        while not (port_file.exists() and port_file.read_text().strip()):
+            if proc.poll() is not None or time.monotonic() > end:
+                tail = (tmp_path / "chromium.log").read_text(errors="replace")[-2000:]
+                pytest.fail(f"chromium did not start: {tail}")
+            time.sleep(0.1)
+        port = int(port_file.read_text().split()[0])
+        # the local DevTools endpoint of the browser just started (loopback only)
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=30) as r:
+            pages = [p for p in json.load(r) if p.get("type") == "page"]
+        dt = DevTools(pages[0]["webSocketDebuggerUrl"])
+        yield dt
+    finally:
+        if dt is not None:
+            dt.close()
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+
+def console_errors(events: list[dict[str, Any]]) -> list[str]:
+    """Console errors, failed asserts, uncaught exceptions and error log entries among CDP events."""
+    errors = []
+    for ev in events:
+        m, p = ev.get("method"), ev.get("params", {})
+        if m == "Runtime.exceptionThrown":
+            d = p["exceptionDetails"]
+            errors.append(f"{d.get('text', '')} {d.get('exception', {}).get('description', '')}")
+        elif m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
+            errors.append(" ".join(str(a.get("value", a.get("description", ""))) for a in p.get("args", [])))
+        elif m == "Log.entryAdded" and p["entry"].get("level") == "error":
+            errors.append(f"{p['entry'].get('text', '')} {p['entry'].get('url', '')}")
+    return errors
+
+
+def requested_urls(events: list[dict[str, Any]]) -> list[str]:
+    """URLs the page requested (seen by the network domain or paused by the fetch interception)."""
+    return [ev["params"]["request"]["url"] for ev in events
+            if ev.get("method") in ("Network.requestWillBeSent", "Fetch.requestPaused")]
+
+
+def remote_requests(events: list[dict[str, Any]]) -> list[str]:
+    """Requested URLs other than file:, data:, blob: (and about: / internal pages)."""
+    return [u for u in requested_urls(events) if not u.startswith(LOCAL_SCHEMES)]
+
+
+def _canvas_stats(png: bytes) -> dict[str, float]:
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
+    non_white = np.any(img < 235, axis=2)
+    return {"std": float(img.std()), "non_white_fraction": float(non_white.mean()),
+            "colours": int(len(np.unique(img.reshape(-1, 3).astype(np.uint8), axis=0)))}
+
+
+def test_report_in_headless_chromium(browser: DevTools, tmp_path: Path) -> None:
+    synth = _synth()
+    plan = synth.make_plan(K=400, attach=True)
+    out = tmp_path / "plan"
+    meshes, features = synth.scene_meshes_world(), synth.features_world()
+    pngs = write_plots(plan, out, meshes, features)
+    report = write_report(plan, out / "report.html", meshes, features, pngs)
+    expected_frames = min(400, MAX_FRAMES)
+
+    dt = browser
+    dt.call("Runtime.enable")
+    dt.call("Log.enable")
+    dt.call("Network.enable")
+    dt.call("Page.enable")
+    # intercept every non-local request (any scheme other than file/data/blob): the handler fails it
+    dt.call("Fetch.enable", patterns=[{"urlPattern": "http*"}, {"urlPattern": "ws*"}, {"urlPattern": "ftp*"}])
+    dt.call("Page.navigate", url=report.resolve().as_uri())
+    dt.wait_for("document.readyState === 'complete'")
+    gd = "document.getElementById('tendril-3d')"
+    dt.wait_for(f"{gd} && {gd}._fullLayout && {gd}._fullLayout.scene && {gd}._fullLayout.scene._scene "
+                f"&& document.querySelectorAll('#tendril-3d canvas').length > 0")
+    dt.wait_for(f"{gd}._transitionData && {gd}._transitionData._frames "
+                f"&& {gd}._transitionData._frames.length === {expected_frames}", timeout_s=30)
+    dt.pump(2.0)  # let the scene render
+
+    webgl = dt.evaluate("!!document.createElement('canvas').getContext('webgl')")
+    assert webgl, "WebGL is not available in headless chromium (SwiftShader flags?)"
+    assert dt.evaluate(f"{gd}._transitionData._frames.length") == expected_frames
+    meta = dt.evaluate("JSON.parse(document.getElementById('tendril-meta').textContent)")
+    assert meta["frames"] == expected_frames
+    assert dt.evaluate("document.getElementById('status-banner').className") == "banner ok"
+
+    # non-empty 3-D canvas: screenshot of the gl canvas region
+    rect = dt.evaluate(f"(() => {{const c = {gd}.querySelector('.gl-container canvas') "
+                       f"|| {gd}.querySelector('canvas'); const r = c.getBoundingClientRect(); "
+                       "return {x: r.x + window.scrollX, y: r.y + window.scrollY, "
+                       "w: r.width, h: r.height};})()")
+    assert rect["w"] > 200 and rect["h"] > 200, rect
+    shot = dt.call("Page.captureScreenshot", format="png", captureBeyondViewport=True,
+                   clip={"x": rect["x"], "y": rect["y"], "width": rect["w"], "height": rect["h"], "scale": 1})
+    png = base64.b64decode(shot["data"])
+    (tmp_path / "report_3d.png").write_bytes(png)
+    stats = _canvas_stats(png)
+    assert stats["non_white_fraction"] > 0.02 and stats["colours"] > 50 and stats["std"] > 5, stats
+    full = dt.call("Page.captureScreenshot", format="png")
+    (tmp_path / "report_page.png").write_bytes(base64.b64decode(full["data"]))
+
+    # the Play button advances the time slider; Pause stops it
+    dt.evaluate(f"[...{gd}.querySelectorAll('.updatemenu-button')].find(b => b.textContent.includes('Play'))"
+                ".dispatchEvent(new MouseEvent('click', {bubbles: true}))")
+    dt.wait_for(f"{gd}._fullLayout.sliders[0].active > 3", timeout_s=30)
+    dt.evaluate(f"[...{gd}.querySelectorAll('.updatemenu-button')].find(b => b.textContent.includes('Pause'))"
+                ".dispatchEvent(new MouseEvent('click', {bubbles: true}))")
+    dt.pump(1.0)
+
+    assert not console_errors(dt.events), f"console errors: {console_errors(dt.events)}"
+    assert not remote_requests(dt.events), f"the report made network requests: {remote_requests(dt.events)}"
+    assert any(u.startswith("file:") for u in requested_urls(dt.events)), "the report was not seen loading"
+
+
+def test_checks_catch_errors_and_network(browser: DevTools, tmp_path: Path) -> None:
+    """The detectors above are not blind: a page with a console error, an uncaught exception and
+    remote fetches is caught (the fetches are blocked by the interception, nothing leaves)."""
+    page = tmp_path / "bad.html"
+    page.write_text("<!DOCTYPE html><html><body><img src='http://192.0.2.1/x.png'>"
+                    "<script src='https://192.0.2.1/lib.js'></script>"
+                    "<script>console.error('deliberate'); setTimeout(() => { throw new Error('boom'); }, 0);"
+                    "</script></body></html>")
+    dt = browser
+    for domain in ("Runtime", "Log", "Network", "Page"):
+        dt.call(f"{domain}.enable")
+    dt.call("Fetch.enable", patterns=[{"urlPattern": "http*"}, {"urlPattern": "ws*"}, {"urlPattern": "ftp*"}])
+    dt.call("Page.navigate", url=page.as_uri())
+    dt.wait_for("document.readyState === 'complete'")
+    dt.pump(1.0)
+    errors = console_errors(dt.events)
+    assert any("deliberate" in e for e in errors) and any("boom" in e for e in errors), errors
+    remote = remote_requests(dt.events)
+    assert any("192.0.2.1/x.png" in u for u in remote) and any("lib.js" in u for u in remote), remote
