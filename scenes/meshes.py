@@ -123,14 +123,37 @@ def _is_convex_enough(m: trimesh.Trimesh, tol: float = 0.02) -> bool:
         return False
 
 
+def _split_by_plane(m: trimesh.Trimesh, normal: np.ndarray, offset: float) -> list[trimesh.Trimesh]:
+    """Split a watertight mesh by the plane normal . x = offset into two closed halves
+    (manifold3d ``split_by_plane``).  Returns [] on failure."""
+    try:
+        import manifold3d
+
+        mm = manifold3d.Manifold(
+            manifold3d.Mesh(
+                vert_properties=np.asarray(m.vertices, dtype=np.float32),
+                tri_verts=np.asarray(m.faces, dtype=np.uint32),
+            )
+        )
+        out = []
+        for h in mm.split_by_plane(tuple(float(v) for v in normal), offset):
+            mesh = h.to_mesh()
+            if len(mesh.tri_verts) == 0:
+                return []
+            out.append(trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts)))
+        return out
+    except Exception:  # noqa: BLE001
+        return []
+
+
 def convex_pieces(
     m: trimesh.Trimesh, max_depth: int = 5, tol: float = 0.05, max_pieces: int = 64
 ) -> list[trimesh.Trimesh]:
     """Approximate convex decomposition of one connected component (world frame).
 
     A component that is (nearly) convex becomes its convex hull.  Otherwise, if it is
-    watertight, it is cut recursively in half across its longest AABB extent (capped planar
-    slices, ``trimesh.intersections.slice_plane``) until every piece's hull volume is within
+    watertight, it is cut recursively in half across its longest AABB extent (closed planar
+    splits with manifold3d) until every piece's hull volume is within
     ``tol`` of the piece volume or ``max_depth`` is reached; each piece becomes its hull.  Hulls
     contain their pieces, so the result errs on the safe side (never smaller than the mesh).
     A non-watertight component becomes its single convex hull.
@@ -148,14 +171,7 @@ def convex_pieces(
         n = np.zeros(3)
         n[k] = 1.0
         origin = 0.5 * (lo + hi)
-        halves = []
-        for sign in (1.0, -1.0):
-            try:
-                h = trimesh.intersections.slice_plane(piece, origin, sign * n, cap=True)
-            except Exception:  # noqa: BLE001
-                h = None
-            if h is not None and len(h.faces) > 0:
-                halves.append(h)
+        halves = _split_by_plane(piece, n, float(origin[k]))
         if len(halves) != 2:
             out.append(piece.convex_hull)
             return

@@ -147,7 +147,9 @@ class Scene:
     """
 
     objects: list[SceneObject]
-    base_pose: Pose = field(default_factory=lambda: Pose(DEFAULT_BASE_POSE.position_m, DEFAULT_BASE_POSE.quaternion_xyzw))
+    base_pose: Pose = field(
+        default_factory=lambda: Pose(DEFAULT_BASE_POSE.position_m, DEFAULT_BASE_POSE.quaternion_xyzw)
+    )
     source: str = ""
     sha256: str = ""
     units: str = "m"

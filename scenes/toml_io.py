@@ -112,15 +112,23 @@ def _primitive(o: dict, i: int, source: str, f: float) -> list[SceneObject]:
             q = matrix_to_quat(rotation_between(np.array([0, 0, 1.0]), (b - a) / L))
             out.append(
                 SceneObject(
-                    id=f"{oid}.{k}", kind=kind, shape="capsule", pose=Pose(0.5 * (a + b), q),
-                    radius=r, length=L, attachable=attachable,
-                    diameter_m=2 * r if attachable else None, metadata={"chain": oid},
+                    id=f"{oid}.{k}",
+                    kind=kind,
+                    shape="capsule",
+                    pose=Pose(0.5 * (a + b), q),
+                    radius=r,
+                    length=L,
+                    attachable=attachable,
+                    diameter_m=2 * r if attachable else None,
+                    metadata={"chain": oid},
                 )
             )
         return out
     if shape not in PRIMITIVE_SHAPES:
         raise SceneInputError(
-            source, f"{fld}.shape", f"expected one of {', '.join(PRIMITIVE_SHAPES)}, capsule_chain, mesh; got {shape!r}"
+            source,
+            f"{fld}.shape",
+            f"expected one of {', '.join(PRIMITIVE_SHAPES)}, capsule_chain, mesh; got {shape!r}",
         )
     pos = as_vector(o.get("position", [0.0, 0.0, 0.0]), 3, source, f"{fld}.position") * f
     q = as_quaternion(o.get("quaternion_xyzw", [0.0, 0.0, 0.0, 1.0]), source, f"{fld}.quaternion_xyzw")
@@ -130,8 +138,16 @@ def _primitive(o: dict, i: int, source: str, f: float) -> list[SceneObject]:
     else:
         kw["radius"] = as_float(o.get("radius"), source, f"{fld}.radius", positive=True) * f
         if shape != "sphere":
-            kw["length"] = as_float(o.get("length"), source, f"{fld}.length", nonneg=shape == "capsule",
-                                    positive=shape != "capsule") * f
+            kw["length"] = (
+                as_float(
+                    o.get("length"),
+                    source,
+                    f"{fld}.length",
+                    nonneg=shape == "capsule",
+                    positive=shape != "capsule",
+                )
+                * f
+            )
     obj = SceneObject(id=oid, kind=kind, shape=shape, pose=Pose(pos, q), **kw)
     if attachable:
         if shape not in ("cylinder", "capsule"):
@@ -150,8 +166,15 @@ def _primitive(o: dict, i: int, source: str, f: float) -> list[SceneObject]:
 
 
 def mesh_objects(
-    path: Path, factor: float, source: str, base_id: str, kind: str = "mesh", solid: bool = True,
-    component: int | None = None, file_ref: str | None = None, scale: float = 1.0,
+    path: Path,
+    factor: float,
+    source: str,
+    base_id: str,
+    kind: str = "mesh",
+    solid: bool = True,
+    component: int | None = None,
+    file_ref: str | None = None,
+    scale: float = 1.0,
 ) -> list[SceneObject]:
     """Objects from a mesh file: one per connected component (world frame), with convex pieces
     and thin-cylinder feature detection."""
@@ -170,9 +193,15 @@ def mesh_objects(
         oid = base_id if len(comps) == 1 else f"{base_id}.{k}"
         feat = detect_cylinder_feature(c)
         obj = SceneObject(
-            id=oid, kind=("bar" if feat else kind), shape="mesh", mesh=c,
-            convex_pieces=convex_pieces(c) if solid else [], solid=solid,
-            mesh_file=file_ref, mesh_scale=scale, mesh_component=k,
+            id=oid,
+            kind=("bar" if feat else kind),
+            shape="mesh",
+            mesh=c,
+            convex_pieces=convex_pieces(c) if solid else [],
+            solid=solid,
+            mesh_file=file_ref,
+            mesh_scale=scale,
+            mesh_component=k,
         )
         if feat:
             obj.attachable = True
@@ -187,9 +216,9 @@ def scene_from_dict(d: Any, source: str, base_dir: Path) -> Scene:
         raise SceneInputError(source, "<root>", "expected a TOML table")
     fmt = d.get("format")
     if fmt != FORMAT:
-        raise SceneInputError(source, "format", f"expected \"{FORMAT}\", got {fmt!r}")
+        raise SceneInputError(source, "format", f'expected "{FORMAT}", got {fmt!r}')
     if "units" not in d:
-        raise SceneInputError(source, "units", "missing; expected units = \"m\" or \"mm\"")
+        raise SceneInputError(source, "units", 'missing; expected units = "m" or "mm"')
     f = check_units(d["units"], source)
     objs_raw = d.get("objects", [])
     if not isinstance(objs_raw, list):
@@ -206,9 +235,17 @@ def scene_from_dict(d: Any, source: str, base_dir: Path) -> Scene:
             comp = o.get("component")
             if comp is not None and (isinstance(comp, bool) or not isinstance(comp, int)):
                 raise SceneInputError(source, f"objects[{i}]({oid}).component", "expected an integer")
-            objs = mesh_objects(base_dir / fref, f * scale, source, oid,
-                                kind=as_str(o.get("kind", "mesh"), source, f"objects[{i}]({oid}).kind"),
-                                solid=solid, component=comp, file_ref=fref, scale=scale)
+            objs = mesh_objects(
+                base_dir / fref,
+                f * scale,
+                source,
+                oid,
+                kind=as_str(o.get("kind", "mesh"), source, f"objects[{i}]({oid}).kind"),
+                solid=solid,
+                component=comp,
+                file_ref=fref,
+                scale=f * scale,
+            )
             if comp is not None:
                 for ob in objs:
                     ob.id = oid
@@ -277,7 +314,10 @@ def scene_to_dict(scene: Scene, mesh_dir: Path | None = None, mesh_stem: str = "
         d["seed"] = int(meta.pop("seed"))
     for k in sorted(meta):
         d[k] = _plain(meta[k])
-    d["base_pose"] = {"position": _vec(scene.base_pose.position_m), "quaternion_xyzw": _vec(scene.base_pose.quaternion_xyzw)}
+    d["base_pose"] = {
+        "position": _vec(scene.base_pose.position_m),
+        "quaternion_xyzw": _vec(scene.base_pose.quaternion_xyzw),
+    }
     objs = []
     for o in scene.objects:
         e: dict[str, Any] = {"id": o.id, "kind": o.kind, "shape": o.shape}

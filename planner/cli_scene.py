@@ -1,0 +1,51 @@
+"""``tendril scene`` subcommands: ``build`` and ``info``.
+
+``register(subparsers)`` adds the ``scene`` command; each handler has the signature
+``handler(args) -> int`` and raises ``scenes.SceneInputError`` for bad input (the main CLI
+prints it as one line and exits 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from scenes import SceneInputError, build_iss_rack, export_scene, format_scene_info, load_scene, parse_base_pose
+from scenes.export import EXPORT_EXTENSIONS
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    """Write a procedural scene to ``args.out`` (.toml/.glb/.stl/.obj), atomically."""
+    if args.preset != "iss-rack":
+        raise SceneInputError("--preset", "preset", f"expected iss-rack, got {args.preset!r}")
+    out = Path(args.out)
+    if out.suffix.lower() not in EXPORT_EXTENSIONS:
+        raise SceneInputError(str(out), "--out", f"expected a file ending in {', '.join(EXPORT_EXTENSIONS)}")
+    scene = build_iss_rack(int(args.seed))
+    export_scene(scene, out)
+    print(f"wrote {out} ({len(scene.objects)} objects, seed {args.seed}, sha256 {scene.sha256[:12]})")
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """Print the scene summary (objects, bounds, triangle count, attachable features)."""
+    bp = parse_base_pose(args.base_pose) if getattr(args, "base_pose", None) else None
+    scene = load_scene(args.scene, units=args.units, base_pose=bp)
+    print(format_scene_info(scene))
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``scene build`` and ``scene info`` to the main CLI's subparsers."""
+    p = subparsers.add_parser("scene", help="build or inspect scenes")
+    sub = p.add_subparsers(dest="scene_command", required=True)
+    b = sub.add_parser("build", help="write a procedural scene (.toml, .glb, .stl, .obj)")
+    b.add_argument("--preset", default="iss-rack", choices=["iss-rack"])
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--out", required=True)
+    b.set_defaults(func=cmd_build)
+    i = sub.add_parser("info", help="print objects, bounds, triangle count, attachable features")
+    i.add_argument("scene", help="scene: .toml, mesh, MoveIt .yaml, .urdf or builtin:iss-rack[?seed=N]")
+    i.add_argument("--units", default="m", choices=["m", "mm"], help="units of a bare mesh file")
+    i.add_argument("--base-pose", default=None, help="x,y,z[,qx,qy,qz,qw] in metres, quaternion [x,y,z,w]")
+    i.set_defaults(func=cmd_info)

@@ -1,0 +1,88 @@
+"""Scene export (.toml description, .glb with names, merged .stl/.obj) and a text summary."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from .errors import SceneInputError
+from .model import Scene, scene_meshes
+from .toml_io import scene_to_toml_bytes
+
+EXPORT_EXTENSIONS = (".toml", ".glb", ".stl", ".obj")
+
+
+def scene_bytes(scene: Scene, ext: str, mesh_dir: Path | None = None, stem: str = "scene") -> bytes:
+    """Serialised scene for an export extension (metres)."""
+    ext = ext.lower()
+    if ext == ".toml":
+        return scene_to_toml_bytes(scene, mesh_dir, stem)
+    meshes = scene_meshes(scene)
+    if ext == ".glb":
+        sc = trimesh.Scene()
+        for oid, _kind, m in meshes:
+            sc.add_geometry(m, node_name=oid, geom_name=oid)
+        return sc.export(file_type="glb")
+    if ext in (".stl", ".obj"):
+        merged = trimesh.util.concatenate([m for _, _, m in meshes])
+        data = merged.export(file_type=ext[1:])
+        return data if isinstance(data, bytes) else data.encode("utf-8")
+    raise SceneInputError(str(ext), "extension", f"expected one of {', '.join(EXPORT_EXTENSIONS)}")
+
+
+def export_scene(scene: Scene, path: str | os.PathLike) -> Path:
+    """Write ``scene`` to ``path`` (.toml/.glb/.stl/.obj by extension), atomically (temp file in
+    the same folder, then rename).  Returns the path."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in EXPORT_EXTENSIONS:
+        raise SceneInputError(str(path), "extension", f"expected one of {', '.join(EXPORT_EXTENSIONS)}")
+    if not path.parent.is_dir():
+        raise SceneInputError(str(path), "out", f"output folder {path.parent} does not exist")
+    data = scene_bytes(scene, ext, path.parent, path.stem)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=str(path.parent))
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _v(x: np.ndarray) -> str:
+    return "[" + ", ".join(f"{float(v):.4f}" for v in x) + "]"
+
+
+def format_scene_info(scene: Scene) -> str:
+    """Human-readable summary: objects (id, kind, shape), bounds (m), triangle count of the
+    tessellated view meshes, base pose and attachable features (id, diameter, axis, endpoints)."""
+    meshes = scene_meshes(scene)
+    ntri = sum(len(m.faces) for _, _, m in meshes)
+    b = scene.bounds()
+    lines = [
+        f"scene: {scene.source}",
+        f"sha256: {scene.sha256}",
+        f"units: {scene.units}",
+        f"objects: {len(scene.objects)}",
+        f"bounds_m: min {_v(b[0])} max {_v(b[1])} extent {_v(b[1] - b[0])}",
+        f"triangles: {ntri}",
+        f"base_pose: position_m {_v(scene.base_pose.position_m)}"
+        f" quaternion_xyzw {_v(scene.base_pose.quaternion_xyzw)}" + ("" if scene.base_pose_given else " (default)"),
+        f"entry_direction: {_v(scene.entry_direction)}",
+        "",
+        f"{'id':<32} {'kind':<10} {'shape':<9}",
+    ]
+    for o in scene.objects:
+        lines.append(f"{o.id:<32} {o.kind:<10} {o.shape:<9}")
+    feats = scene.attachable_features()
+    lines += ["", f"attachable features: {len(feats)}"]
+    for f in feats:
+        lines.append(f"  {f.id}: diameter {f.diameter_m * 1000:.1f} mm axis {_v(f.axis)} p0 {_v(f.p0)} p1 {_v(f.p1)}")
+    return "\n".join(lines)

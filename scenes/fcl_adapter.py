@@ -1,0 +1,183 @@
+"""python-fcl adapter: every measured python-fcl 0.7 quirk (docs/design collision.md §2) is
+corrected here by a named function, so tests can show the raw bug and the fix side by side.
+
+Frames: world, metres.  Sign convention of the wrapper: d signed (negative = penetrating),
+normal from obstacle to robot, unit.
+"""
+
+from __future__ import annotations
+
+import fcl
+import numpy as np
+import trimesh
+
+from .geometry import rotation_between
+
+_REQ = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+def mesh_to_convex(m: trimesh.Trimesh) -> fcl.Convex:
+    """fcl.Convex of a convex mesh (world-frame vertices)."""
+    fs = np.concatenate((np.full((len(m.faces), 1), 3, dtype=np.int64), np.asarray(m.faces, dtype=np.int64)), axis=1)
+    return fcl.Convex(np.asarray(m.vertices, dtype=float), len(fs), fs.ravel())
+
+
+def mesh_to_bvh(m: trimesh.Trimesh) -> fcl.BVHModel:
+    """fcl.BVHModel (a triangle *surface*) of a mesh."""
+    bvh = fcl.BVHModel()
+    bvh.beginModel(len(m.vertices), len(m.faces))
+    bvh.addSubModel(np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64))
+    bvh.endModel()
+    return bvh
+
+
+def robot_object(p0: np.ndarray, p1: np.ndarray, r: float) -> tuple[fcl.CollisionObject, bool]:
+    """fcl object for a robot capsule p0 -> p1 (world); a degenerate capsule becomes a sphere.
+    Returns (object, is_sphere)."""
+    v = p1 - p0
+    L = float(np.linalg.norm(v))
+    c = 0.5 * (p0 + p1)
+    if L < 1e-9:
+        return fcl.CollisionObject(fcl.Sphere(float(r)), fcl.Transform(np.eye(3), c)), True
+    R = rotation_between(_Z, v / L)
+    return fcl.CollisionObject(fcl.Capsule(float(r), L), fcl.Transform(R, c)), False
+
+
+def raw_distance(o_robot: fcl.CollisionObject, o_obj: fcl.CollisionObject) -> tuple[float, np.ndarray, np.ndarray]:
+    """Raw fcl.distance(robot, obstacle) with nearest points exactly as python-fcl returns them."""
+    res = fcl.DistanceResult()
+    d = fcl.distance(o_robot, o_obj, _REQ, res)
+    return float(d), np.array(res.nearest_points[0], float), np.array(res.nearest_points[1], float)
+
+
+def _dist_to_segment(x: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> float:
+    v = p1 - p0
+    t = np.clip(float((x - p0) @ v) / max(float(v @ v), 1e-300), 0.0, 1.0)
+    return float(np.linalg.norm(x - (p0 + t * v)))
+
+
+def fix_sphere_local_witness(p: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
+    """Workaround (collision.md §2): against a BVH, python-fcl returns the sphere's nearest
+    point in the sphere's LOCAL frame.  If ``p`` is not on the world sphere but ``p + center``
+    is, return ``p + center``."""
+    if abs(np.linalg.norm(p - center) - radius) > 1e-6 and abs(np.linalg.norm(p) - radius) <= 1e-6:
+        return p + center
+    return p
+
+
+def fix_witness_order(
+    pa: np.ndarray, pb: np.ndarray, p0: np.ndarray, p1: np.ndarray, r: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Workaround (collision.md §2): with a BVH, nearest_points come back as [mesh point, shape
+    point] whatever the argument order.  Return (robot point, obstacle point), choosing the
+    assignment whose robot point lies on the robot capsule surface (|dist to axis| = r)."""
+    ea = abs(_dist_to_segment(pa, p0, p1) - r)
+    eb = abs(_dist_to_segment(pb, p0, p1) - r)
+    return (pb, pa) if eb < ea else (pa, pb)
+
+
+def is_bogus_mesh_penetration(d: float, w_r: np.ndarray, w_s: np.ndarray) -> bool:
+    """Workaround detector (collision.md §2): against a BVH with signed distance on, python-fcl
+    reports penetration as exactly -1.0 (or ~0 with uninitialised witnesses, or a positive value
+    for a capsule entirely inside).  A separated result is trusted only if it is positive and
+    consistent with its witnesses."""
+    if not np.isfinite(d) or d <= 0.0 or d == -1.0:
+        return True
+    return abs(float(np.linalg.norm(w_r - w_s)) - d) > 1e-6 + 1e-3 * d
+
+
+def sanitize(
+    d: float,
+    n: np.ndarray,
+    w_s: np.ndarray,
+    axis_pt: np.ndarray,
+    r: float,
+    fallback: np.ndarray | None = None,
+) -> tuple[float, np.ndarray, bool]:
+    """Sanitiser (collision.md §3).  A non-finite d, or d < -r, is a deep collision (flagged;
+    d clamped to -r if non-finite).  A non-finite or zero normal falls back to the direction
+    from the obstacle witness to the robot axis point, then to ``fallback`` (else +z)."""
+    deep = (not np.isfinite(d)) or d < -r
+    if not np.isfinite(d):
+        d = -r
+    nn = float(np.linalg.norm(n)) if np.all(np.isfinite(n)) else 0.0
+    if nn < 1e-12:
+        v = axis_pt - w_s
+        nv = float(np.linalg.norm(v)) if np.all(np.isfinite(v)) else 0.0
+        if nv > 1e-12:
+            n = v / nv
+        else:
+            n = fallback if fallback is not None else _Z.copy()
+    else:
+        n = n / nn
+    return float(d), n, deep
+
+
+def capsule_vs_fcl(
+    p0: np.ndarray,
+    p1: np.ndarray,
+    r: float,
+    obj: fcl.CollisionObject,
+    surface: bool,
+    convex_vertices: np.ndarray | None = None,
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance of a robot capsule against an fcl obstacle (fcl.Convex, fcl.Cone or a
+    surface BVH), with all workarounds applied.  Returns (d, w_robot, w_scene, n).
+
+    * Convex/primitive: fcl's GJK/EPA result; a separated distance is replaced by the safe
+      lower bound along the witness direction n (separating-plane gap, exact given the hull
+      vertices), which removes GJK's over-estimate.
+    * Surface BVH: witnesses are re-ordered (:func:`fix_witness_order`), a sphere witness is
+      brought to the world frame (:func:`fix_sphere_local_witness`); a bogus penetration
+      (:func:`is_bogus_mesh_penetration`) is recomputed from the capsule *axis* (a thin
+      capsule), d = d_axis - r, which is exact while the axis stays outside the surface; if the
+      axis touches the surface, d = -r (deep, flagged by the sanitiser).
+    """
+    o_r, is_sphere = robot_object(p0, p1, r)
+    d, pa, pb = raw_distance(o_r, obj)
+    if is_sphere:
+        c = 0.5 * (p0 + p1)
+        pa, pb = fix_sphere_local_witness(pa, c, r), fix_sphere_local_witness(pb, c, r)
+    w_r, w_s = fix_witness_order(pa, pb, p0, p1, r)
+    if surface and is_bogus_mesh_penetration(d, w_r, w_s):
+        thin = 1e-6
+        o_a, is_sph = robot_object(p0, p1, thin)
+        da, qa, qb = raw_distance(o_a, obj)
+        if is_sph:
+            c = 0.5 * (p0 + p1)
+            qa, qb = fix_sphere_local_witness(qa, c, thin), fix_sphere_local_witness(qb, c, thin)
+        q_r, q_s = fix_witness_order(qa, qb, p0, p1, thin)
+        if not is_bogus_mesh_penetration(da, q_r, q_s):
+            dax = da + thin
+            v = q_r - q_s
+            n = v / max(float(np.linalg.norm(v)), 1e-300)
+            axis_pt = q_s + dax * n
+            return dax - r, axis_pt - r * n, q_s, n
+        return -r, w_r, w_s, np.full(3, np.nan)
+    v = w_r - w_s
+    nv = float(np.linalg.norm(v))
+    if d > 0 and nv > 1e-12:
+        n = v / nv
+        if convex_vertices is not None:
+            # safe lower bound: gap between supporting planes along n
+            seg_min = min(float(p0 @ n), float(p1 @ n))
+            d_lb = seg_min - float(np.max(convex_vertices @ n)) - r
+            if d_lb < d:
+                d = max(d_lb, d - 1e-3)
+                axis_pt = (
+                    (p0 if float(p0 @ n) <= float(p1 @ n) else p1) if abs(float((p1 - p0) @ n)) > 1e-12 else w_r + r * n
+                )
+                w_r = w_s + d * n
+                del axis_pt
+        return d, w_r, w_s, n
+    if d <= 0 and convex_vertices is not None and r > 1e-6:
+        # shallow penetration: re-query the capsule axis (thin capsule); while the axis is
+        # outside, d = d_axis - r is exact and gets the same safe lower-bound treatment.
+        da, wa, wsa, na = capsule_vs_fcl(p0, p1, 1e-9, obj, False, convex_vertices)
+        if da > 0 and np.all(np.isfinite(na)):
+            return da + 1e-9 - r, wsa + (da + 1e-9 - r) * na, wsa, na
+    if d <= 0 and nv > 1e-12:
+        # fcl (EPA) penetration: w_r - w_s points from robot to obstacle
+        return d, w_r, w_s, -v / nv
+    return d, w_r, w_s, np.full(3, np.nan)
