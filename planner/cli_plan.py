@@ -129,11 +129,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if res is None:
         return EXIT_REJECTED
     write_plan_folder(res, out, c_header=args.c_header, report=not args.no_report)
-    summary(res, out)
+    summary(res, out, report=not args.no_report)
     return EXIT_OK if res.ok else EXIT_REJECTED
 
 
-def summary(res, out: Path) -> None:
+def summary(res, out: Path, report: bool = True) -> None:
     m = res.metrics
     stream = sys.stdout if res.ok else sys.stderr
     stream.write(f"{res.request.method} {res.request.task}: {res.status}"
@@ -141,8 +141,9 @@ def summary(res, out: Path) -> None:
     stream.write(f"  knots {len(res.t)}, duration {res.t[-1]:.1f} s, "
                  f"min clearance {m['min_clearance_m'] * 1e3:.1f} mm, "
                  f"tip path {m['tip_path_length_m']:.3f} m, attached {m['attached']}\n")
-    written = "plan.json, report.html, plots" + (", schedule.csv/json" if res.ok else " (no schedule: not safe)")
-    stream.write(f"  wrote {out}/ ({written}); report: {out / 'report.html'}\n")
+    written = "plan.json" + (", report.html, plots" if report else "")
+    written += ", schedule.csv/json" if res.ok else " (no schedule: the plan is not safe)"
+    stream.write(f"  wrote {out}/ ({written})" + (f"; report: {out / 'report.html'}" if report else "") + "\n")
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

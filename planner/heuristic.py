@@ -103,13 +103,14 @@ def extensible_staircase(model: TendrilModel, opt: HeuristicOptions) -> np.ndarr
 def nonextensible_literal(model: TendrilModel, opt: HeuristicOptions) -> np.ndarray:
     """Literal variant: pull a, pull b, release a, pull c, release b, ... (delta each).
 
-    The bend alternates between delta/R and 2 delta/R. Pulls are relative to a preload
-    that takes an extensible section off its compression stop.
+    The bend alternates between delta/R and 2 delta/R at constant section length (the free
+    tendons pay out what the pulled ones take in). Pulls are relative to a preload that
+    takes an extensible section off its compression stop.
     """
     orders = _validate(model, opt)
     base = _preload_row(model, opt, orders)
     rows = [base.copy()]
-    state = {name: [] for name in orders}  # currently pulled motors per section
+    state: dict[str, list[int]] = {name: [] for name in orders}  # currently pulled motors per section
     for k in range(3 * opt.cycles):
         for sub in ("pull", "release"):
             row = base.copy()
@@ -119,8 +120,14 @@ def nonextensible_literal(model: TendrilModel, opt: HeuristicOptions) -> np.ndar
                     pulled.append(order[k % 3])
                 elif len(pulled) > 1:
                     pulled.pop(0)
+                # A pulled tendon shortens by delta; the free ones pay out so that the
+                # section keeps its length (mean change zero): one pulled gives
+                # (-d, +d/2, +d/2), a bend of d/R; two pulled give (-d, -d, +2d), 2d/R.
+                free = [m for m in order if m not in pulled]
                 for m in pulled:
                     row[m] -= opt.step_mm
+                for m in free:
+                    row[m] += opt.step_mm * len(pulled) / len(free)
             if k == 0 and sub == "release":
                 continue  # nothing to release after the very first pull
             rows.append(row)

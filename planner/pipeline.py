@@ -22,7 +22,6 @@ from planner.evaluation import (
     clearance,
     max_point_motion,
     prickle_capsules,
-    refine_times,
     within_limits,
 )
 from planner.heuristic import SECTION_INDEX, HeuristicOptions, heuristic_rows
@@ -146,26 +145,40 @@ def reach_depth(ctx: Context, feature) -> float | None:
     return float(depth[ok].min()) if ok.any() else None
 
 
-def _fine_lengths(t: np.ndarray, L: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
-    tf = refine_times(t, factor)
-    Lf = np.column_stack([np.interp(tf, t, L[:, i]) for i in range(L.shape[1])])
-    return tf, Lf
+MAX_FINE_CONFIGURATIONS = 200_000
+
+
+class Unverifiable(RuntimeError):
+    """The motion between rows is too large to check densely (more than the cap)."""
+
+
+def _fine_times(t: np.ndarray, motion: np.ndarray, r_min: float, factor: int) -> np.ndarray:
+    """Subdivide each interval ``factor`` times, and more where the robot moves more than
+    ``r_min`` per check (each interval by its own motion)."""
+    per = np.maximum(factor, np.ceil(motion / r_min).astype(int) * factor)
+    if per.sum() > MAX_FINE_CONFIGURATIONS:
+        raise Unverifiable(f"the motion between rows needs {int(per.sum())} checked configurations "
+                           f"(cap {MAX_FINE_CONFIGURATIONS})")
+    parts = [t[i] + (t[i + 1] - t[i]) * np.arange(n) / n for i, n in enumerate(per)]
+    return np.append(np.concatenate(parts), t[-1]) if parts else t.copy()
 
 
 def fine_check(ctx: Context, t: np.ndarray, lengths: np.ndarray, allowed: AllowedContacts,
                factor: int = FINE_FACTOR) -> tuple[np.ndarray, np.ndarray, Clearance]:
     """Clearance at ``factor`` x the plan's resolution, motors interpolated linearly between
-    knots as the hardware does, refined further until no backbone point moves more than the
-    smallest capsule radius between checks. Returns (t_fine, Q_fine, clearance)."""
+    knots as the hardware does; an interval where a backbone point moves more than the
+    smallest capsule radius between checks is subdivided further, on its own. Returns
+    (t_fine, Q_fine, clearance). Raises Unverifiable above MAX_FINE_CONFIGURATIONS."""
     r_min = min(s.outer_radius_m for s in ctx.model.robot.sections)
-    tf, Lf = _fine_lengths(t, lengths, factor)
-    for _ in range(6):
-        Qf = ctx.model.evaluate_fast(ctx.model.q_from_lengths, Lf)[0]
-        motion = max_point_motion(ctx.rw, Qf) if len(Qf) > 1 else np.zeros(0)
-        if not len(motion) or motion.max() <= r_min:
-            break
-        extra = int(np.ceil(motion.max() / r_min))
-        tf, Lf = _fine_lengths(tf, Lf, min(extra, 8))
+    if len(t) > 1:
+        Q = ctx.model.evaluate_fast(ctx.model.q_from_lengths, lengths)[0]
+        # bound the motion of a sub-interval by the knot-to-knot motion (near-linear map)
+        motion = max_point_motion(ctx.rw, Q)
+        tf = _fine_times(t, motion, r_min, factor)
+    else:
+        tf = t.copy()
+    Lf = np.column_stack([np.interp(tf, t, lengths[:, i]) for i in range(lengths.shape[1])])
+    Qf = ctx.model.evaluate_fast(ctx.model.q_from_lengths, Lf)[0]
     fine_allowed = AllowedContacts(allowed.pairs, int(np.searchsorted(tf, t[allowed.start]))
                                    if allowed.pairs else 0)
     return tf, Qf, clearance(ctx.rw, ctx.world, Qf, fine_allowed)
@@ -249,7 +262,11 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
     lim = within_limits(ctx.model, Q)
     if lim:
         problems.append("limit: " + lim[0])
-    tf, _Qf, fine = fine_check(ctx, t, lengths, allowed)
+    try:
+        tf, _Qf, fine = fine_check(ctx, t, lengths, allowed)
+    except Unverifiable as exc:
+        tf, fine = t, clear
+        problems.append(f"unverifiable: {exc}")
     extra["fine_check"] = {"knots": int(len(tf)), "min_clearance_m": float(fine.distance.min())}
     if fine.distance.min() <= 0.0:
         k = fine.worst()

@@ -66,6 +66,31 @@ def plan_json(res: PlanResult) -> dict:
     }
 
 
+def _finite(x):
+    """JSON has no inf/nan: non-finite numbers become null."""
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
+
+
+def plan_bytes(plan: dict) -> bytes:
+    """plan.json as written: indented JSON, non-finite numbers as null."""
+    return (json.dumps(_finite(plan), indent=1, allow_nan=False) + "\n").encode()
+
+
+def plan_identity(plan: dict) -> bytes:
+    """The bytes that schedule.json's ``plan_sha256`` hashes: plan.json with the one
+    non-reproducible value, ``metrics.solve_time_s``, set to null, so that the same
+    inputs give byte-identical schedule files."""
+    same = dict(plan)
+    same["metrics"] = {**plan["metrics"], "solve_time_s": None}
+    return plan_bytes(same)
+
+
 def _check_out_dir(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise PlanInputError(f"--out {out}: expected a folder, found a file")
@@ -75,27 +100,32 @@ def _check_out_dir(out: Path) -> None:
         if entries and ("plan.json" not in entries or entries - ours):
             raise PlanInputError(f"--out {out}: folder exists and is not a plan folder; expected a new or empty "
                                  "folder (nothing was changed)")
+    # the nearest existing ancestor must be a writable folder; nothing is created here
     parent = out.parent if str(out.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PlanInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-    if not os.access(parent, os.W_OK):
-        raise PlanInputError(f"--out {out}: folder {parent} is not writable")
+    anc = parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise PlanInputError(f"--out {out}: {anc} is not a folder")
+    if not os.access(anc, os.W_OK):
+        raise PlanInputError(f"--out {out}: folder {anc} is not writable")
 
 
 def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, report: bool = True) -> Path:
     """Write the plan folder atomically; returns the folder path."""
     out = Path(out)
     _check_out_dir(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PlanInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
         plan = plan_json(res)
-        plan_bytes = (json.dumps(plan, indent=1, allow_nan=False) + "\n").encode()
-        (tmp / "plan.json").write_bytes(plan_bytes)
+        (tmp / "plan.json").write_bytes(plan_bytes(plan))
         if res.ok and res.schedule is not None:
             (tmp / "schedule.csv").write_text(csv_text(res.schedule))
-            (tmp / "schedule.json").write_text(schedule_json_text(metadata(res.request.robot, plan_bytes)))
+            (tmp / "schedule.json").write_text(schedule_json_text(metadata(res.request.robot, plan_identity(plan))))
             if c_header:
                 (tmp / "schedule.h").write_text(c_header_text(res.schedule, res.request.robot))
         if report:

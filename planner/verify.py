@@ -48,7 +48,7 @@ def _load_json(path: Path) -> dict:
 
 def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, factor: int = 4) -> Verdict:
     """Check a plan folder; returns a Verdict (bad input raises PlanInputError/SceneInputError)."""
-    from planner.pipeline import Context, PlanRequest, fine_check
+    from planner.pipeline import Context, PlanRequest, Unverifiable, fine_check
     from scenes.loaders import load_scene
 
     folder = Path(folder)
@@ -70,7 +70,9 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
         problems.append(f"schedule.json format {meta.get('format')!r}, expected {SCHEDULE_FORMAT!r}")
     if meta.get("robot_sha256") != robot.sha256():
         problems.append("schedule.json robot_sha256 does not match plan.json's robot")
-    if meta.get("plan_sha256") != hashlib.sha256(plan_path.read_bytes()).hexdigest():
+    from planner.plan_folder import plan_identity
+
+    if meta.get("plan_sha256") != hashlib.sha256(plan_identity(plan)).hexdigest():
         problems.append("schedule.json plan_sha256 does not match plan.json")
     if list(meta.get("counts_per_mm", [])) != list(robot.motors.counts_per_mm):
         problems.append("schedule.json counts_per_mm differ from the robot description")
@@ -96,7 +98,14 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
     allowed = AllowedContacts([(int(c), str(o)) for c, o in ac.get("pairs", [])], int(ac.get("start_knot", 0)))
     if allowed.pairs and not 0 <= allowed.start < len(sched.t_s):
         raise PlanInputError(f"{plan_path}: allowed_contacts.start_knot: expected a knot index below {len(sched.t_s)}")
-    tf, _Qf, clear = fine_check(ctx, sched.t_s, lengths, allowed, factor=factor)
+    if problems and any("rate limit" in p for p in problems):
+        # a schedule that breaks the rate limit is already rejected; checking its jumps
+        # densely could need millions of configurations
+        return Verdict(False, problems, {"rows": len(sched.t_s)})
+    try:
+        tf, _Qf, clear = fine_check(ctx, sched.t_s, lengths, allowed, factor=factor)
+    except Unverifiable as exc:
+        return Verdict(False, [*problems, f"unverifiable: {exc}"], {"rows": len(sched.t_s)})
     dmin = float(clear.distance.min())
     if dmin <= 0.0:
         k = clear.worst()

@@ -1,0 +1,306 @@
+"""The optimal-control problem, built once as a parametric CasADi NLP (ocp.md sections 1-4).
+
+Knots k = 0..N with a fixed step dt. State x_k = q_k (9: per section s, b_x, b_y; SI);
+control u_k = the nine tendon path strain rates (1/s), piecewise constant. Dynamics are
+the exact discrete map of tendril_model (``TendrilModel.step``: L' = L exp(u dt),
+q' = M^-1 L'), imposed as multiple-shooting gaps. Everything that changes between
+solves (initial state, reference, collision slots, penalty, trust region centre and
+size) is a parameter or a bound: the NLP is never rebuilt.
+
+Robot-frame quantities only: the caller transforms contact normals and witness points
+from the world into the robot base frame before filling the slots.
+
+Collision slots: M per knot, each bound to one moving section (``slot_sections``) and
+holding the linearised signed distance
+``n . (p(q_k, sigma, section) - w) >= rhs - t`` with t >= 0 penalised (L1, weight mu),
+and a hinge-squared clearance reward on the same linearised margin up to ``rhs + buffer``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from planner.ocp_params import OptimalOptions
+from tendril_model import TendrilModel
+
+SLOT_WIDTH = 8  # n (3), w (3), rhs, sigma
+# Scale of each q component for the shape cost and the trust region: 50 mm, 0.5 rad.
+Q_SCALE = np.tile([0.05, 0.5, 0.5], 3)
+SLACK_SCALE_M = 1.0  # mu multiplies metres of violation, as in TrajOpt
+
+
+@dataclass
+class Layout:
+    """Offsets of the decision-vector blocks [X (9, N+1), U (9, N), S (M, N+1)]."""
+
+    N: int
+    M: int
+
+    @property
+    def nx(self) -> int:
+        return 9 * (self.N + 1)
+
+    @property
+    def nu(self) -> int:
+        return 9 * self.N
+
+    @property
+    def ns(self) -> int:
+        return self.M * (self.N + 1)
+
+    @property
+    def n(self) -> int:
+        return self.nx + self.nu + self.ns
+
+    def split(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        z = np.asarray(z).ravel()
+        X = z[:self.nx].reshape(self.N + 1, 9).T
+        U = z[self.nx:self.nx + self.nu].reshape(self.N, 9).T
+        o = self.nx + self.nu
+        S = z[o:o + self.ns].reshape(self.N + 1, self.M).T
+        return X, U, S
+
+    def join(self, X: np.ndarray, U: np.ndarray, S: np.ndarray) -> np.ndarray:
+        return np.concatenate([X.T.ravel(), U.T.ravel(), S.T.ravel()])
+
+
+@dataclass
+class Parameters:
+    """Numeric values of every NLP parameter (robot frame, SI)."""
+
+    q0: np.ndarray            # (9,)
+    ref: np.ndarray           # (3, N+1) tip reference
+    ref_weight: np.ndarray    # (N+1,)
+    qref: np.ndarray          # (9, N+1) shape reference
+    slots: np.ndarray         # (SLOT_WIDTH, M (N+1))
+    mu: float
+    hook_select: np.ndarray   # (H,)
+    target: np.ndarray        # (3,)
+    target_tol: float
+    terminal_active: float
+
+    def vector(self) -> np.ndarray:
+        return np.concatenate([self.q0, self.ref.T.ravel(), self.ref_weight, self.qref.T.ravel(),
+                               self.slots.T.ravel(), [self.mu], self.hook_select, self.target,
+                               [self.target_tol, self.terminal_active]])
+
+
+class OCProblem:
+    """The NLP, its solvers (a cold IPOPT and a warm-started IPOPT), bounds and helpers."""
+
+    def __init__(self, model: TendrilModel, options: OptimalOptions, dt: float, moving: np.ndarray) -> None:
+        self.model = model
+        self.opt = options
+        self.dt = dt
+        N = options.knots - 1
+        self.moving = np.asarray(moving, bool)  # (9,) which q components may change
+        per = options.scp.contacts_per_knot
+        # each slot belongs to one section; a fixed section gets none (nothing can move it)
+        self.slot_sections = np.array([j for j in range(3) if self.moving[3 * j:3 * j + 3].any()
+                                       for _ in range(per)], dtype=int)
+        M = len(self.slot_sections)
+        self.lay = Layout(N, M)
+        self.H = len(model.prickle_names)
+        self._build()
+
+    # ---------------------------------------------------------------------------- build
+    def _build(self) -> None:
+        m, opt, w = self.model, self.opt, self.opt.weights
+        N, M, H, dt = self.lay.N, self.lay.M, self.H, self.dt
+        # Matrix decision variables with stage Functions mapped over the knots (MX graph,
+        # ocp.md section 6): building is fast and derivatives are maps of stage derivatives.
+        lay = self.lay
+        z = ca.MX.sym("z", lay.n)
+        X = ca.reshape(z[:lay.nx], 9, N + 1)
+        U = ca.reshape(z[lay.nx:lay.nx + lay.nu], 9, N)
+        o = lay.nx + lay.nu
+        S = ca.reshape(z[o:o + lay.ns], M, N + 1)
+        sizes = [("q0", 9, 1), ("ref", 3, N + 1), ("wref", 1, N + 1), ("qref", 9, N + 1),
+                 ("slots", SLOT_WIDTH, M * (N + 1)), ("mu", 1, 1), ("hook", H, 1), ("target", 3, 1),
+                 ("tol", 1, 1), ("term_active", 1, 1)]
+        pvec = ca.MX.sym("p", sum(r * c for _, r, c in sizes))
+        pieces, off = {}, 0
+        for name, r, c in sizes:
+            pieces[name] = ca.reshape(pvec[off:off + r * c], r, c)
+            off += r * c
+        p_q0, p_ref, p_wref, p_qref = pieces["q0"], pieces["ref"], pieces["wref"], pieces["qref"]
+        p_slot, p_mu, p_hook, p_target = pieces["slots"], pieces["mu"], pieces["hook"], pieces["target"]
+        p_tol, p_term = pieces["tol"], pieces["term_active"]
+
+        # Stage functions see the fixed components of q as the parameter q0, so their
+        # derivatives (and Hessian blocks) with respect to those components vanish.
+        q = ca.SX.sym("q", 9)
+        q_fix = ca.SX.sym("q_fixed", 9)
+        mov = ca.DM(self.moving.astype(float))
+        q_eff = mov * q + (1 - mov) * q_fix
+        slot = ca.SX.sym("slot", SLOT_WIDTH, M)
+        lin = []
+        for i in range(M):
+            n_i, w_i, sig = slot[0:3, i], slot[3:6, i], slot[7, i]
+            p = m.section_frame[int(self.slot_sections[i])](q_eff, sig)[0]
+            lin.append(ca.dot(n_i, p - w_i) - slot[6, i])
+        slot_fn = ca.Function("slot_margin", [q, q_fix, slot], [ca.vertcat(*lin)])
+        margins = slot_fn.map(N + 1)(X, p_q0, p_slot)  # (M, N+1): lin - rhs
+        tip_fn = ca.Function("tip_stage", [q, q_fix], [m.tip_pose(q_eff)[0]])
+        hook_fn = ca.Function("hook_stage", [q, q_fix], [m.prickles(q_eff)[0]])
+
+        tip = tip_fn.map(N + 1)(X, p_q0)                      # (3, N+1)
+        L = m.tendon_lengths.map(N)(X[:, :N])                # (9, N)
+        X_next = m.step.map(N)(X[:, :N], U, dt)
+
+        # costs (each residual / its scale, averaged over knots)
+        qs = ca.DM(Q_SCALE)
+        track = (tip - p_ref) / w.tracking_scale_m
+        shape = (X - p_qref) / ca.repmat(qs, 1, N + 1)
+        d2u = (U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]) / dt**2 / w.jerk_scale_per_s3
+        # Every cost term is a least-squares residual r_i scaled by sqrt(weight / count), so
+        # J_i = |r_i|^2 and a Gauss-Newton Hessian 2 J_r^T J_r is available (ocp.md section 3).
+        hook = hook_fn(X[:, N], p_q0) @ p_hook
+        term_err = hook - p_target
+        residuals = {
+            "tracking": np.sqrt(w.tracking / (N + 1)) * ca.vec(ca.repmat(ca.sqrt(p_wref), 3, 1) * track),
+            "shape": np.sqrt(w.shape / (N + 1)) * ca.vec(shape),
+            "jerk": np.sqrt(w.jerk / max(N - 2, 1)) * ca.vec(d2u),
+            "effort": np.sqrt(w.effort / N) * ca.vec(U / w.effort_scale_per_s),
+            "terminal": np.sqrt(w.terminal) * p_term * term_err / w.tracking_scale_m,  # p_term is 0 or 1
+        }
+        # clearance reward: a hinge on the linearised margin beyond the safety distance
+        buf = opt.scp.clearance_buffer_m
+        r_clear = np.sqrt(w.clearance / (M * (N + 1))) * ca.vec(ca.fmax(0, buf - margins) / buf)
+        J_track, J_shape, J_jerk, J_effort, J_term = (ca.sumsqr(residuals[k]) for k in
+                                                      ("tracking", "shape", "jerk", "effort", "terminal"))
+        J_clear = ca.sumsqr(r_clear)
+        J_slack = p_mu * ca.sum1(ca.sum2(S)) / SLACK_SCALE_M
+        J_cost = J_track + J_shape + J_jerk + J_effort + J_term
+
+        # constraints
+        g, lbg, ubg = [], [], []
+        gap = X[:, 1:] - X_next
+        g.append(ca.vec(gap))
+        lbg.append(np.zeros(9 * N))
+        ubg.append(np.zeros(9 * N))
+        bend_sections = [j for j in range(3) if self.moving[3 * j + 1]]
+        for j in bend_sections:
+            g.append(ca.vec(X[3 * j + 1, :] ** 2 + X[3 * j + 2, :] ** 2))
+            lbg.append(np.full(N + 1, -np.inf))
+            ubg.append(np.full(N + 1, m.robot.sections[j].bend_max_rad ** 2))
+        # motor rate: the exact length change over a step, within the schedule's limit
+        self.v_max = self._motor_speed_limit()
+        dL = L * (ca.exp(U * dt) - 1)
+        g.append(ca.vec(dL))
+        lim = np.tile(self.v_max * dt, N)
+        lbg.append(-lim)
+        ubg.append(lim)
+        g.append(p_term * ca.sumsqr(term_err) - p_tol**2)
+        lbg.append([-np.inf])
+        ubg.append([0.0])
+        n_curved = sum(int(gi.shape[0]) for gi in g)  # rows whose curvature enters the Hessian
+        g.append(ca.vec(margins + S))
+        lbg.append(np.zeros(M * (N + 1)))
+        ubg.append(np.full(M * (N + 1), np.inf))
+        self.n_gap = 9 * N
+
+        f = J_cost + J_clear + J_slack
+        nlp = {"x": z, "p": pvec, "f": f, "g": ca.vertcat(*g)}
+        self.lbg = np.concatenate([np.asarray(b, float) for b in lbg])
+        self.ubg = np.concatenate([np.asarray(b, float) for b in ubg])
+        base_opts = {"print_time": False, "ipopt.print_level": int(os.environ.get("TENDRIL_IPOPT_PRINT", "0")),
+                     "ipopt.sb": "yes",
+                     "ipopt.max_iter": self.opt.scp.ipopt_max_iter, "ipopt.tol": self.opt.scp.ipopt_tol,
+                     "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 5,
+                     "ipopt.linear_solver": "mumps", "expand": self.opt.expand}
+        if self.opt.hessian == "gauss-newton":
+            # Gauss-Newton for the costs (Jacobian products, positive semi-definite) plus the
+            # exact curvature of the cheap constraints (dynamics, bends, rates, terminal); the
+            # collision slots' curvature, the expensive part, is left out, as in TrajOpt's
+            # convexification.
+            r_all = ca.vertcat(*residuals.values(), r_clear)
+            Jr = ca.jacobian(r_all, z)
+            lam_f = ca.MX.sym("lam_f")
+            lam_g = ca.MX.sym("lam_g", nlp["g"].shape[0])
+            g_curved = ca.vertcat(*g[:-1])
+            lag_curved = ca.dot(lam_g[:n_curved], g_curved)
+            H = ca.triu(2 * lam_f * ca.mtimes(Jr.T, Jr) + ca.hessian(lag_curved, z)[0])
+            base_opts["hess_lag"] = ca.Function("nlp_hess_l", [z, pvec, lam_f, lam_g], [H],
+                                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        cold = dict(base_opts)
+        # the initial guess is consistent (dynamics exact, slacks at their violations): keep
+        # IPOPT from pushing the many slacks far into the interior
+        cold.update({"ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6, "ipopt.mu_init": 1e-3})
+        self.solver_cold = ca.nlpsol("ocp_cold", "ipopt", nlp, cold)
+        warm = dict(base_opts)
+        warm.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
+                     "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+                     "ipopt.warm_start_slack_bound_push": 1e-6})
+        self.solver_warm = ca.nlpsol("ocp_warm", "ipopt", nlp, warm)
+        self.objective = ca.Function("objective", [z, pvec], [J_cost, J_clear, J_slack])
+        self.cost_terms = ca.Function("cost_terms", [z, pvec], [J_track, J_shape, J_jerk, J_effort, J_term],
+                                      ["z", "p"], ["tracking", "shape", "jerk", "effort", "terminal"])
+        self.margins_fn = ca.Function("margins", [z, pvec], [margins])
+        self.tip_fn = ca.Function("tip", [z, pvec], [tip])
+
+    def _motor_speed_limit(self) -> np.ndarray:
+        """Per tendon (tendon order) pay-out speed limit in m/s with one count of margin per step."""
+        from tendril_model import Actuation
+
+        act = Actuation(self.model)
+        counts_per_step = np.floor(act.rate_limit * self.dt) - 1.0
+        v_motor = counts_per_step / self.dt / np.abs(act.counts_per_m)
+        return v_motor[act.motor_of_tendon]
+
+    # ---------------------------------------------------------------------------- numbers
+    def bounds(self, qbar: np.ndarray, trust: float, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """lbx, ubx: shape limits intersected with the trust box |q - qbar| <= trust * Q_SCALE."""
+        m, lay = self.model, self.lay
+        lo_q = np.tile(m.q_lower[:, None], (1, lay.N + 1))
+        hi_q = np.tile(m.q_upper[:, None], (1, lay.N + 1))
+        box = trust * Q_SCALE[:, None]
+        lo = np.maximum(lo_q, qbar - box)
+        hi = np.minimum(hi_q, qbar + box)
+        hi = np.maximum(hi, lo)
+        fixed = ~self.moving
+        lo[fixed, :] = q0[fixed, None]
+        hi[fixed, :] = q0[fixed, None]
+        lo[:, 0] = q0
+        hi[:, 0] = q0
+        u_max = self.model.robot.strain_rate_max_per_s
+        lo_u = np.full((9, lay.N), -u_max)
+        hi_u = np.full((9, lay.N), u_max)
+        # fixed sections' own tendons must not move; their strain rates are then zero only
+        # if every distal section is fixed too, so only the base (most proximal) is pinned
+        if not self.moving[0:3].any():
+            lo_u[0:3] = 0.0
+            hi_u[0:3] = 0.0
+        lbx = lay.join(lo, lo_u, np.zeros((lay.M, lay.N + 1)))
+        ubx = lay.join(hi, hi_u, np.full((lay.M, lay.N + 1), np.inf))
+        return lbx, ubx
+
+    def solve(self, z0: np.ndarray, params: Parameters, lbx: np.ndarray, ubx: np.ndarray, warm: dict | None):
+        """One NLP solve; returns (z, f, stats, multipliers)."""
+        args = {"x0": z0, "p": params.vector(), "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}
+        solver = self.solver_cold
+        if warm is not None:
+            args["lam_x0"] = warm["lam_x"]
+            args["lam_g0"] = warm["lam_g"]
+            solver = self.solver_warm
+        sol = solver(**args)
+        stats = solver.stats()
+        mult = {"lam_x": np.asarray(sol["lam_x"]).ravel(), "lam_g": np.asarray(sol["lam_g"]).ravel()}
+        return np.asarray(sol["x"]).ravel(), float(sol["f"]), stats, mult
+
+    def with_feasible_slacks(self, z: np.ndarray, params: Parameters) -> np.ndarray:
+        """z with each slack set to the violation of its linearised collision constraint."""
+        lay = self.lay
+        margins = np.asarray(self.margins_fn(z, params.vector()))
+        out = z.copy()
+        out[lay.nx + lay.nu:] = np.maximum(0.0, -margins).T.ravel()
+        return out
+
+    def controls_from_states(self, X: np.ndarray) -> np.ndarray:
+        """The exact strain rates between consecutive states: log(L_{k+1} / L_k) / dt."""
+        L = self.model.evaluate(self.model.tendon_lengths, X.T)[0]
+        return (np.diff(np.log(L), axis=0) / self.dt).T
