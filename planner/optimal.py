@@ -124,7 +124,7 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
         target, hook, _c = hook_target(ctx, feature, q_seed)
         q_end, miss = solve_ik(ctx, target, hook, q_seed, moving)
         info["attach"] = {"feature": feature.id, "target_robot_m": target.tolist(), "hook": model.prickle_names[hook],
-                          "ik_miss_m": miss}
+                          "ik_miss_m": miss, "q_goal": q_end.tolist(), "approach_time_s": T}
         if miss > tol:
             return _infeasible(ctx, req, q0, f"feature {feature.id}: the prickle cannot reach its standoff point "
                                f"(misses by {miss * 1e3:.1f} mm at full reach)", t_start, info)
