@@ -57,13 +57,13 @@ class SCPParameters:
     initial_merit_coeff: float = 10.0
     merit_coeff_increase_ratio: float = 10.0
     max_merit_coeff_increases: int = 5
-    contacts_per_knot: int = 3
+    contacts_per_knot: int = 2
     d_safe_m: float = 0.008
     d_safe_target_m: float = 0.002
     clearance_buffer_m: float = 0.01
     cnt_tolerance_m: float = 1e-4
     ipopt_max_iter: int = 150
-    ipopt_tol: float = 1e-6
+    ipopt_tol: float = 1e-5
 
 
 class SCPStatus(StrEnum):

@@ -143,12 +143,11 @@ class OCProblem:
             n_i, w_i, sig = slot[0:3, i], slot[3:6, i], slot[7, i]
             p = m.section_frame[int(self.slot_sections[i])](q_eff, sig)[0]
             lin.append(ca.dot(n_i, p - w_i) - slot[6, i])
-        slot_fn = ca.Function("slot_margin", [q, q_fix, slot], [ca.vertcat(*lin)])
-        margins = slot_fn.map(N + 1)(X, p_q0, p_slot)  # (M, N+1): lin - rhs
-        tip_fn = ca.Function("tip_stage", [q, q_fix], [m.tip_pose(q_eff)[0]])
+        # one stage function per knot, so the tip and the slot points share the chain frames
+        stage_fn = ca.Function("stage", [q, q_fix, slot], [m.tip_pose(q_eff)[0], ca.vertcat(*lin)])
+        tip, margins = stage_fn.map(N + 1)(X, p_q0, p_slot)  # (3, N+1), (M, N+1): lin - rhs
         hook_fn = ca.Function("hook_stage", [q, q_fix], [m.prickles(q_eff)[0]])
 
-        tip = tip_fn.map(N + 1)(X, p_q0)                      # (3, N+1)
         L = m.tendon_lengths.map(N)(X[:, :N])                # (9, N)
         X_next = m.step.map(N)(X[:, :N], U, dt)
 
@@ -224,9 +223,10 @@ class OCProblem:
             lam_g = ca.MX.sym("lam_g", nlp["g"].shape[0])
             g_curved = ca.vertcat(*g[:-1])
             lag_curved = ca.dot(lam_g[:n_curved], g_curved)
-            H = ca.triu(2 * lam_f * ca.mtimes(Jr.T, Jr) + ca.hessian(lag_curved, z)[0])
-            base_opts["hess_lag"] = ca.Function("nlp_hess_l", [z, pvec, lam_f, lam_g], [H],
-                                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+            H_full = 2 * lam_f * ca.mtimes(Jr.T, Jr) + ca.hessian(lag_curved, z)[0]
+            hess = ca.Function("nlp_hess_l", [z, pvec, lam_f, lam_g], [ca.triu(H_full)],
+                               ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+            base_opts["hess_lag"] = hess
         cold = dict(base_opts)
         # the initial guess is consistent (dynamics exact, slacks at their violations): keep
         # IPOPT from pushing the many slacks far into the interior
