@@ -15,7 +15,7 @@ MESH_EXTENSIONS = (".stl", ".obj", ".ply", ".glb", ".gltf")
 #: Diameter range (metres) of cylindrical components / primitives tagged attachable.  The
 #: nominal attachable bars are 8-30 mm; the upper bound is 80 mm so that the 72 mm vertical
 #: bars of MotionBenchMaker's table_bars come out as features too.
-FEATURE_DIAMETER_RANGE_M = (0.008, 0.080)
+FEATURE_DIAMETER_RANGE_M = (0.008, 0.030)
 #: Minimum length / diameter ratio for a cylinder to count as a bar.
 FEATURE_MIN_ASPECT = 5.0
 

@@ -111,10 +111,12 @@ def test_motion_bench_maker_urdf_table_bars():
     s = load_scene(str(MBM / "table_bars" / "table_bars.urdf"))
     assert len(s.objects) == len(comps)
     np.testing.assert_allclose(s.bounds(), [lo, hi], atol=1e-6)
-    feats = s.attachable_features()
-    assert len(feats) == 4
-    for f in feats:
-        assert abs(f.axis[2]) > 0.999 and 0.06 < f.diameter_m < 0.08 and f.length_m > 0.85
+    # the four bars are 72 mm thick: outside the 8-30 mm range a prickle can hook (issue 3),
+    # so none is attachable, while a thin cylinder in the same kind of file would be
+    assert s.attachable_features() == []
+    thin = trimesh.creation.cylinder(radius=0.01, height=0.6)
+    from scenes.meshes import detect_cylinder_feature
+    assert detect_cylinder_feature(thin) is not None
     # every mesh component became convex pieces for collision
     assert all(o.convex_pieces for o in s.objects)
 
@@ -128,8 +130,10 @@ def test_table_bars_documented_base_pose():
     o = s.base_pose.position_m
     w = CollisionWorld(s)
     assert w.min_distance(o[None, None], (o + 1.004 * e)[None, None], 0.008)[0] > 0.02
-    reach = [np.linalg.norm(0.5 * (f.p0 + f.p1) * [1, 1, 0] + [0, 0, o[2]] - o) for f in s.attachable_features()]
-    assert sum(1.0 <= r <= 1.33 for r in reach) >= 2
+    # the left bars' axes (x, y) = (0.017, 0.345) and (0.145, 0.43), from the STL
+    bars = [np.array([0.017, 0.345, o[2]]), np.array([0.145, 0.43, o[2]])]
+    reach = [np.linalg.norm(b - o) for b in bars]
+    assert all(1.0 <= r <= 1.33 for r in reach)
 
 
 def _toml(tmp_path, body, units='units = "m"\n'):
