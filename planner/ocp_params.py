@@ -8,6 +8,7 @@ O(1) whatever the knot count.
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import dataclass, field, fields
 from enum import StrEnum
 
@@ -123,11 +124,18 @@ class OptimalOptions:
     def from_args(cls, args: argparse.Namespace) -> OptimalOptions:
         from planner.errors import PlanInputError
 
-        if args.knots < 10:
-            raise PlanInputError(f"--knots: expected at least 10, got {args.knots}")
+        if not 10 <= args.knots <= 5000:
+            raise PlanInputError(f"--knots: expected 10 to 5000 knots, got {args.knots}")
         for name in ("period_s", "amplitude_mm", "opt_cycles"):
-            if getattr(args, name) <= 0:
-                raise PlanInputError(f"--{name.replace('_', '-')}: expected a positive number")
+            v = getattr(args, name)
+            if not (math.isfinite(v) and v > 0):
+                raise PlanInputError(f"--{name.replace('_', '-')}: expected a positive number, got {v}")
+        for name in ("growth_per_cycle_mm", "d_safe_mm"):
+            v = getattr(args, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise PlanInputError(f"--{name.replace('_', '-')}: expected a non-negative number, got {v}")
+        if args.max_scp_iterations < 1:
+            raise PlanInputError(f"--max-scp-iterations: expected at least 1, got {args.max_scp_iterations}")
         if args.opt_direction not in ("ccw", "cw"):
             raise PlanInputError(f"--opt-direction: expected ccw or cw, got {args.opt_direction!r}")
         if args.initial_guess not in ("reference", "straight", "heuristic"):

@@ -208,7 +208,7 @@ class OCProblem:
         self.lbg = np.concatenate([np.asarray(b, float) for b in lbg])
         self.ubg = np.concatenate([np.asarray(b, float) for b in ubg])
         base_opts = {"print_time": False, "ipopt.print_level": int(os.environ.get("TENDRIL_IPOPT_PRINT", "0")),
-                     "ipopt.sb": "yes",
+                     "ipopt.sb": "yes", "calc_lam_p": False,
                      "ipopt.max_iter": self.opt.scp.ipopt_max_iter, "ipopt.tol": self.opt.scp.ipopt_tol,
                      "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 5,
                      "ipopt.linear_solver": "mumps", "expand": self.opt.expand}

@@ -82,13 +82,22 @@ def plan_bytes(plan: dict) -> bytes:
     return (json.dumps(_finite(plan), indent=1, allow_nan=False) + "\n").encode()
 
 
+WALL_CLOCK_KEYS = frozenset({"solve_time_s", "time_build_s", "time_query_s", "time_solve_s"})
+
+
+def _without_wall_clock(x):
+    if isinstance(x, dict):
+        return {k: (None if k in WALL_CLOCK_KEYS else _without_wall_clock(v)) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_without_wall_clock(v) for v in x]
+    return x
+
+
 def plan_identity(plan: dict) -> bytes:
-    """The bytes that schedule.json's ``plan_sha256`` hashes: plan.json with the one
-    non-reproducible value, ``metrics.solve_time_s``, set to null, so that the same
-    inputs give byte-identical schedule files."""
-    same = dict(plan)
-    same["metrics"] = {**plan["metrics"], "solve_time_s": None}
-    return plan_bytes(same)
+    """The bytes that schedule.json's ``plan_sha256`` hashes: plan.json with its
+    non-reproducible wall-clock timings (``WALL_CLOCK_KEYS``, wherever they occur) set to
+    null, so that the same inputs give byte-identical schedule files."""
+    return plan_bytes(_without_wall_clock(plan))
 
 
 def _check_out_dir(out: Path) -> None:

@@ -79,6 +79,7 @@ class CollisionLinearizer:
             slot_start = {j: int(np.nonzero(slot_sec == j)[0][0]) for j in np.unique(slot_sec)}
             slot_count = {j: int(np.sum(slot_sec == j)) for j in slot_start}
             used: dict[tuple[int, int], int] = {}
+            picked: list[tuple[int, int, int, int]] = []  # (row, knot, slot, section)
             for row in order:
                 k = int(batch.knot[row])
                 c = int(batch.capsule[row])
@@ -89,23 +90,40 @@ class CollisionLinearizer:
                 if n_used >= slot_count[j]:
                     continue
                 used[(k, j)] = n_used + 1
-                i = slot_start[j] + n_used
-                n = batch.normal[row]
-                rc = r[k, c]
-                axis_pt = batch.witness_robot[row] + rc * n
-                a, b = A[k, c], B[k, c]
-                ab = b - a
-                tau = float(np.clip((axis_pt - a) @ ab / max(ab @ ab, 1e-300), 0.0, 1.0))
-                sigma = self.cap_f0[c] + tau * (self.cap_f1[c] - self.cap_f0[c])
-                obj = batch.object_ids[batch.object_index[row]]
-                ds = prm.d_safe_target_m if obj == self.target else prm.d_safe_m
-                col = i + M * k
-                slots[0:3, col] = Rt @ n
-                slots[3:6, col] = Rt @ (batch.witness_scene[row] - self.rw.position)
-                slots[6, col] = rc + ds
-                slots[7, col] = sigma
-                dist[i, k] = batch.distance[row]
-                dsafe[i, k] = ds
+                picked.append((int(row), k, slot_start[j] + n_used, j))
+            rows = np.array([p[0] for p in picked], dtype=int)
+            knots = np.array([p[1] for p in picked], dtype=int)
+            cols = np.array([p[2] for p in picked], dtype=int) + M * knots
+            secs = np.array([p[3] for p in picked], dtype=int)
+            caps = batch.capsule[rows]
+            n = batch.normal[rows]
+            rc = r[knots, caps]
+            axis_pt = batch.witness_robot[rows] + rc[:, None] * n
+            a, b = A[knots, caps], B[knots, caps]
+            ab = b - a
+            tau = np.clip(np.einsum("ij,ij->i", axis_pt - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300),
+                          0.0, 1.0)
+            sigma = self.cap_f0[caps] + tau * (self.cap_f1[caps] - self.cap_f0[caps])
+            obj = [batch.object_ids[i] for i in batch.object_index[rows]]
+            ds = np.array([prm.d_safe_target_m if o == self.target else prm.d_safe_m for o in obj])
+            n_r = n @ Rt.T
+            w_r = (batch.witness_scene[rows] - self.rw.position) @ Rt.T
+            # The slot measures the arc point p(q, sigma); choose its right-hand side so that
+            # at the linearisation point the slot's margin equals the true distance minus
+            # d_safe exactly (the arc point and the capsule axis differ by the chord error).
+            p_arc = np.zeros((len(rows), 3))
+            model = self.problem.model
+            for j in np.unique(secs):
+                sel = secs == j
+                p_arc[sel] = model.evaluate(model.section_frame[j], X.T[knots[sel]], sigma[sel, None])[0]
+            lin_now = np.einsum("ij,ij->i", n_r, p_arc - w_r)
+            slots[0:3, cols] = n_r.T
+            slots[3:6, cols] = w_r.T
+            slots[6, cols] = lin_now - batch.distance[rows] + ds
+            slots[7, cols] = sigma
+            slot_i = cols - M * knots
+            dist[slot_i, knots] = batch.distance[rows]
+            dsafe[slot_i, knots] = ds
         return ContactSet(dist, slots, dsafe, time.perf_counter() - t0)
 
 

@@ -1,0 +1,75 @@
+"""Bad optimal-planner options on the command line: exit 2, one line on stderr naming the
+option and what was expected, no traceback, nothing written (interfaces.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from planner.cli import main
+
+DATA = Path(__file__).resolve().parent / "data"
+SCENE = str(DATA / "optimal_open.toml")
+
+
+def _plan(out: Path, *extra: str, task: str = "circumnutate", scene: str = SCENE) -> list[str]:
+    # --knots 10 first (a later --knots wins): an option that is wrongly accepted then
+    # plans a tiny problem in seconds instead of the default 200 knots
+    return ["plan", "--method", "optimal", "--task", task, "--scene", scene, "--out", str(out), "--quiet",
+            "--no-report", "--knots", "10", *extra]
+
+
+BAD = [
+    (["--knots", "3"], ["--knots", "10"]),
+    (["--knots", "-5"], ["--knots"]),
+    (["--opt-direction", "sideways"], ["--opt-direction", "sideways"]),
+    (["--initial-guess", "magic"], ["--initial-guess", "magic"]),
+    (["--bend-sections", "base"], ["sections", "base"]),
+    (["--grow-sections", "middle,elbow"], ["sections", "elbow"]),
+    (["--period-s", "0"], ["--period-s"]),
+    (["--period-s", "-20"], ["--period-s"]),
+    (["--amplitude-mm", "-1"], ["--amplitude-mm"]),
+    (["--opt-cycles", "0"], ["--opt-cycles"]),
+    (["--knots", "many"], ["--knots"]),
+    (["--period-s", "nan"], ["--period-s"]),
+    (["--growth-per-cycle-mm", "-30"], ["--growth-per-cycle-mm"]),
+    (["--d-safe-mm", "-8"], ["--d-safe-mm"]),
+    (["--max-scp-iterations", "0"], ["--max-scp-iterations"]),
+]
+
+
+@pytest.mark.parametrize(("extra", "names"), BAD, ids=["=".join(e) for e, _ in BAD])
+def test_bad_optimal_option_exits_2_with_one_line(tmp_path, capsys, extra, names):
+    out = tmp_path / "plan"
+    code = main(_plan(out, *extra))
+    err = capsys.readouterr().err
+    assert code == 2, f"exit {code} for {extra}; stderr: {err[-800:]}"
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for n in names:
+        assert n in lines[0], f"{n!r} not in {lines[0]!r}"
+    assert not out.exists(), "a rejected run must leave no output behind"
+
+
+def test_bad_feature_id_exits_2(tmp_path, capsys):
+    out = tmp_path / "plan"
+    code = main(_plan(out, "--feature", "no_such_bar", task="attach", scene=str(DATA / "optimal_one_bar.toml")))
+    err = capsys.readouterr().err
+    assert code == 2
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "--feature" in lines[0] and "no_such_bar" in lines[0] and "bar" in lines[0]
+    assert not out.exists()
+
+
+def test_option_accepted_at_the_minimum_knot_count():
+    """--knots 10 is the documented minimum: it parses (the bound is inclusive)."""
+    from planner.cli import build_parser
+    from planner.ocp_params import OptimalOptions
+
+    args = build_parser().parse_args(_plan(Path("unused"), "--knots", "10", "--opt-direction", "cw",
+                                           "--amplitude-mm", "25", "--d-safe-mm", "6"))
+    opt = OptimalOptions.from_args(args)
+    assert opt.knots == 10 and opt.direction == "cw"
+    assert opt.amplitude_m == pytest.approx(0.025) and opt.scp.d_safe_m == pytest.approx(0.006)
