@@ -15,13 +15,15 @@ $(STAMP): $(BIN)/python pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/tendril demo --out out/demo
+	$(BIN)/tendril plan --scene builtin:iss-rack --task attach --method optimal --out out/demo
+	@echo "demo outputs: out/demo/ (open out/demo/report.html in a browser)"
 
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
+	$(BIN)/pip install --quiet -e '.[test,bench]'
 	$(BIN)/python -m bench.run_all
 
 lint: $(STAMP)
