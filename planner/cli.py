@@ -94,6 +94,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("tendril: interrupted\n")
         return 130
+    except Exception as exc:  # a bug, not bad input: say so in one line, details with --debug
+        if debug:
+            raise
+        sys.stderr.write(f"tendril: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the "
+                         "traceback)\n")
+        return EXIT_REJECTED
 
 
 if __name__ == "__main__":

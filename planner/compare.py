@@ -26,8 +26,8 @@ def compare_results(results: dict[str, PlanResult]) -> dict:
     """comparison.json content: every metric for both methods, and optimal/heuristic ratios."""
     opt, heu = results["optimal"], results["heuristic"]
     metrics = {}
-    for key in opt.metrics:
-        a, b = opt.metrics[key], heu.metrics[key]
+    for key in dict.fromkeys([*opt.metrics, *heu.metrics]):
+        a, b = opt.metrics.get(key), heu.metrics.get(key)
         metrics[key] = {"optimal": a, "heuristic": b, "ratio_optimal_over_heuristic": _ratio(a, b)}
     summary = {
         "optimal_status": opt.status,

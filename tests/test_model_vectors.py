@@ -11,14 +11,12 @@ import pytest
 
 from tendril_model import TendrilModel
 
-VECTORS = Path(__file__).resolve().parents[2] / "shared" / "vectors" / "kinematics_v1.json"
+VECTORS = Path(__file__).resolve().parent / "data" / "shared" / "vectors" / "kinematics_v1.json"
 MM = 1e-3
 
 
 @pytest.fixture(scope="module")
 def vectors() -> dict[str, Any]:
-    if not VECTORS.exists():
-        pytest.skip(f"reference vectors not found at {VECTORS}")
     return json.loads(VECTORS.read_text())
 
 

@@ -24,7 +24,7 @@ from scenes import (
 )
 from scenes.geometry import quat_to_matrix
 
-MBM = Path("/work/shared/external/motion_bench_maker")
+MBM = Path(__file__).resolve().parent / "data" / "shared" / "external" / "motion_bench_maker"
 YAMLS = sorted(glob.glob(str(MBM / "*" / "*.yaml")))
 
 
