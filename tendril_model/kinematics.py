@@ -226,6 +226,19 @@ class TendrilModel:
             self.section_rates_first_order.append(ca.Function(
                 f"section_rates_first_order_{j}", [eps3], [ca.DM(F) @ eps3], ["eps_local"], ["rates"]))
 
+        # Display conversions, per section: (s, b) <-> (s, kappa, phi). phi is undefined at
+        # b = 0 (reported as 0 there); kappa >= 0 in 1/m.
+        q3 = ca.SX.sym("q_section", 3)
+        skp = ca.SX.sym("s_kappa_phi", 3)
+        bend = ca.sqrt(q3[1] ** 2 + q3[2] ** 2)
+        self.to_kappa_phi = ca.Function("to_kappa_phi", [q3], [ca.vertcat(q3[0], bend / q3[0],
+                                                                           ca.atan2(q3[2], q3[1]))],
+                                        ["q_section"], ["s_kappa_phi"])
+        gamma = skp[1] * skp[0]
+        self.from_kappa_phi = ca.Function("from_kappa_phi", [skp], [ca.vertcat(skp[0], gamma * ca.cos(skp[2]),
+                                                                             gamma * ca.sin(skp[2]))],
+                                          ["s_kappa_phi"], ["q_section"])
+
         # Section-local strain Jacobian (one section's own tendons inside it), for analysis.
         self.section_strain_jacobian = []
         for j in range(N_SECTIONS):

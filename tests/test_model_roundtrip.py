@@ -89,3 +89,23 @@ def test_extension_gain_scales_extension_from_zero_length(model: TendrilModel, m
     z = m.q_reference()
     np.testing.assert_allclose(np.asarray(m.tendon_lengths(z)).ravel(),
                                np.asarray(model.tendon_lengths(z)).ravel(), rtol=1e-15)
+
+
+def test_kappa_phi_display_conversions(model) -> None:
+    """(s, b) <-> (s, kappa, phi): kappa = |b|/s, centre of curvature along phi (model.md 2)."""
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        s = rng.uniform(0.1, 0.5)
+        kappa = rng.uniform(1e-3, 5.0)
+        phi = rng.uniform(-np.pi, np.pi)
+        q3 = np.array([s, kappa * s * np.cos(phi), kappa * s * np.sin(phi)])
+        out = np.asarray(model.to_kappa_phi(q3)).ravel()
+        np.testing.assert_allclose(out, [s, kappa, phi], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(model.from_kappa_phi(out)).ravel(), q3, rtol=1e-12, atol=1e-15)
+    # the tendon at theta = phi is the shortest (model.md section 2)
+    q = model.q_reference().copy()
+    q[6:9] = np.asarray(model.from_kappa_phi([0.15, 4.0, model.robot.sections[2].tendon_angles_rad[1]])).ravel()
+    L = model.evaluate(model.tendon_lengths, q)[0][0]
+    assert np.argmin(L[6:9]) == 1
+    # straight: kappa 0, phi reported as 0
+    np.testing.assert_allclose(np.asarray(model.to_kappa_phi([0.2, 0.0, 0.0])).ravel(), [0.2, 0.0, 0.0])
