@@ -225,8 +225,16 @@ def initial_guess(ctx: Context, req: PlanRequest, opt: OptimalOptions, Qref: np.
         tr = replay_rows(ctx.act, rows, req.dt)
         Lh = ctx.act.lengths_from_payout(tr.payout_m)
         Qh = model.evaluate(model.q_from_lengths, Lh)[0]
-        tt = np.linspace(0, tr.t[-1], len(t))
+        # the heuristic in its own time (its motors already respect the rate limits),
+        # holding its last pose if the plan is longer
+        tt = np.minimum(t, tr.t[-1])
         X = np.column_stack([np.interp(tt, tr.t, Qh[:, i]) for i in range(9)])
+        if req.task == "attach":
+            # hand over to the reference so the seed ends at the attach configuration
+            from planner.references import smoothstep
+
+            w = smoothstep(t / t[-1])[:, None]
+            X = (1 - w) * X + w * Qref
     X = np.clip(X, model.q_lower, model.q_upper)
     for j in range(3):
         bend = np.hypot(X[:, 3 * j + 1], X[:, 3 * j + 2])
