@@ -158,8 +158,9 @@ def nonextensible_clean(model: TendrilModel, opt: HeuristicOptions) -> np.ndarra
             sense = np.sign(np.sin(th[i1] - th[i0])) or 1.0
             phi = th[i0] + sense * np.deg2rad(60.0) * (k - 1) / opt.clean_substeps
             gamma = opt.step_mm / R_mm
-            for i, m in enumerate(sec.motors):
-                row[m] += -R_mm * gamma * np.cos(th[i] - phi)
+            # the section's own tendon changes for a pure bend, through the model's l = A q
+            dl_m = model.section_A[j] @ np.array([0.0, gamma * np.cos(phi), gamma * np.sin(phi)])
+            row[list(sec.motors)] += dl_m * 1e3
         rows.append(row)
     return np.array(rows)
 

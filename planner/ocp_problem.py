@@ -245,12 +245,11 @@ class OCProblem:
 
     def _motor_speed_limit(self) -> np.ndarray:
         """Per tendon (tendon order) pay-out speed limit in m/s with one count of margin per step."""
+        from planner.replay import replay_speed_m_per_s
         from tendril_model import Actuation
 
         act = Actuation(self.model)
-        counts_per_step = np.floor(act.rate_limit * self.dt) - 1.0
-        v_motor = counts_per_step / self.dt / np.abs(act.counts_per_m)
-        return v_motor[act.motor_of_tendon]
+        return replay_speed_m_per_s(act, self.dt)[act.motor_of_tendon]
 
     # ---------------------------------------------------------------------------- numbers
     def bounds(self, qbar: np.ndarray, trust: float, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

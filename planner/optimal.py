@@ -12,13 +12,13 @@ import time
 import casadi as ca
 import numpy as np
 
-from planner.contacts import detect_contacts, first_contact, point_segment_closest
+from planner.contacts import detect_contacts, first_contact, hook_feature_distances, point_segment_closest
 from planner.evaluation import AllowedContacts, prickle_capsules
 from planner.heuristic import SECTION_INDEX
 from planner.ocp_params import OptimalOptions, SCPStatus
 from planner.ocp_problem import OCProblem, Parameters
 from planner.pipeline import Context, PlanRequest, PlanResult, choose_feature, finish, reach_depth
-from planner.references import circumnutation_q
+from planner.references import circumnutation_q, growth_split
 from planner.scp import CollisionLinearizer, solve_scp
 
 
@@ -51,16 +51,39 @@ def hook_target(ctx: Context, feature, q_guess: np.ndarray) -> tuple[np.ndarray,
     out = np.array([c[0], c[1], 0.0])
     out = out / np.linalg.norm(out) if np.linalg.norm(out) > 1e-9 else np.array([1.0, 0.0, 0.0])
     r_bar = 0.5 * feature.diameter_m
-    pk = model.robot.prickles
     tip_r = model.robot.sections[2].outer_radius_m
-    backbone_off = r_bar + tip_r + ctx_target_dsafe(ctx) + 0.002
-    hook_reach = pk.collar_radius_m + pk.hook_length_m * np.cos(pk.hook_bend_rad)
-    target = c - out * max(backbone_off - hook_reach, 0.0) + np.array([0.0, 0.0, r_bar + 0.002])
+    # backbone clear of the bar by the target safety distance plus 4 mm for the bend of the
+    # tip near its end
+    backbone_off = r_bar + tip_r + ctx_target_dsafe(ctx) + 0.004
     P, _ = model.evaluate(model.prickles, q_guess)
     radial = P[0] - model.evaluate(model.tip_pose, q_guess)[0][0][:, None]
     radial[2] = 0.0
     hook = int(np.argmax(out @ radial))
+    hook_reach = float(np.linalg.norm(radial[:, hook]))  # how far the hook tip stands off the backbone
+    lateral = max(backbone_off - hook_reach, 0.0)
+    # distal of the bar axis by enough to face it within FACING_TARGET_DEG (hooks face -z),
+    # and no closer than a millimetre outside its surface
+    axial = max(lateral / np.tan(np.deg2rad(FACING_TARGET_DEG)), 0.001 + r_bar - lateral if lateral < r_bar else 0.001)
+    target = c - out * lateral + np.array([0.0, 0.0, axial])
     return target, hook, c
+
+
+def standoff_problem(ctx: Context, feature, target: np.ndarray, c_axis: np.ndarray) -> str | None:
+    """Why a hook at the standoff point could not engage the bar (None when it can): its tip
+    must lie within the capture distance of the bar surface and face it (within 60 deg),
+    given that the backbone must stay clear of the bar."""
+    pk = ctx.model.robot.prickles
+    v = c_axis - target
+    dist = float(np.linalg.norm(v)) - 0.5 * feature.diameter_m
+    facing = np.degrees(np.arctan2(np.linalg.norm(v[:2]), -v[2]))  # hooks face proximally (-z)
+    if dist > pk.capture_distance_m or facing > 60.0:
+        return (f"a {feature.diameter_m * 1e3:.0f} mm bar is too thick for the prickles: with the backbone clear "
+                f"of it, the hook tip stays {dist * 1e3:.1f} mm from its surface at {facing:.0f} deg "
+                f"(capture {pk.capture_distance_m * 1e3:g} mm within 60 deg)")
+    return None
+
+
+FACING_TARGET_DEG = 55.0  # the contact test allows 60 deg; keep a margin
 
 
 def ctx_target_dsafe(ctx: Context) -> float:
@@ -68,26 +91,43 @@ def ctx_target_dsafe(ctx: Context) -> float:
     return opt.scp.d_safe_target_m
 
 
-def solve_ik(ctx: Context, target: np.ndarray, hook: int, q_seed: np.ndarray, moving: np.ndarray
-             ) -> tuple[np.ndarray, float]:
-    """Configuration placing hook ``hook`` at ``target`` (robot frame), near q_seed.
+def solve_ik(ctx: Context, target: np.ndarray, hook: int, q_seed: np.ndarray, moving: np.ndarray,
+             feature=None) -> tuple[np.ndarray, float]:
+    """Configuration placing hook ``hook`` near ``target`` (robot frame), near q_seed.
 
-    A small IPOPT problem over the moving components; returns (q, miss distance m).
+    A small IPOPT problem over the moving components. With ``feature``, the hook must also
+    engage it: its tip between 0.5 mm and (capture - 0.5 mm) from the bar surface and facing
+    the bar axis within FACING_TARGET_DEG, with its actual direction at that configuration.
+    Returns (q, distance from the target in m); the engagement is checked by the caller.
     """
     model = ctx.model
     q = ca.SX.sym("q", 9)
-    hook_pt = model.prickles(q)[0][:, hook]
+    P, D = model.prickles(q)
+    hook_pt, hook_dir = P[:, hook], D[:, hook]
     scale = np.tile([0.05, 0.5, 0.5], 3)
     f = ca.sumsqr((hook_pt - target) / 1e-3) + 1e-3 * ca.sumsqr((q - q_seed) / scale)
     g = [q[3 * j + 1] ** 2 + q[3 * j + 2] ** 2 for j in range(1, 3)]
+    bmax = [model.robot.sections[j].bend_max_rad ** 2 for j in range(1, 3)]
+    lbg, ubg = [-np.inf] * 2, bmax
+    if feature is not None:
+        Rt, pos = ctx.rw.rotation.T, ctx.rw.position
+        p0 = Rt @ (feature.p0 - pos)
+        axis = Rt @ feature.axis
+        rel = hook_pt - p0
+        to_axis = ca.dot(rel, axis) * axis - rel          # from the hook tip to the bar axis
+        d_axis = ca.sqrt(ca.sumsqr(to_axis) + 1e-18)
+        r_bar = 0.5 * feature.diameter_m
+        cap = model.robot.prickles.capture_distance_m
+        g += [d_axis - r_bar, ca.dot(hook_dir, to_axis) / d_axis]
+        lbg += [0.0005, np.cos(np.deg2rad(FACING_TARGET_DEG))]
+        ubg += [cap - 0.0005, 1.0]
     solver = ca.nlpsol("ik", "ipopt", {"x": q, "f": f, "g": ca.vertcat(*g)},
-                       {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.max_iter": 200})
+                       {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.max_iter": 300})
     lo = model.q_lower.copy()
     hi = model.q_upper.copy()
     lo[~moving] = q_seed[~moving]
     hi[~moving] = q_seed[~moving]
-    bmax = [model.robot.sections[j].bend_max_rad ** 2 for j in range(1, 3)]
-    sol = solver(x0=np.clip(q_seed, lo, hi), lbx=lo, ubx=hi, lbg=[-np.inf] * 2, ubg=bmax)
+    sol = solver(x0=np.clip(q_seed, lo, hi), lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
     q_sol = np.asarray(sol["x"]).ravel()
     miss = float(np.linalg.norm(np.asarray(model.prickles(q_sol)[0])[:, hook] - target))
     return q_sol, miss
@@ -118,16 +158,25 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
         # the growth follows a smoothstep, whose peak rate is 1.875 x its mean
         T = max(opt.period_s, 1.875 * growth / opt.approach_speed_m_per_s)
         q_seed = q0.copy()
-        for j in (1, 2):
-            sec = model.robot.sections[j]
-            q_seed[3 * j] = min(sec.length_max_m, q0[3 * j] + growth * (sec.length_max_m - sec.length_min_m) / 0.322)
-        target, hook, _c = hook_target(ctx, feature, q_seed)
-        q_end, miss = solve_ik(ctx, target, hook, q_seed, moving)
+        for j, g in growth_split(model, ("middle", "tip"), growth).items():
+            q_seed[3 * j] = min(model.robot.sections[j].length_max_m, q0[3 * j] + g)
+        target, hook, c_axis = hook_target(ctx, feature, q_seed)
+        why = standoff_problem(ctx, feature, target, c_axis)
+        if why:
+            return _infeasible(ctx, req, q0, f"feature {feature.id}: {why}", t_start, info)
+        q_end, _ = solve_ik(ctx, target, hook, q_seed, moving, feature)
+        # the OCP's terminal target is where the engaging hook ends in that configuration
+        target = np.asarray(model.prickles(q_end)[0])[:, hook]
+        P_end, D_end = ctx.rw.prickles(q_end)
+        surface, cos_f = hook_feature_distances(P_end[:, hook:hook + 1], D_end[:, hook:hook + 1], feature)
         info["attach"] = {"feature": feature.id, "target_robot_m": target.tolist(), "hook": model.prickle_names[hook],
-                          "ik_miss_m": miss, "q_goal": q_end.tolist(), "approach_time_s": T}
-        if miss > tol:
-            return _infeasible(ctx, req, q0, f"feature {feature.id}: the prickle cannot reach its standoff point "
-                               f"(misses by {miss * 1e3:.1f} mm at full reach)", t_start, info)
+                          "standoff_surface_m": float(surface[0, 0]), "q_goal": q_end.tolist(), "approach_time_s": T}
+        capture = model.robot.prickles.capture_distance_m
+        if surface[0, 0] > capture or cos_f[0, 0] < np.cos(np.deg2rad(60.0)):
+            angle = np.degrees(np.arccos(np.clip(cos_f[0, 0], -1, 1)))
+            return _infeasible(ctx, req, q0, f"feature {feature.id}: no configuration within the limits puts a "
+                               f"prickle within {capture * 1e3:g} mm of it, facing it (best: "
+                               f"{surface[0, 0] * 1e3:.1f} mm at {angle:.0f} deg)", t_start, info)
         t = np.linspace(0.0, T, N + 1)
         Qref = circumnutation_q(model, opt, t, q0, q_end, envelope="bell")
     else:
