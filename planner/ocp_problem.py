@@ -230,7 +230,7 @@ class OCProblem:
         cold = dict(base_opts)
         # the initial guess is consistent (dynamics exact, slacks at their violations): keep
         # IPOPT from pushing the many slacks far into the interior
-        cold.update({"ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6, "ipopt.mu_init": 1e-3})
+        cold.update({"ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6, "ipopt.mu_init": 1e-5})
         self.solver_cold = ca.nlpsol("ocp_cold", "ipopt", nlp, cold)
         warm = dict(base_opts)
         warm.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,

@@ -127,15 +127,19 @@ def choose_feature(ctx: Context, req: PlanRequest):
     return min(reachable, key=lambda f: reach_depth(ctx, f))
 
 
+REACH_LATERAL_FRACTION = 0.75
+
+
 def reach_depth(ctx: Context, feature) -> float | None:
     """Depth along the entry direction at which the feature crosses the robot's reach, or
     None when it does not: some point of its centre line must lie between the shortest and
-    longest robot length along the entry axis, within a lateral radius that the distal
-    sections' bend can cover (half the extensible length)."""
+    longest robot length along the entry axis, within ``REACH_LATERAL_FRACTION`` of the tip's
+    longest length off the axis (what a tip bend with a gently bent middle covers; bars far
+    off the axis need S-shaped robots that are rarely collision-free in a rack)."""
     secs = ctx.model.robot.sections
     L_min = sum(s.length_min_m for s in secs)
     L_max = sum(s.length_max_m for s in secs)
-    lateral_max = 0.5 * (secs[1].length_max_m + secs[2].length_max_m)
+    lateral_max = REACH_LATERAL_FRACTION * secs[2].length_max_m
     base, ez = ctx.rw.position, ctx.rw.entry_direction
     u = np.linspace(0.0, 1.0, 201)[:, None]
     pts = feature.p0 + u * (feature.p1 - feature.p0)
