@@ -155,6 +155,16 @@ def _no_data(ax: Any, text: str = "no trajectory in this plan") -> None:
     put(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.4")
 
 
+def _finish_3d(ax, pts, title: str) -> None:
+    """Base marker, equal axes, labels (mm, robot base frame) and title of a 3-D plot."""
+    ax.scatter([0], [0], [0], color="k", marker="^", s=40)
+    _set_equal_3d(ax, pts)
+    ax.set_xlabel("x_base (mm)")
+    ax.set_ylabel("y_base (mm)")
+    ax.set_zlabel("z_base (mm)")
+    ax.set_title(title, fontsize=10)
+
+
 def _set_equal_3d(ax: Any, pts: np.ndarray) -> None:
     """Equal-scale 3-D axes around ``pts`` (N, 3)."""
     lo, hi = pts.min(axis=0), pts.max(axis=0)
@@ -251,12 +261,7 @@ def plot_tip_trace_3d(plan: Mapping[str, Any], meshes: MeshList | None = None,
         ax.legend(loc="upper left", fontsize=8)
     else:
         _no_data(ax)
-    ax.scatter([0], [0], [0], color="k", marker="^", s=40)
-    _set_equal_3d(ax, pts)
-    ax.set_xlabel("x_base (mm)")
-    ax.set_ylabel("y_base (mm)")
-    ax.set_zlabel("z_base (mm)")
-    ax.set_title(_title(plan, "Tip trace, 3-D (base frame)"), fontsize=10)
+    _finish_3d(ax, pts, _title(plan, "Tip trace, 3-D (base frame)"))
     return fig
 
 
@@ -308,12 +313,7 @@ def plot_backbone_stopmotion(plan: Mapping[str, Any], meshes: MeshList | None = 
                  fontsize=8)
     else:
         _no_data(ax)
-    ax.scatter([0], [0], [0], color="k", marker="^", s=40)
-    _set_equal_3d(ax, pts)
-    ax.set_xlabel("x_base (mm)")
-    ax.set_ylabel("y_base (mm)")
-    ax.set_zlabel("z_base (mm)")
-    ax.set_title(_title(plan, "Backbone stop-motion"), fontsize=10)
+    _finish_3d(ax, pts, _title(plan, "Backbone stop-motion"))
     return fig
 
 

@@ -27,6 +27,16 @@ def _perp(v: np.ndarray) -> np.ndarray:
     return np.where(n > _EPS, p / np.maximum(n, _EPS), np.array([[1.0, 0, 0]]))
 
 
+def _finish_local(center, R, q, outside, c_out, c_in, n_out, n_in, sdf, r):
+    """Pick the outside/inside closest point and normal (local frame), map to the world."""
+    n_l = np.where(outside[:, None], n_out, n_in)
+    c_l = np.where(outside[:, None], c_out, c_in)
+    q_w = center + np.einsum("nij,nj->ni", R, q)
+    c_w = center + np.einsum("nij,nj->ni", R, c_l)
+    n_w = np.einsum("nij,nj->ni", R, n_l)
+    return _finish(q_w, c_w, n_w, sdf, r)
+
+
 def _finish(q: np.ndarray, c: np.ndarray, n: np.ndarray, sdf: np.ndarray, r: np.ndarray):
     d = sdf - r
     return d, q - r[:, None] * n, c, n
@@ -177,12 +187,7 @@ def capsule_box(p0, p1, r, center, R, half):
     n_in[idx, kax] = sg
     c_in = q.copy()
     c_in[idx, kax] = sg * half[idx, kax]
-    n_l = np.where(outside[:, None], n_out, n_in)
-    c_l = np.where(outside[:, None], c_out, c_in)
-    q_w = center + np.einsum("nij,nj->ni", R, q)
-    c_w = center + np.einsum("nij,nj->ni", R, c_l)
-    n_w = np.einsum("nij,nj->ni", R, n_l)
-    return _finish(q_w, c_w, n_w, sdf, r)
+    return _finish_local(center, R, q, outside, c_out, c_in, n_out, n_in, sdf, r)
 
 
 # ----------------------------------------------------------------------------- cylinder
@@ -252,9 +257,4 @@ def capsule_cylinder(p0, p1, r, center, R, radius, hl, iters: int = 64):
         np.stack([radial[:, 0] * radius, radial[:, 1] * radius, q[:, 2]], 1),
         np.stack([q[:, 0], q[:, 1], sz * hl], 1),
     )
-    n_l = np.where(outside[:, None], n_out, n_in)
-    c_l = np.where(outside[:, None], c_out, c_in)
-    q_w = center + np.einsum("nij,nj->ni", R, q)
-    c_w = center + np.einsum("nij,nj->ni", R, c_l)
-    n_w = np.einsum("nij,nj->ni", R, n_l)
-    return _finish(q_w, c_w, n_w, sdf, r)
+    return _finish_local(center, R, q, outside, c_out, c_in, n_out, n_in, sdf, r)
