@@ -6,12 +6,10 @@ knot count and re-solved: the first ``plan()`` of a knot count builds it (its
 ``extra["scp"]["time_build_s"]`` is the one-off build time); the later repeats reuse that
 built problem, so they time exactly what a re-plan costs (IK, set-up, the whole SCP loop).
 
-The planner exposes no public "build once, re-solve" call, so the bench substitutes a
-caching factory for the ``OCProblem`` name that ``planner.optimal`` calls (the problem is
-stateless between solves: everything that changes is a parameter or a bound; ocp.md
-section 4, step 9). Each re-solve is checked against the cold plan of the same knot count
-(status, iterations, solves, merit). If that hook ever disappears, the bench times full
-plans instead and reports build and solve separately from ``extra["scp"]`` (``mode``).
+The planner keeps built problems in ``planner.optimal.PROBLEMS`` (the problem is stateless
+between solves: everything that changes is a parameter or a bound; ocp.md section 4, step
+9), so repeated ``plan()`` calls re-solve. Each re-solve is checked against the cold plan of
+the same knot count (status, iterations, solves, merit).
 
 Reported per knot count (medians over the repeats):
 
@@ -63,41 +61,23 @@ LAST_STANDARD_RESULT: Any = None
 
 
 # ----------------------------------------------------------------------------- build cache
-class _BuildCache:
-    """Caching stand-in for ``planner.optimal.OCProblem``: one build per (options, dt, moving)."""
-
-    def __init__(self, factory) -> None:
-        self.factory = factory
-        self.built: dict[tuple, Any] = {}
-        self.hits = 0
-
-    def __call__(self, model, options, dt, moving):
-        key = (options, round(float(dt), 12), tuple(bool(v) for v in np.asarray(moving)))
-        if key in self.built:
-            self.hits += 1
-            return self.built[key]
-        problem = self.factory(model, options, dt, moving)
-        self.built[key] = problem
-        return problem
-
-
 @contextlib.contextmanager
 def build_once():
-    """Within the block, ``plan()`` builds each distinct OCP once and re-solves it afterwards.
+    """Within the block, ``plan()`` builds each distinct OCP once and re-solves it afterwards,
+    through the planner's own cache (``planner.optimal.PROBLEMS``), emptied on entry so the
+    first plan of each knot count includes the build. Yields the cache."""
+    from planner.optimal import PROBLEMS
 
-    Yields the cache, or None when the planner has no ``OCProblem`` hook (full plans then)."""
-    import planner.optimal as po
-
-    factory = getattr(po, "OCProblem", None)
-    if factory is None or not callable(factory):
-        yield None
-        return
-    cache = _BuildCache(factory)
-    po.OCProblem = cache
+    saved = PROBLEMS._items.copy()
+    PROBLEMS._items.clear()
+    size = PROBLEMS.size
+    PROBLEMS.size = max(size, 1)
     try:
-        yield cache
+        yield PROBLEMS
     finally:
-        po.OCProblem = factory
+        PROBLEMS._items.clear()
+        PROBLEMS._items.update(saved)
+        PROBLEMS.size = size
 
 
 # ----------------------------------------------------------------------------- one plan

@@ -8,6 +8,7 @@ and outputs.
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 
 import casadi as ca
 import numpy as np
@@ -28,6 +29,40 @@ def _moving_mask(opt: OptimalOptions) -> np.ndarray:
     if opt.move_base:
         moving[1:3] = True
     return moving
+
+
+# ----------------------------------------------------------------------------- build once
+class ProblemCache:
+    """Built OCPs, reused by later plans with the same robot, options, dt and moving set.
+
+    Everything that changes between plans of one such problem (initial state, reference,
+    collision slots, penalty, trust region, terminal target) is a parameter or a bound, so a
+    built problem is simply re-solved (rockit's repeated_solve pattern). Least recently used
+    problems are dropped beyond ``size``.
+    """
+
+    def __init__(self, size: int = 2) -> None:
+        self.size = size
+        self._items: OrderedDict[tuple, OCProblem] = OrderedDict()
+        self.hits = 0
+        self.builds = 0
+
+    def get(self, model, opt: OptimalOptions, dt: float, moving: np.ndarray) -> tuple[OCProblem, bool]:
+        """(problem, built now?)."""
+        key = (model.robot.sha256(), opt, round(float(dt), 12), np.asarray(moving, bool).tobytes())
+        if key in self._items:
+            self._items.move_to_end(key)
+            self.hits += 1
+            return self._items[key], False
+        problem = OCProblem(model, opt, dt, moving)
+        self.builds += 1
+        self._items[key] = problem
+        while len(self._items) > self.size:
+            self._items.popitem(last=False)
+        return problem, True
+
+
+PROBLEMS = ProblemCache()
 
 
 # ----------------------------------------------------------------------------- attach set-up
@@ -186,8 +221,8 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
     dt = float(t[1] - t[0])
     say(f"building the OCP: {opt.knots} knots, dt {dt:.3f} s, {opt.scp.contacts_per_knot} collision slots per knot")
     tb = time.perf_counter()
-    problem = OCProblem(model, opt, dt, moving)
-    t_build = time.perf_counter() - tb
+    problem, built = PROBLEMS.get(model, opt, dt, moving)
+    t_build = time.perf_counter() - tb if built else 0.0
     tip_ref = model.evaluate(model.tip_pose, Qref)[0]
     wref = np.ones(N + 1)
     if req.task == "attach":

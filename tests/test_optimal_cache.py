@@ -1,0 +1,37 @@
+"""Build once, re-solve: a second plan with the same problem reuses the built NLP and gives
+the same trajectory as the first (and as a fresh build)."""
+
+from pathlib import Path
+
+import numpy as np
+
+from planner.ocp_params import OptimalOptions
+from planner.optimal import PROBLEMS
+from planner.pipeline import PlanRequest, plan
+from scenes.loaders import load_scene
+from tendril_model import load_default_robot
+
+SCENE = Path(__file__).resolve().parent / "data" / "optimal_open.toml"
+
+
+def _plan():
+    req = PlanRequest(scene=load_scene(str(SCENE)), robot=load_default_robot(), task="circumnutate",
+                      method="optimal", optimal=OptimalOptions(knots=40, cycles=1.0))
+    return plan(req)
+
+
+def test_second_plan_reuses_the_built_problem_and_matches() -> None:
+    PROBLEMS._items.clear()
+    builds = PROBLEMS.builds
+    first = _plan()
+    second = _plan()
+    assert PROBLEMS.builds == builds + 1, "the second plan rebuilt the NLP"
+    assert first.extra["scp"]["time_build_s"] > 0.0 and second.extra["scp"]["time_build_s"] == 0.0
+    assert first.status == second.status == "ok"
+    np.testing.assert_array_equal(first.Q, second.Q)
+    np.testing.assert_array_equal(first.schedule.counts, second.schedule.counts)
+    # a different option is a different problem
+    req = PlanRequest(scene=load_scene(str(SCENE)), robot=load_default_robot(), task="circumnutate",
+                      method="optimal", optimal=OptimalOptions(knots=41, cycles=1.0))
+    plan(req)
+    assert PROBLEMS.builds == builds + 2
