@@ -22,6 +22,8 @@ from planner.pipeline import Context, PlanRequest, PlanResult, choose_feature, f
 from planner.references import circumnutation_q, growth_split
 from planner.scp import CollisionLinearizer, solve_scp
 
+FACING_TARGET_DEG = 55.0  # attach: the hook faces the bar within this (the contact test allows 60)
+
 
 def _moving_mask(opt: OptimalOptions) -> np.ndarray:
     moving = np.zeros(9, bool)
@@ -66,7 +68,8 @@ PROBLEMS = ProblemCache()
 
 
 # ----------------------------------------------------------------------------- attach set-up
-def hook_target(ctx: Context, feature, q_guess: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+def hook_target(ctx: Context, feature, q_guess: np.ndarray, d_safe_target: float
+                ) -> tuple[np.ndarray, int, np.ndarray]:
     """Standoff point (robot frame) for a hook just distal of the bar, and which hook.
 
     The backbone should pass the bar on the entry-axis side, at the bar radius plus the
@@ -89,7 +92,7 @@ def hook_target(ctx: Context, feature, q_guess: np.ndarray) -> tuple[np.ndarray,
     tip_r = model.robot.sections[2].outer_radius_m
     # backbone clear of the bar by the target safety distance plus 4 mm for the bend of the
     # tip near its end
-    backbone_off = r_bar + tip_r + ctx_target_dsafe(ctx) + 0.004
+    backbone_off = r_bar + tip_r + d_safe_target + 0.004
     P, _ = model.evaluate(model.prickles, q_guess)
     radial = P[0] - model.evaluate(model.tip_pose, q_guess)[0][0][:, None]
     radial[2] = 0.0
@@ -116,14 +119,6 @@ def standoff_problem(ctx: Context, feature, target: np.ndarray, c_axis: np.ndarr
                 f"of it, the hook tip stays {dist * 1e3:.1f} mm from its surface at {facing:.0f} deg "
                 f"(capture {pk.capture_distance_m * 1e3:g} mm within 60 deg)")
     return None
-
-
-FACING_TARGET_DEG = 55.0  # the contact test allows 60 deg; keep a margin
-
-
-def ctx_target_dsafe(ctx: Context) -> float:
-    opt = ctx.request_optimal
-    return opt.scp.d_safe_target_m
 
 
 def solve_ik(ctx: Context, target: np.ndarray, hook: int, q_seed: np.ndarray, moving: np.ndarray,
@@ -171,7 +166,6 @@ def solve_ik(ctx: Context, target: np.ndarray, hook: int, q_seed: np.ndarray, mo
 # ----------------------------------------------------------------------------- main entry
 def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
     opt: OptimalOptions = req.optimal or OptimalOptions()
-    ctx.request_optimal = opt
     t_start = time.perf_counter()
     say = req.progress or (lambda _msg: None)
     model = ctx.model
@@ -195,7 +189,7 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
         q_seed = q0.copy()
         for j, g in growth_split(model, ("middle", "tip"), growth).items():
             q_seed[3 * j] = min(model.robot.sections[j].length_max_m, q0[3 * j] + g)
-        target, hook, c_axis = hook_target(ctx, feature, q_seed)
+        target, hook, c_axis = hook_target(ctx, feature, q_seed, opt.scp.d_safe_target_m)
         why = standoff_problem(ctx, feature, target, c_axis)
         if why:
             return _infeasible(ctx, req, q0, f"feature {feature.id}: {why}", t_start, info)
