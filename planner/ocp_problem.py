@@ -89,6 +89,30 @@ class Parameters:
                                [self.target_tol, self.terminal_active]])
 
 
+def keep_freed_memory() -> None:
+    """Ask glibc to keep large freed blocks instead of returning them to the system.
+
+    IPOPT/MUMPS and CasADi allocate the same large work arrays every iteration; with glibc's
+    default thresholds each becomes a fresh mmap that is page-faulted in again (measured:
+    most of the solver's time at 800 knots was system time). Harmless elsewhere; a no-op
+    where glibc's ``mallopt`` is not available.
+    """
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name) if name else None
+        if libc is None or not hasattr(libc, "mallopt"):
+            return
+        M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3
+        libc.mallopt(M_MMAP_THRESHOLD, 1 << 30)
+        libc.mallopt(M_TRIM_THRESHOLD, 1 << 31)
+        libc.mallopt(M_TOP_PAD, 1 << 28)
+    except (OSError, AttributeError):
+        return
+
+
 class OCProblem:
     """The NLP, its solvers (a cold IPOPT and a warm-started IPOPT), bounds and helpers."""
 
@@ -105,6 +129,7 @@ class OCProblem:
         M = len(self.slot_sections)
         self.lay = Layout(N, M)
         self.H = len(model.prickle_names)
+        keep_freed_memory()
         self._build()
 
     # ---------------------------------------------------------------------------- build
@@ -218,12 +243,17 @@ class OCProblem:
             # collision slots' curvature, the expensive part, is left out, as in TrajOpt's
             # convexification.
             r_all = ca.vertcat(*residuals.values(), r_clear)
-            Jr = ca.jacobian(r_all, z)
             lam_f = ca.MX.sym("lam_f")
             lam_g = ca.MX.sym("lam_g", nlp["g"].shape[0])
             g_curved = ca.vertcat(*g[:-1])
-            lag_curved = ca.dot(lam_g[:n_curved], g_curved)
-            H_full = 2 * lam_f * ca.mtimes(Jr.T, Jr) + ca.hessian(lag_curved, z)[0]
+            # the same Hessian written as a whole-NLP expression, kept for checking the
+            # stage-wise assembly below (tests compare the two)
+            Jr = ca.jacobian(r_all, z)
+            H_ref = 2 * lam_f * ca.mtimes(Jr.T, Jr) + ca.hessian(ca.dot(lam_g[:n_curved], g_curved), z)[0]
+            self.hessian_reference = ca.Function("hess_reference", [z, pvec, lam_f, lam_g], [H_ref])
+            H_full = self._stage_hessian(z, X, U, pieces, lam_f, lam_g, q, q_fix, q_eff, slot, lin, stage_fn,
+                                         hook_fn, len(bend_sections))
+            self.hessian_stagewise = ca.Function("hess_stagewise", [z, pvec, lam_f, lam_g], [H_full])
             hess = ca.Function("nlp_hess_l", [z, pvec, lam_f, lam_g], [ca.triu(H_full)],
                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
             base_opts["hess_lag"] = hess
@@ -242,6 +272,102 @@ class OCProblem:
                                       ["z", "p"], ["tracking", "shape", "jerk", "effort", "terminal"])
         self.margins_fn = ca.Function("margins", [z, pvec], [margins])
         self.tip_fn = ca.Function("tip", [z, pvec], [tip])
+
+    def _stage_hessian(self, z, X, U, pieces, lam_f, lam_g, q, q_fix, q_eff, slot, lin, stage_fn, hook_fn,
+                       n_bend: int):
+        """The Gauss-Newton + cheap-curvature Hessian, assembled from per-knot SX blocks.
+
+        Knot k < N contributes an 18 x 18 block over (x_k, u_k): the Gauss-Newton terms of
+        tracking and clearance reward, and the exact curvature of the dynamics gap, the
+        motor-rate rows and the bend rows. Knot N adds a 9 x 9 block (tracking, clearance,
+        bends, terminal residual and terminal constraint). The linear residuals (shape,
+        effort, jerk) give constant matrices. Mapped SX stage functions do the work; the
+        blocks are placed with a constant permutation.
+        """
+        m, opt, w = self.model, self.opt, self.opt.weights
+        N, M, dt = self.lay.N, self.lay.M, self.dt
+        buf = opt.scp.clearance_buffer_m
+        u = ca.SX.sym("u", 9)
+        lf = ca.SX.sym("lam_f")
+        wref = ca.SX.sym("wref")
+        l_gap = ca.SX.sym("lam_gap", 9)
+        l_rate = ca.SX.sym("lam_rate", 9)
+        l_bend = ca.SX.sym("lam_bend", n_bend)
+        bend_sections = [j for j in range(3) if self.moving[3 * j + 1]]
+        tip_q, margins_q = stage_fn(q, q_fix, slot)
+        J_tip = ca.jacobian(tip_q, q)
+        J_m = ca.jacobian(margins_q, q)
+        active = ca.if_else(buf - margins_q > 0, 1.0, 0.0)
+        c_track = w.tracking / (N + 1) / w.tracking_scale_m**2
+        c_clear = w.clearance / (M * (N + 1)) / buf**2
+        H_x = 2 * lf * (c_track * wref * (J_tip.T @ J_tip) + c_clear * (J_m.T @ ca.diag(active) @ J_m))
+        for i, j in enumerate(bend_sections):
+            H_x += 2 * l_bend[i] * ca.diag(ca.DM([1.0 if r in (3 * j + 1, 3 * j + 2) else 0.0 for r in range(9)]))
+        xu = ca.vertcat(q, u)
+        L_q = m.tendon_lengths(q)
+        lag = -ca.dot(l_gap, m.step(q, u, dt)) + ca.dot(l_rate, L_q * (ca.exp(u * dt) - 1))
+        H_xu = ca.hessian(lag, xu)[0] + ca.diagcat(H_x, ca.SX.zeros(9, 9))
+        H_xu = ca.densify(H_xu)
+        blk = ca.Function("hess_stage", [q, u, q_fix, slot, wref, lf, l_gap, l_rate, l_bend], [H_xu])
+        # terminal knot
+        l_term = ca.SX.sym("lam_term")
+        hook_sel = ca.SX.sym("hook", self.H)
+        target = ca.SX.sym("target", 3)
+        p_term = ca.SX.sym("p_term")
+        h = hook_fn(q, q_fix) @ hook_sel
+        err = h - target
+        J_h = ca.jacobian(h, q)
+        c_term = w.terminal / w.tracking_scale_m**2
+        H_N = H_x + 2 * lf * c_term * p_term**2 * (J_h.T @ J_h) + ca.hessian(l_term * p_term * ca.sumsqr(err), q)[0]
+        blkN = ca.Function("hess_terminal", [q, q_fix, slot, wref, lf, l_bend, l_term, hook_sel, target, p_term],
+                           [ca.densify(H_N)])
+
+        # multipliers, in the constraint order of _build: gap, bends, rate, terminal, slots
+        o = 0
+        lam_gap = ca.reshape(lam_g[o:o + 9 * N], 9, N)
+        o += 9 * N
+        lam_bend = ca.reshape(lam_g[o:o + n_bend * (N + 1)], N + 1, n_bend).T if n_bend else ca.MX(0, N + 1)
+        o += n_bend * (N + 1)
+        lam_rate = ca.reshape(lam_g[o:o + 9 * N], 9, N)
+        o += 9 * N
+        lam_term = lam_g[o]
+        slots = pieces["slots"]
+        wref_all = pieces["wref"]
+        blocks = blk.map(N)(X[:, :N], U, pieces["q0"], slots[:, :M * N], wref_all[:, :N], lam_f, lam_gap, lam_rate,
+                            lam_bend[:, :N])
+        last = blkN(X[:, N], pieces["q0"], slots[:, M * N:], wref_all[:, N], lam_f, lam_bend[:, N], lam_term,
+                    pieces["hook"], pieces["target"], pieces["term_active"])
+        H_w = ca.diagcat(*[blocks[:, 18 * k:18 * k + 18] for k in range(N)], last)
+        # w = [x_0, u_0, ..., x_{N-1}, u_{N-1}, x_N] = P z
+        lay = self.lay
+        rows, cols = [], []
+        for k in range(N):
+            rows += list(range(18 * k, 18 * k + 9)) + list(range(18 * k + 9, 18 * k + 18))
+            cols += list(range(9 * k, 9 * k + 9)) + list(range(lay.nx + 9 * k, lay.nx + 9 * k + 9))
+        rows += list(range(18 * N, 18 * N + 9))
+        cols += list(range(9 * N, 9 * N + 9))
+        P = ca.DM(ca.Sparsity.triplet(18 * N + 9, lay.n, rows, cols), 1.0)
+        H = ca.mtimes(ca.mtimes(P.T, H_w), P)
+        # constant Gauss-Newton terms of the linear residuals (shape, effort, jerk)
+        H = H + 2 * lam_f * ca.DM(self._linear_gn())
+        return H
+
+    def _linear_gn(self):
+        """J^T J of the linear residuals (shape, effort, jerk) over z, as a sparse DM."""
+        import scipy.sparse as sp
+
+        w, N, lay, dt = self.opt.weights, self.lay.N, self.lay, self.dt
+        d = np.zeros(lay.n)
+        d[:lay.nx] = w.shape / (N + 1) / np.tile(Q_SCALE, N + 1) ** 2
+        d[lay.nx:lay.nx + lay.nu] = w.effort / N / w.effort_scale_per_s**2
+        Dk = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(N - 2, N))  # second differences over knots
+        D = sp.kron(Dk, sp.eye(9)) / dt**2 / w.jerk_scale_per_s3       # u stacked knot-major
+        JtJ = (w.jerk / max(N - 2, 1)) * (D.T @ D)
+        place_u = sp.csc_matrix((np.ones(lay.nu), (lay.nx + np.arange(lay.nu), np.arange(lay.nu))),
+                                shape=(lay.n, lay.nu))
+        full = (sp.diags(d) + place_u @ JtJ @ place_u.T).tocsc()
+        full.sort_indices()
+        return ca.DM(ca.Sparsity(lay.n, lay.n, full.indptr.tolist(), full.indices.tolist()), full.data)
 
     def _motor_speed_limit(self) -> np.ndarray:
         """Per tendon (tendon order) pay-out speed limit in m/s with one count of margin per step."""
