@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+FACING_ANGLE_DEG = 60.0  # a hook faces a feature when within this angle of it [ASSUMED]
+
 
 @dataclass(frozen=True)
 class ContactEvent:
@@ -44,7 +46,8 @@ def hook_feature_distances(hooks: np.ndarray, dirs: np.ndarray, feature) -> tupl
 
 
 def detect_contacts(t: np.ndarray, hooks: np.ndarray, dirs: np.ndarray, features, hook_names: list[str],
-                    capture_m: float, facing_angle_rad: float = np.deg2rad(60.0)) -> list[ContactEvent]:
+                    capture_m: float, facing_angle_rad: float = np.deg2rad(FACING_ANGLE_DEG)
+                    ) -> list[ContactEvent]:
     """Every (knot, hook, feature) in contact, ordered by knot, then feature, then hook."""
     events: list[ContactEvent] = []
     cos_min = np.cos(facing_angle_rad)

@@ -13,7 +13,13 @@ from collections import OrderedDict
 import casadi as ca
 import numpy as np
 
-from planner.contacts import detect_contacts, first_contact, hook_feature_distances, point_segment_closest
+from planner.contacts import (
+    FACING_ANGLE_DEG,
+    detect_contacts,
+    first_contact,
+    hook_feature_distances,
+    point_segment_closest,
+)
 from planner.evaluation import AllowedContacts, prickle_capsules
 from planner.heuristic import SECTION_INDEX
 from planner.ocp_params import OptimalOptions, SCPStatus
@@ -22,7 +28,7 @@ from planner.pipeline import Context, PlanRequest, PlanResult, choose_feature, f
 from planner.references import circumnutation_q, growth_split
 from planner.scp import CollisionLinearizer, solve_scp
 
-FACING_TARGET_DEG = 55.0  # attach: the hook faces the bar within this (the contact test allows 60)
+FACING_TARGET_DEG = FACING_ANGLE_DEG - 5.0  # attach aims inside the contact test's facing cone
 
 
 def _moving_mask(opt: OptimalOptions) -> np.ndarray:
@@ -108,16 +114,16 @@ def hook_target(ctx: Context, feature, q_guess: np.ndarray, d_safe_target: float
 
 def standoff_problem(ctx: Context, feature, target: np.ndarray, c_axis: np.ndarray) -> str | None:
     """Why a hook at the standoff point could not engage the bar (None when it can): its tip
-    must lie within the capture distance of the bar surface and face it (within 60 deg),
+    must lie within the capture distance of the bar surface and face it (FACING_ANGLE_DEG),
     given that the backbone must stay clear of the bar."""
     pk = ctx.model.robot.prickles
     v = c_axis - target
     dist = float(np.linalg.norm(v)) - 0.5 * feature.diameter_m
     facing = np.degrees(np.arctan2(np.linalg.norm(v[:2]), -v[2]))  # hooks face proximally (-z)
-    if dist > pk.capture_distance_m or facing > 60.0:
+    if dist > pk.capture_distance_m or facing > FACING_ANGLE_DEG:
         return (f"a {feature.diameter_m * 1e3:.0f} mm bar is too thick for the prickles: with the backbone clear "
                 f"of it, the hook tip stays {dist * 1e3:.1f} mm from its surface at {facing:.0f} deg "
-                f"(capture {pk.capture_distance_m * 1e3:g} mm within 60 deg)")
+                f"(capture {pk.capture_distance_m * 1e3:g} mm within {FACING_ANGLE_DEG:g} deg)")
     return None
 
 
@@ -201,7 +207,7 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
         info["attach"] = {"feature": feature.id, "target_robot_m": target.tolist(), "hook": model.prickle_names[hook],
                           "standoff_surface_m": float(surface[0, 0]), "q_goal": q_end.tolist(), "approach_time_s": T}
         capture = model.robot.prickles.capture_distance_m
-        if surface[0, 0] > capture or cos_f[0, 0] < np.cos(np.deg2rad(60.0)):
+        if surface[0, 0] > capture or cos_f[0, 0] < np.cos(np.deg2rad(FACING_ANGLE_DEG)):
             angle = np.degrees(np.arccos(np.clip(cos_f[0, 0], -1, 1)))
             return _infeasible(ctx, req, q0, f"feature {feature.id}: no configuration within the limits puts a "
                                f"prickle within {capture * 1e3:g} mm of it, facing it (best: "
