@@ -89,30 +89,6 @@ class Parameters:
                                [self.target_tol, self.terminal_active]])
 
 
-def keep_freed_memory() -> None:
-    """Ask glibc to keep large freed blocks instead of returning them to the system.
-
-    IPOPT/MUMPS and CasADi allocate the same large work arrays every iteration; with glibc's
-    default thresholds each becomes a fresh mmap that is page-faulted in again (measured:
-    most of the solver's time at 800 knots was system time). Harmless elsewhere; a no-op
-    where glibc's ``mallopt`` is not available.
-    """
-    import ctypes
-    import ctypes.util
-
-    name = ctypes.util.find_library("c")
-    try:
-        libc = ctypes.CDLL(name) if name else None
-        if libc is None or not hasattr(libc, "mallopt"):
-            return
-        M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3
-        libc.mallopt(M_MMAP_THRESHOLD, 1 << 30)
-        libc.mallopt(M_TRIM_THRESHOLD, 1 << 31)
-        libc.mallopt(M_TOP_PAD, 1 << 28)
-    except (OSError, AttributeError):
-        return
-
-
 class OCProblem:
     """The NLP, its solvers (a cold IPOPT and a warm-started IPOPT), bounds and helpers."""
 
@@ -129,7 +105,6 @@ class OCProblem:
         M = len(self.slot_sections)
         self.lay = Layout(N, M)
         self.H = len(model.prickle_names)
-        keep_freed_memory()
         self._build()
 
     # ---------------------------------------------------------------------------- build

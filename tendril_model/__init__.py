@@ -4,7 +4,14 @@ Imports nothing else of the project's. All quantities are SI (m, rad, s) unless 
 says otherwise (``_mm``).
 """
 
-from tendril_model.actuation import Actuation, round_counts
+import os
+
+# CasADi's bundled OpenBLAS (used by MUMPS inside IPOPT) spins worker threads that only
+# burn system time on a small machine: measured 1.4 of 1.8 s per solve at 800 knots on
+# 2 cores. One thread unless the user says otherwise; must be set before casadi loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from tendril_model.actuation import Actuation, round_counts  # noqa: E402
 from tendril_model.description import (
     RobotDescription,
     describe_robot,
