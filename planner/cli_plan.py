@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
+from planner.atomic import write_text_atomic
 from planner.errors import PlanInputError
 from planner.heuristic import HeuristicOptions
 
@@ -182,18 +181,6 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return EXIT_OK if verdict.ok else EXIT_REJECTED
 
 
-def write_atomic(path: Path, text: str) -> None:
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent if str(path.parent) else ".")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def cmd_schedule_export(args: argparse.Namespace) -> int:
     from planner.schedule import c_header_text, read_schedule_csv
     from tendril_model import parse_robot
@@ -209,7 +196,7 @@ def cmd_schedule_export(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else folder / "schedule.h"
     if not out.parent.is_dir():
         raise PlanInputError(f"--out {out}: folder {out.parent} does not exist")
-    write_atomic(out, c_header_text(sched, robot, name=args.name))
+    write_text_atomic(out, c_header_text(sched, robot, name=args.name))
     print(f"wrote {out} ({len(sched.t_s)} steps x 9 motors)")
     return EXIT_OK
 

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
+from planner.atomic import write_text_atomic
 from planner.pipeline import PlanResult
 
 # Lower is better for these metrics; the ratio reported is optimal / heuristic.
@@ -53,10 +52,6 @@ def write_comparison(table: dict, results: dict[str, PlanResult], out: Path) -> 
     from planner.plan_folder import plan_json
     from planner.plots import write_comparison_figure
 
-    fd, tmp = tempfile.mkstemp(prefix=".comparison.", dir=out)
-    with os.fdopen(fd, "w") as fh:
-        json.dump(table, fh, indent=1)
-        fh.write("\n")
-    os.replace(tmp, out / "comparison.json")
+    write_text_atomic(out / "comparison.json", json.dumps(table, indent=1) + "\n")
     plans = {m: plan_json(r) for m, r in results.items()}
     write_comparison_figure(plans, out / "comparison.png")

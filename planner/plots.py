@@ -13,8 +13,6 @@ temporary file in the same folder, then ``os.replace``).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -24,6 +22,8 @@ import trimesh
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
+
+from planner.atomic import atomic_open
 
 DPI = 110
 SECTION_NAMES = ("base", "middle", "tip")
@@ -131,16 +131,8 @@ def contact_knot(plan: Mapping[str, Any], t: np.ndarray) -> int | None:
 def _save(fig: Figure, path: Path) -> Path:
     """Write ``fig`` as PNG at ``path`` atomically (temp file in the same folder + os.replace)."""
     FigureCanvasAgg(fig)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=".png.tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=DPI, metadata=_PNG_METADATA)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=DPI, metadata=_PNG_METADATA)
     return path
 
 

@@ -15,8 +15,6 @@ import base64
 import html
 import json
 import math
-import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -25,6 +23,7 @@ import numpy as np
 import plotly.graph_objects as go
 import trimesh
 
+from planner.atomic import write_text_atomic
 from planner.plots import FeatureList, MeshList, contact_knot, feature_dicts, frame_indices, plan_array, plan_backbone
 
 MAX_FRAMES = 150
@@ -355,14 +354,5 @@ def write_report(plan: dict, out_path: Path, meshes: MeshList | None = None,
     """
     out_path = Path(out_path)
     text = render_html(plan, meshes, features, png_paths)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out_path.stem}-", suffix=".html.tmp", dir=out_path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out_path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text_atomic(out_path, text)
     return out_path

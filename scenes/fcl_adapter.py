@@ -114,6 +114,19 @@ def sanitize(
     return float(d), n, deep
 
 
+def _fixed_distance(p0: np.ndarray, p1: np.ndarray, r: float, obj: fcl.CollisionObject
+                    ) -> tuple[float, np.ndarray, np.ndarray]:
+    """fcl distance of the capsule p0-p1 (radius r) to ``obj`` with the witness workarounds
+    applied: the sphere witness in world frame, then [robot point, scene point] order."""
+    o_r, is_sphere = robot_object(p0, p1, r)
+    d, pa, pb = raw_distance(o_r, obj)
+    if is_sphere:
+        c = 0.5 * (p0 + p1)
+        pa, pb = fix_sphere_local_witness(pa, c, r), fix_sphere_local_witness(pb, c, r)
+    w_r, w_s = fix_witness_order(pa, pb, p0, p1, r)
+    return d, w_r, w_s
+
+
 def capsule_vs_fcl(
     p0: np.ndarray,
     p1: np.ndarray,
@@ -134,20 +147,10 @@ def capsule_vs_fcl(
       capsule), d = d_axis - r, which is exact while the axis stays outside the surface; if the
       axis touches the surface, d = -r (deep, flagged by the sanitiser).
     """
-    o_r, is_sphere = robot_object(p0, p1, r)
-    d, pa, pb = raw_distance(o_r, obj)
-    if is_sphere:
-        c = 0.5 * (p0 + p1)
-        pa, pb = fix_sphere_local_witness(pa, c, r), fix_sphere_local_witness(pb, c, r)
-    w_r, w_s = fix_witness_order(pa, pb, p0, p1, r)
+    d, w_r, w_s = _fixed_distance(p0, p1, r, obj)
     if surface and is_bogus_mesh_penetration(d, w_r, w_s):
         thin = 1e-6
-        o_a, is_sph = robot_object(p0, p1, thin)
-        da, qa, qb = raw_distance(o_a, obj)
-        if is_sph:
-            c = 0.5 * (p0 + p1)
-            qa, qb = fix_sphere_local_witness(qa, c, thin), fix_sphere_local_witness(qb, c, thin)
-        q_r, q_s = fix_witness_order(qa, qb, p0, p1, thin)
+        da, q_r, q_s = _fixed_distance(p0, p1, thin, obj)
         if not is_bogus_mesh_penetration(da, q_r, q_s):
             dax = da + thin
             v = q_r - q_s

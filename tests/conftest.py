@@ -1,10 +1,14 @@
-"""Shared fixtures for the tendril_model tests: the default model and robot-document helpers."""
+"""Shared fixtures: the default model, robot-document helpers, and the synthetic report plans."""
 
 from __future__ import annotations
 
 import copy
+import importlib.util
+import sys
 import tomllib
 from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -47,3 +51,16 @@ def random_q(m: TendrilModel, rng: np.random.Generator, n: int, bend_scale: floa
         Q[:, 3 * j + 1] = mag * np.cos(ang)
         Q[:, 3 * j + 2] = mag * np.sin(ang)
     return Q
+
+
+@pytest.fixture(scope="session")
+def report_synth() -> ModuleType:
+    """tests/test_report_synth.py (synthetic plans from the real model), loaded by path so it
+    does not depend on how pytest puts the tests folder on sys.path."""
+    name = "_tendril_report_synth"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("test_report_synth.py"))
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules[name]

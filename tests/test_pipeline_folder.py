@@ -396,8 +396,8 @@ def test_c_header_export_compiles_and_matches(plan_dir, tmp_path):
     body = header.split("tendril_schedule_counts", 1)[1]
     parsed = [[int(v) for v in m.split(",")] for m in re.findall(r"\{([-\d, ]+)\}", body)]
     np.testing.assert_array_equal(np.array(parsed), counts)
-    if shutil.which("gcc") is None:
-        pytest.skip("gcc not installed")
+    # a C compiler is a stated requirement (README), so its absence fails here, not skips
+    assert shutil.which("gcc") is not None, "gcc is required to check the C header"
     prog = tmp_path / "main.c"
     prog.write_text("""#include <stdio.h>
 #include <inttypes.h>

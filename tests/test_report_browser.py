@@ -44,17 +44,6 @@ CHROMIUM_FLAGS = (
 LOCAL_SCHEMES = ("file:", "data:", "blob:", "about:", "chrome-error:", "devtools:")
 
 
-def _synth():  # noqa: ANN202 - module
-    import importlib.util
-    import sys
-
-    name = "_tendril_report_synth"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("test_report_synth.py"))
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
-    return sys.modules[name]
 
 
 def _chromium() -> str | None:
@@ -207,8 +196,8 @@ def _canvas_stats(png: bytes) -> dict[str, float]:
             "colours": int(len(np.unique(img.reshape(-1, 3).astype(np.uint8), axis=0)))}
 
 
-def test_report_in_headless_chromium(browser: DevTools, tmp_path: Path) -> None:
-    synth = _synth()
+def test_report_in_headless_chromium(browser: DevTools, tmp_path: Path, report_synth) -> None:
+    synth = report_synth
     plan = synth.make_plan(K=400, attach=True)
     out = tmp_path / "plan"
     meshes, features = synth.scene_meshes_world(), synth.features_world()

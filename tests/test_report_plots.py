@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import re
-import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -17,24 +15,14 @@ from planner.plots import PLOT_FILES, frame_indices, write_comparison_figure, wr
 from planner.report import MAX_FRAMES, build_figure, display_meshes, write_report
 
 
-def _synth():  # noqa: ANN202 - module
-    name = "_tendril_report_synth"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("test_report_synth.py"))
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
-    return sys.modules[name]
+@pytest.fixture(scope="module")
+def plan(report_synth) -> dict:
+    return report_synth.make_plan(K=240, attach=True)
 
 
 @pytest.fixture(scope="module")
-def plan() -> dict:
-    return _synth().make_plan(K=240, attach=True)
-
-
-@pytest.fixture(scope="module")
-def scene() -> tuple[list, list]:
-    s = _synth()
+def scene(report_synth) -> tuple[list, list]:
+    s = report_synth
     return s.scene_meshes_world(), s.features_world()
 
 
@@ -72,14 +60,14 @@ def test_write_plots_deterministic(plan: dict, tmp_path: Path) -> None:
     assert [_md5(p) for p in a] == [_md5(p) for p in b]
 
 
-def test_plots_of_failed_plan(tmp_path: Path) -> None:
-    paths = write_plots(_synth().make_failed_plan(), tmp_path)
+def test_plots_of_failed_plan(tmp_path: Path, report_synth) -> None:
+    paths = write_plots(report_synth.make_failed_plan(), tmp_path)
     assert all(p.stat().st_size > 1000 for p in paths)
     assert len({_md5(p) for p in paths}) == 5
 
 
-def test_comparison_figure(plan: dict, tmp_path: Path) -> None:
-    s = _synth()
+def test_comparison_figure(plan: dict, tmp_path: Path, report_synth) -> None:
+    s = report_synth
     plans = {"optimal": plan, "heuristic": s.make_plan(K=120, method="heuristic"),
              "failed": s.make_failed_plan()}
     out = write_comparison_figure(plans, tmp_path / "comparison.png")
@@ -122,14 +110,14 @@ def test_report_content(plan: dict, scene: tuple, tmp_path: Path) -> None:
     assert sorted(x.name for x in tmp_path.iterdir()) == sorted([*PLOT_FILES, "report.html"])
 
 
-def test_report_frames_capped(tmp_path: Path) -> None:
-    plan = _synth().make_plan(K=700)
+def test_report_frames_capped(tmp_path: Path, report_synth) -> None:
+    plan = report_synth.make_plan(K=700)
     out = write_report(plan, tmp_path / "report.html")
     assert f'data-frames="{MAX_FRAMES}"' in out.read_text(encoding="utf-8")
 
 
-def test_report_failed_plan_banner(tmp_path: Path) -> None:
-    failed = _synth().make_failed_plan()
+def test_report_failed_plan_banner(tmp_path: Path, report_synth) -> None:
+    failed = report_synth.make_failed_plan()
     out = write_report(failed, tmp_path / "report.html")
     text = out.read_text(encoding="utf-8")
     assert 'class="banner notok"' in text and 'data-status="failed"' in text
@@ -139,7 +127,7 @@ def test_report_failed_plan_banner(tmp_path: Path) -> None:
 
 
 def test_report_atomic_write_leaves_no_temp_on_error(plan: dict, tmp_path: Path, monkeypatch) -> None:
-    import planner.report as report
+    import planner.atomic as atomic
 
     out = tmp_path / "report.html"
     out.write_text("old")
@@ -147,7 +135,7 @@ def test_report_atomic_write_leaves_no_temp_on_error(plan: dict, tmp_path: Path,
     def boom(src: str, dst: str) -> None:
         raise OSError("disk full")
 
-    monkeypatch.setattr(report.os, "replace", boom)
+    monkeypatch.setattr(atomic.os, "replace", boom)
     with pytest.raises(OSError):
         write_report(plan, out)
     assert out.read_text() == "old"

@@ -1,6 +1,7 @@
 """Synthetic but realistic plans for the report / plot tests, made with the real robot model.
 
-The other ``test_report_*`` modules load this file by path (``load_synth()``), so they do
+The other ``test_report_*`` modules get this file through the ``report_synth`` fixture of
+conftest.py, which loads it by path, so they do
 not depend on how pytest puts the tests folder on ``sys.path``.
 """
 
