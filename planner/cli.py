@@ -66,10 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--json", action="store_true", help="print as the JSON object plan.json carries")
     show.set_defaults(func=cmd_robot_show)
 
-    for module_name in ("planner.cli_scene", "planner.cli_plan"):
+    for module_name in ("planner.cli_scene", "planner.cli_plan", "planner.cli_calibrate", "planner.cli_batch"):
         try:
             module = __import__(module_name, fromlist=["register"])
-        except ImportError:
+        except ModuleNotFoundError as exc:
+            if exc.name != module_name:  # a missing dependency inside the module is a real error
+                raise
             continue
         module.register(sub)
     return parser

@@ -100,11 +100,13 @@ class Actuation:
         for j in range(3):
             for k in range(j + 1):
                 sk = secs[k]
-                z = sk.calibration.zero_length_m
-                g_e, g_b = sk.calibration.extension_gain, sk.calibration.bending_gain
+                cal = sk.calibration
+                z, g_e = cal.zero_length_m, cal.extension_gain
                 s_lo = z + (sk.length_min_m - z) / g_e
                 s_hi = z + (sk.length_max_m - z) / g_e
-                bend = sk.bend_max_rad / g_b
+                # g_b is affine in s, so its smallest value over the length range is at an end
+                bend = sk.bend_max_rad / min(cal.bending_gain_at(sk.length_min_m),
+                                             cal.bending_gain_at(sk.length_max_m))
                 lo_len[3 * j:3 * j + 3] += s_lo - secs[j].tendon_radius_m * bend
                 hi_len[3 * j:3 * j + 3] += s_hi + secs[j].tendon_radius_m * bend
         del m

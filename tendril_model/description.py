@@ -30,11 +30,27 @@ DEG = math.pi / 180.0
 
 @dataclass(frozen=True)
 class Calibration:
-    """Per-section calibration (model.md section 9). Dimensionless gains; length in m."""
+    """Per-section calibration (model.md section 9). Dimensionless gains; lengths in m.
+
+    With s the (effective) section length, the bend the section shows is
+    ``b = g_b(s) * b_geometric`` with ``g_b(s) = bending_gain + bending_gain_slope_per_m *
+    (s - zero_length_m)``, and its extension from the zero reference is ``extension_gain``
+    times the geometric one.
+    """
 
     bending_gain: float
     extension_gain: float
     zero_length_m: float
+    bending_gain_slope_per_m: float = 0.0
+
+    def bending_gain_at(self, length_m: float) -> float:
+        """g_b at section length ``length_m`` (m)."""
+        return self.bending_gain + self.bending_gain_slope_per_m * (length_m - self.zero_length_m)
+
+    def vector(self) -> tuple[float, float, float, float]:
+        """(extension_gain, bending_gain, bending_gain_slope_per_m, zero_length_m): the order of
+        :data:`tendril_model.kinematics.CALIBRATION_FIELDS`."""
+        return (self.extension_gain, self.bending_gain, self.bending_gain_slope_per_m, self.zero_length_m)
 
 
 @dataclass(frozen=True)
@@ -270,6 +286,11 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
         z_len = f.number(cal, "zero_length_mm", cw, positive=True, default=lmin)
         if not lmin <= z_len <= lmax:
             raise f.fail(f"{cw}zero_length_mm", f"within [{lmin}, {lmax}] mm", z_len)
+        g_b_slope = f.number(cal, "bending_gain_per_mm", cw, default=0.0)
+        g_b_lowest = min(g_b + g_b_slope * (lmin - z_len), g_b + g_b_slope * (lmax - z_len))
+        if g_b_lowest <= 0:
+            raise f.fail(f"{cw}bending_gain_per_mm", f"a slope that keeps the bending gain positive over "
+                         f"[{lmin}, {lmax}] mm (it reaches {g_b_lowest:.4g})", g_b_slope)
         if "spring" in sd:
             sp = sd["spring"]
             if not isinstance(sp, dict):
@@ -288,12 +309,12 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
             tendon_angles_rad=tuple(a * DEG for a in angles),  # type: ignore[arg-type]
             motors=tuple(motors),  # type: ignore[arg-type]
             bend_max_rad=bend_max * DEG, capsules=capsules,
-            calibration=Calibration(g_b, g_e, z_len * MM),
+            calibration=Calibration(g_b, g_e, z_len * MM, g_b_slope / MM),
         ))
         # geometric validity: every tendon length stays positive (R kappa < 1) at max bend,
         # for the geometric shape the tendons see (after the inverse calibration gains)
         s_geom_min = z_len + (lmin - z_len) / g_e
-        if r_tendon * bend_max * DEG / g_b >= s_geom_min:
+        if r_tendon * bend_max * DEG / g_b_lowest >= s_geom_min:
             raise f.fail(f"{w}bend_max_deg", "small enough that R*bend < length_min (R kappa < 1)", bend_max)
 
     md = doc.get("motors")

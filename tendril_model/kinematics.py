@@ -9,7 +9,8 @@ Conventions (model.md sections 2-6, interfaces.md):
 * ``q`` is the 9-vector ``(s, b_x, b_y)`` of base, middle and tip, SI (m, rad), each in its
   own section base frame. It is the *effective* (calibrated) shape: forward kinematics uses
   it directly. Calibration enters on the tendon side: the geometric shape that the tendons
-  see is ``s_g = z + (s - z)/g_e`` and ``b_g = b/g_b`` (z: zero-reference length).
+  see is ``s_g = z + (s - z)/g_e`` and ``b_g = b/g_b(s)`` with ``g_b(s) = g_b0 + k (s - z)``
+  (z: zero-reference length; see :func:`geometric_from_calibrated`).
 * Tendon path lengths ``L`` (m) run from the actuator package at the robot base to each
   tendon's termination at the distal end of its section; they are in section-major tendon
   order (base 1..3, middle 1..3, tip 1..3). ``L = M q_g`` with the block lower-triangular
@@ -30,6 +31,40 @@ from tendril_model.arc import arc_sagitta, arc_transform
 from tendril_model.description import N_SECTIONS, RobotDescription
 
 NQ = 9
+CALIBRATION_FIELDS = ("extension_gain", "bending_gain", "bending_gain_slope_per_m", "zero_length_m")
+"""Order of the per-section calibration vector (dimensionless, dimensionless, 1/m, m)."""
+
+
+def _section_calibration(cal: ca.SX | ca.DM, j: int) -> tuple:
+    g_e, g_b, slope, z = (cal[4 * j + i] for i in range(4))
+    return g_e, g_b, slope, z
+
+
+def geometric_from_calibrated(q: ca.SX, cal: ca.SX | ca.DM) -> ca.SX:
+    """The shape the tendons see (geometric) from the shape the robot shows (calibrated).
+
+    ``cal`` stacks per section the :data:`CALIBRATION_FIELDS` (12 values). Per section,
+    ``s_g = z + (s - z)/g_e`` and ``b_g = b / (g_b + k (s - z))``. The one formula both the
+    model (constant ``cal``) and the calibration fit (symbolic ``cal``) use.
+    """
+    out = []
+    for j in range(N_SECTIONS):
+        g_e, g_b, slope, z = _section_calibration(cal, j)
+        s = q[3 * j]
+        gain = g_b + slope * (s - z)
+        out += [z + (s - z) / g_e, q[3 * j + 1] / gain, q[3 * j + 2] / gain]
+    return ca.vertcat(*out)
+
+
+def calibrated_from_geometric(q_g: ca.SX, cal: ca.SX | ca.DM) -> ca.SX:
+    """Inverse of :func:`geometric_from_calibrated`: ``s = z + g_e (s_g - z)``, ``b = g_b(s) b_g``."""
+    out = []
+    for j in range(N_SECTIONS):
+        g_e, g_b, slope, z = _section_calibration(cal, j)
+        s = z + g_e * (q_g[3 * j] - z)
+        gain = g_b + slope * (s - z)
+        out += [s, gain * q_g[3 * j + 1], gain * q_g[3 * j + 2]]
+    return ca.vertcat(*out)
 
 
 def section_tendon_matrix(radius: float, angles: tuple[float, ...] | np.ndarray) -> np.ndarray:
@@ -80,9 +115,7 @@ class TendrilModel:
             for k in range(j + 1):
                 M[3 * j:3 * j + 3, 3 * k:3 * k + 3] = self.section_A[j]
         self.M = M
-        self.gain = np.array([g for s in secs for g in (1 / s.calibration.extension_gain,
-                                                       1 / s.calibration.bending_gain,
-                                                       1 / s.calibration.bending_gain)])
+        self.calibration = np.array([v for s in secs for v in s.calibration.vector()])
         self.zero_length = np.array([s.calibration.zero_length_m for s in secs])
         self.q_zero = np.array([v for s in secs for v in (s.calibration.zero_length_m, 0.0, 0.0)])
         self.q_lower = np.array([v for s in secs for v in (s.length_min_m, -s.bend_max_rad, -s.bend_max_rad)])
@@ -98,13 +131,38 @@ class TendrilModel:
 
     def geometric_q(self, q: ca.SX) -> ca.SX:
         """The shape the tendons see, from the effective shape (inverse calibration gains)."""
-        z = ca.DM(np.repeat(self.zero_length, 3) * np.tile([1.0, 0.0, 0.0], 3))
-        return z + ca.DM(self.gain) * (q - z)
+        return geometric_from_calibrated(q, ca.DM(self.calibration))
 
     def effective_q(self, q_geom: ca.SX) -> ca.SX:
         """Inverse of :meth:`geometric_q`: the calibrated shape from the geometric one."""
-        z = ca.DM(np.repeat(self.zero_length, 3) * np.tile([1.0, 0.0, 0.0], 3))
-        return z + (q_geom - z) / ca.DM(self.gain)
+        return calibrated_from_geometric(q_geom, ca.DM(self.calibration))
+
+    def geometric_from_lengths(self, L: ca.SX) -> ca.SX:
+        """Geometric shape from tendon lengths, q_g = M^-1 L, by forward substitution."""
+        blocks = []
+        for j in range(N_SECTIONS):
+            rhs = L[3 * j:3 * j + 3]
+            for k in range(j):
+                rhs = rhs - ca.DM(self.M[3 * j:3 * j + 3, 3 * k:3 * k + 3]) @ blocks[k]
+            blocks.append(ca.DM(np.linalg.inv(self.section_A[j])) @ rhs)
+        return ca.vertcat(*blocks)
+
+    def calibrated_tip_function(self) -> ca.Function:
+        """``calibrated_tip(payout, cal) -> (p, q)`` with the calibration as an input.
+
+        ``payout`` (9, tendon order, m) is relative to the zero reference of ``cal`` (every
+        section at its zero-reference length z, straight), so the tendon lengths are
+        ``M q_g0(z) + payout`` and ``q_g = q_g0(z) + M^-1 payout``. ``cal`` is the 12-vector of
+        :data:`CALIBRATION_FIELDS` per section. ``p`` (3) is the tip in the robot base frame
+        and ``q`` (9) the calibrated shape. The same expressions as the model's own functions,
+        for fitting calibration parameters.
+        """
+        payout = ca.SX.sym("payout", NQ)
+        cal = ca.SX.sym("cal", 4 * N_SECTIONS)
+        q_g0 = ca.vertcat(*[v for j in range(N_SECTIONS) for v in (cal[4 * j + 3], 0.0, 0.0)])
+        q = calibrated_from_geometric(q_g0 + self.geometric_from_lengths(payout), cal)
+        p_tip = self._chain(q)[-1][1]
+        return ca.Function("calibrated_tip", [payout, cal], [p_tip, q], ["payout", "cal"], ["p", "q"])
 
     def _chain(self, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
         """Base frames of each section (R, p) plus the tip frame, in the robot frame."""
@@ -143,14 +201,7 @@ class TendrilModel:
         L = M @ qg
         self.tendon_lengths = ca.Function("tendon_lengths", [q], [L], ["q"], ["L"])
 
-        # forward substitution through the diagonal blocks of M
-        blocks = []
-        for j in range(N_SECTIONS):
-            rhs = L_sym[3 * j:3 * j + 3]
-            for k in range(j):
-                rhs = rhs - ca.DM(self.M[3 * j:3 * j + 3, 3 * k:3 * k + 3]) @ blocks[k]
-            blocks.append(ca.DM(np.linalg.inv(self.section_A[j])) @ rhs)
-        q_from_L = self.effective_q(ca.vertcat(*blocks))
+        q_from_L = self.effective_q(self.geometric_from_lengths(L_sym))
         self.q_from_lengths = ca.Function("q_from_lengths", [L_sym], [q_from_L], ["L"], ["q"])
 
         frames = self._chain(q)
@@ -193,9 +244,12 @@ class TendrilModel:
         P_h, D_h, self.prickle_names = self._prickle_expressions(q, frames)
         self.prickles = ca.Function("prickles", [q], [P_h, D_h], ["q"], ["P", "D"])
 
-        J = ca.densify(ca.diag(1 / L) @ M @ ca.diag(ca.DM(self.gain)))
+        dqg_dq = ca.jacobian(qg, q)  # constant and diagonal unless a bending gain varies with length
+        if dqg_dq.is_constant():
+            dqg_dq = ca.evalf(dqg_dq)  # keeps the linear solves below numeric
+        J = ca.densify(ca.diag(1 / L) @ M @ dqg_dq)
         self.strain_jacobian = ca.Function("strain_jacobian", [q], [J], ["q"], ["J"])
-        qdot = ca.solve(M @ ca.diag(ca.DM(self.gain)), L * eps)
+        qdot = ca.solve(M @ dqg_dq, L * eps)
         self.qdot_from_strain = ca.Function("qdot_from_strain", [q, eps], [qdot], ["q", "eps_dot"], ["q_dot"])
         L_next = L * ca.exp(eps * dt)
         q_next = ca.substitute(q_from_L, L_sym, L_next)
@@ -243,7 +297,7 @@ class TendrilModel:
         self.section_strain_jacobian = []
         for j in range(N_SECTIONS):
             A = ca.DM(self.section_A[j])
-            G = ca.diag(ca.DM(self.gain[3 * j:3 * j + 3]))
+            G = dqg_dq[3 * j:3 * j + 3, 3 * j:3 * j + 3]
             lj = A @ qg[3 * j:3 * j + 3]
             Jj = ca.densify(ca.diag(1 / lj) @ A @ G)
             self.section_strain_jacobian.append(ca.Function(
