@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -26,7 +27,7 @@ from planner.ocp_params import OptimalOptions, SCPStatus
 from planner.ocp_problem import OCProblem, Parameters
 from planner.pipeline import Context, PlanRequest, PlanResult, choose_feature, finish, reach_depth
 from planner.references import circumnutation_q, growth_split
-from planner.scp import CollisionLinearizer, solve_scp
+from planner.scp import CollisionLinearizer, SCPResult, solve_scp
 
 FACING_TARGET_DEG = FACING_ANGLE_DEG - 5.0  # attach aims inside the contact test's facing cone
 
@@ -212,31 +213,13 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
             return _infeasible(ctx, req, q0, f"feature {feature.id}: no configuration within the limits puts a "
                                f"prickle within {capture * 1e3:g} mm of it, facing it (best: "
                                f"{surface[0, 0] * 1e3:.1f} mm at {angle:.0f} deg)", t_start, info)
-        t = np.linspace(0.0, T, N + 1)
-        Qref = circumnutation_q(model, opt, t, q0, q_end, envelope="bell")
     else:
         T = opt.cycles * opt.period_s
-        t = np.linspace(0.0, T, N + 1)
-        Qref = circumnutation_q(model, opt, t, q0)
-    dt = float(t[1] - t[0])
-    say(f"building the OCP: {opt.knots} knots, dt {dt:.3f} s, {opt.scp.contacts_per_knot} collision slots per knot")
-    tb = time.perf_counter()
-    problem, built = PROBLEMS.get(model, opt, dt, moving)
-    t_build = time.perf_counter() - tb if built else 0.0
-    tip_ref = model.evaluate(model.tip_pose, Qref)[0]
-    wref = np.ones(N + 1)
-    if req.task == "attach":
-        wref = np.clip(1.0 - smooth_fade(t / T), 0.0, 1.0)
-    params = Parameters(q0=q0, ref=tip_ref.T, ref_weight=wref, qref=Qref.T,
-                        slots=np.zeros((8, problem.lay.M * (N + 1))), mu=opt.scp.initial_merit_coeff,
-                        hook_select=np.eye(problem.H)[hook], target=target, target_tol=tol,
-                        terminal_active=1.0 if req.task == "attach" else 0.0)
-    X0 = initial_guess(ctx, req, opt, Qref, t)
-    U0 = problem.controls_from_states(X0)
+        q_end = None
+    grid = _solve_grid(ctx, req, opt, T, q0, q_end, feature, hook, target, tol, moving, say)
+    t, tip_ref, problem, res, dt = grid.t, grid.tip_ref, grid.problem, grid.result, grid.dt
+    t_build = grid.t_build
     lay = problem.lay
-    z0 = lay.join(X0, U0, np.zeros((lay.M, N + 1)))
-    lin = CollisionLinearizer(problem, ctx.rw, ctx.world, opt.scp, feature.id if feature is not None else None)
-    res = solve_scp(problem, lin, params, z0, opt.scp, progress=say)
     X, U, _ = lay.split(res.z)
     Q = X.T.copy()
     info["scp"] = {"status": res.status.value, "iterations": res.iterations, "solves": res.solves,
@@ -286,6 +269,51 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
     return result
 
 
+@dataclass
+class Grid:
+    """One knot grid's solve: times (s), tip reference (robot frame, m), problem, SCP result."""
+
+    t: np.ndarray
+    dt: float
+    tip_ref: np.ndarray
+    problem: OCProblem
+    result: SCPResult
+    t_build: float
+
+
+def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, T: float, q0: np.ndarray,
+                q_end: np.ndarray | None, feature, hook: int, target: np.ndarray, tol: float, moving: np.ndarray,
+                say) -> Grid:
+    """Build (or reuse) the OCP for ``opt.knots`` knots over [0, T] s and run the collision loop."""
+    model = ctx.model
+    N = opt.knots - 1
+    t = np.linspace(0.0, T, N + 1)
+    if req.task == "attach":
+        Qref = circumnutation_q(model, opt, t, q0, q_end, envelope="bell")
+    else:
+        Qref = circumnutation_q(model, opt, t, q0)
+    dt = float(t[1] - t[0])
+    say(f"building the OCP: {opt.knots} knots, dt {dt:.3f} s, {opt.scp.contacts_per_knot} collision slots per knot")
+    tb = time.perf_counter()
+    problem, built = PROBLEMS.get(model, opt, dt, moving)
+    t_build = time.perf_counter() - tb if built else 0.0
+    tip_ref = model.evaluate(model.tip_pose, Qref)[0]
+    wref = np.ones(N + 1)
+    if req.task == "attach":
+        wref = np.clip(1.0 - smooth_fade(t / T), 0.0, 1.0)
+    params = Parameters(q0=q0, ref=tip_ref.T, ref_weight=wref, qref=Qref.T,
+                        slots=np.zeros((8, problem.lay.M * (N + 1))), mu=opt.scp.initial_merit_coeff,
+                        hook_select=np.eye(problem.H)[hook], target=target, target_tol=tol,
+                        terminal_active=1.0 if req.task == "attach" else 0.0)
+    X0 = initial_guess(ctx, req, opt, Qref, t)
+    U0 = problem.controls_from_states(X0)
+    lay = problem.lay
+    z0 = lay.join(X0, U0, np.zeros((lay.M, N + 1)))
+    lin = CollisionLinearizer(problem, ctx.rw, ctx.world, opt.scp, feature.id if feature is not None else None)
+    res = solve_scp(problem, lin, params, z0, opt.scp, progress=say)
+    return Grid(t, dt, tip_ref, problem, res, t_build)
+
+
 def smooth_fade(x: np.ndarray) -> np.ndarray:
     """Tracking weight fade over the last 20 % of the approach (0 -> 1)."""
     from planner.references import smoothstep
@@ -319,6 +347,13 @@ def initial_guess(ctx: Context, req: PlanRequest, opt: OptimalOptions, Qref: np.
 
             w = smoothstep(t / t[-1])[:, None]
             X = (1 - w) * X + w * Qref
+    X = inside_limits(model, X)
+    X[0] = model.q_reference()
+    return X.T.copy()
+
+
+def inside_limits(model, X: np.ndarray) -> np.ndarray:
+    """States (K, 9) clipped into the length limits and scaled inside the bend limits."""
     X = np.clip(X, model.q_lower, model.q_upper)
     for j in range(3):
         bend = np.hypot(X[:, 3 * j + 1], X[:, 3 * j + 2])
@@ -326,8 +361,7 @@ def initial_guess(ctx: Context, req: PlanRequest, opt: OptimalOptions, Qref: np.
         scale = np.where(bend > cap, cap / np.maximum(bend, 1e-300), 1.0)
         X[:, 3 * j + 1] *= scale
         X[:, 3 * j + 2] *= scale
-    X[0] = model.q_reference()
-    return X.T.copy()
+    return X
 
 
 def append_engage(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, dt: float
