@@ -212,6 +212,7 @@ class OCProblem:
                      "ipopt.max_iter": self.opt.scp.ipopt_max_iter, "ipopt.tol": self.opt.scp.ipopt_tol,
                      "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 5,
                      "ipopt.linear_solver": "mumps", "expand": self.opt.expand}
+
         if self.opt.hessian == "gauss-newton":
             # Gauss-Newton for the costs (Jacobian products, positive semi-definite) plus the
             # exact curvature of the cheap constraints (dynamics, bends, rates, terminal); the
@@ -226,11 +227,11 @@ class OCProblem:
             Jr = ca.jacobian(r_all, z)
             H_ref = 2 * lam_f * ca.mtimes(Jr.T, Jr) + ca.hessian(ca.dot(lam_g[:n_curved], g_curved), z)[0]
             self.hessian_reference = ca.Function("hess_reference", [z, pvec, lam_f, lam_g], [H_ref])
-            H_full = self._stage_hessian(z, X, U, pieces, lam_f, lam_g, q, q_fix, q_eff, slot, lin, stage_fn,
+            H_triu = self._stage_hessian(z, X, U, pieces, lam_f, lam_g, q, q_fix, q_eff, slot, lin, stage_fn,
                                          hook_fn, len(bend_sections))
-            self.hessian_stagewise = ca.Function("hess_stagewise", [z, pvec, lam_f, lam_g], [H_full])
-            hess = ca.Function("nlp_hess_l", [z, pvec, lam_f, lam_g], [ca.triu(H_full)],
+            hess = ca.Function("nlp_hess_l", [z, pvec, lam_f, lam_g], [H_triu],
                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+            self.hessian_stagewise = hess
             base_opts["hess_lag"] = hess
         cold = dict(base_opts)
         # the initial guess is consistent (dynamics exact, slacks at their violations): keep
@@ -257,7 +258,8 @@ class OCProblem:
         motor-rate rows and the bend rows. Knot N adds a 9 x 9 block (tracking, clearance,
         bends, terminal residual and terminal constraint). The linear residuals (shape,
         effort, jerk) give constant matrices. Mapped SX stage functions do the work; the
-        blocks are placed with a constant permutation.
+        upper triangle IPOPT takes is gathered from the blocks' nonzeros (one indexing node,
+        linear in the knot count). Returns that upper triangle over z.
         """
         m, opt, w = self.model, self.opt, self.opt.weights
         N, M, dt = self.lay.N, self.lay.M, self.dt
@@ -312,23 +314,58 @@ class OCProblem:
                             lam_bend[:, :N])
         last = blkN(X[:, N], pieces["q0"], slots[:, M * N:], wref_all[:, N], lam_f, lam_bend[:, N], lam_term,
                     pieces["hook"], pieces["target"], pieces["term_active"])
-        H_w = ca.diagcat(*[blocks[:, 18 * k:18 * k + 18] for k in range(N)], last)
-        # w = [x_0, u_0, ..., x_{N-1}, u_{N-1}, x_N] = P z
-        lay = self.lay
-        rows, cols = [], []
-        for k in range(N):
-            rows += list(range(18 * k, 18 * k + 9)) + list(range(18 * k + 9, 18 * k + 18))
-            cols += list(range(9 * k, 9 * k + 9)) + list(range(lay.nx + 9 * k, lay.nx + 9 * k + 9))
-        rows += list(range(18 * N, 18 * N + 9))
-        cols += list(range(9 * N, 9 * N + 9))
-        P = ca.DM(ca.Sparsity.triplet(18 * N + 9, lay.n, rows, cols), 1.0)
-        H = ca.mtimes(ca.mtimes(P.T, H_w), P)
-        # constant Gauss-Newton terms of the linear residuals (shape, effort, jerk)
-        H = H + 2 * lam_f * ca.DM(self._linear_gn())
-        return H
+        # The blocks cover disjoint variables (x_k, u_k) and x_N, so each nonzero of the upper
+        # triangle over z is one block entry or none: a gather of the blocks' nonzeros plus
+        # the constant Gauss-Newton terms of the linear residuals (shape, effort, jerk).
+        values = ca.vertcat(ca.vec(blocks), ca.vec(last), 0)
+        rows, cols, gather, linear = self._hessian_pattern()
+        sp = ca.Sparsity.triplet(self.lay.n, self.lay.n, rows.tolist(), cols.tolist())
+        # triplet() orders nonzeros column-major; rows/cols/gather/linear are already in that order
+        return ca.sparsity_cast(values[gather.tolist()] + 2 * lam_f * ca.DM(linear), sp)
 
-    def _linear_gn(self):
-        """J^T J of the linear residuals (shape, effort, jerk) over z, as a sparse DM."""
+    def _hessian_pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Upper-triangle nonzeros over z (column-major order): rows, cols, the index of each in
+        the stacked block nonzeros (the last index is a zero), and the linear residuals' value."""
+        N, lay = self.lay.N, self.lay
+        n = lay.n
+        # each decision variable's block and its place in it (-1: in no block, e.g. the slacks)
+        blk = np.full(n, -1)
+        loc = np.zeros(n, dtype=int)
+        for k in range(N):
+            blk[9 * k:9 * k + 9] = k
+            loc[9 * k:9 * k + 9] = np.arange(9)
+            blk[lay.nx + 9 * k:lay.nx + 9 * k + 9] = k
+            loc[lay.nx + 9 * k:lay.nx + 9 * k + 9] = 9 + np.arange(9)
+        blk[9 * N:9 * N + 9] = N
+        loc[9 * N:9 * N + 9] = np.arange(9)
+        in_block = np.flatnonzero(blk >= 0)
+        # pairs inside each block (upper triangle over z)
+        r_b, c_b = [], []
+        for k in range(N + 1):
+            idx = in_block[blk[in_block] == k]
+            rr, cc = np.meshgrid(idx, idx, indexing="ij")
+            keep = rr <= cc
+            r_b.append(rr[keep])
+            c_b.append(cc[keep])
+        r_b, c_b = np.concatenate(r_b), np.concatenate(c_b)
+        import scipy.sparse as sp
+
+        lin = sp.triu(self._linear_gn_scipy()).tocoo()
+        rows = np.concatenate([r_b, lin.row])
+        cols = np.concatenate([c_b, lin.col])
+        key = np.unique(cols.astype(np.int64) * n + rows)  # column-major order, duplicates merged
+        rows, cols = key % n, key // n
+        zero = 18 * 18 * N + 81
+        size = np.where(blk[rows] == N, 9, 18)
+        same = (blk[rows] >= 0) & (blk[rows] == blk[cols])
+        offset = np.where(blk[rows] == N, 18 * 18 * N, 18 * 18 * np.maximum(blk[rows], 0))
+        gather = np.where(same, offset + loc[cols] * size + loc[rows], zero)
+        lin_csc = lin.tocsr()
+        linear = np.asarray(lin_csc[rows, cols]).ravel()
+        return rows, cols, gather, linear
+
+    def _linear_gn_scipy(self):
+        """J^T J of the linear residuals (shape, effort, jerk) over z, as a scipy CSC matrix."""
         import scipy.sparse as sp
 
         w, N, lay, dt = self.opt.weights, self.lay.N, self.lay, self.dt
@@ -342,7 +379,7 @@ class OCProblem:
                                 shape=(lay.n, lay.nu))
         full = (sp.diags(d) + place_u @ JtJ @ place_u.T).tocsc()
         full.sort_indices()
-        return ca.DM(ca.Sparsity(lay.n, lay.n, full.indptr.tolist(), full.indices.tolist()), full.data)
+        return full
 
     def _motor_speed_limit(self) -> np.ndarray:
         """Per tendon (tendon order) pay-out speed limit in m/s with one count of margin per step."""

@@ -32,7 +32,7 @@ def test_stagewise_hessian_matches_reference(design: str) -> None:
         args[1][-1] = 1.0                                        # terminal active
         args[2] = np.array([0.7])
         A = f_ref(*args).full()
-        B = f_new(*args).full()
+        B = f_new(*args).full()  # the upper triangle, as IPOPT takes it
         assert np.abs(A).max() > 0
-        np.testing.assert_allclose(B, A, rtol=1e-9, atol=1e-9 * np.abs(A).max())
-        np.testing.assert_allclose(B, B.T, atol=1e-9 * np.abs(A).max())
+        np.testing.assert_allclose(A, A.T, atol=1e-9 * np.abs(A).max())
+        np.testing.assert_allclose(B, np.triu(A), rtol=1e-9, atol=1e-9 * np.abs(A).max())
