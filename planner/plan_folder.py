@@ -66,20 +66,20 @@ def plan_json(res: PlanResult) -> dict:
     }
 
 
-def _finite(x):
+def json_safe(x):
     """JSON has no inf/nan: non-finite numbers become null."""
     if isinstance(x, float):
         return x if np.isfinite(x) else None
     if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
+        return {k: json_safe(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
+        return [json_safe(v) for v in x]
     return x
 
 
 def plan_bytes(plan: dict) -> bytes:
     """plan.json as written: indented JSON, non-finite numbers as null."""
-    return (json.dumps(_finite(plan), indent=1, allow_nan=False) + "\n").encode()
+    return (json.dumps(json_safe(plan), indent=1, allow_nan=False) + "\n").encode()
 
 
 WALL_CLOCK_KEYS = frozenset({"solve_time_s", "time_build_s", "time_query_s", "time_solve_s"})

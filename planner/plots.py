@@ -128,7 +128,7 @@ def contact_knot(plan: Mapping[str, Any], t: np.ndarray) -> int | None:
 
 
 # ----------------------------------------------------------------------------- figure helpers
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
     """Write ``fig`` as PNG at ``path`` atomically (temp file in the same folder + os.replace)."""
     FigureCanvasAgg(fig)
     with atomic_open(path, "wb") as fh:
@@ -374,7 +374,7 @@ def write_plots(plan: dict, out_dir: Path, meshes: MeshList | None = None,
     figs = (plot_tip_trace_top(plan, features), plot_tip_trace_3d(plan, meshes, features),
             plot_backbone_stopmotion(plan, meshes, features), plot_tendon_lengths(plan),
             plot_clearance(plan))
-    return [_save(fig, out_dir / name) for fig, name in zip(figs, PLOT_FILES, strict=True)]
+    return [save_figure(fig, out_dir / name) for fig, name in zip(figs, PLOT_FILES, strict=True)]
 
 
 # ----------------------------------------------------------------------------- comparison
@@ -457,5 +457,5 @@ def write_comparison_figure(plans: dict[str, dict], out_path: Path) -> Path:
     fig.suptitle("Method comparison — " + ", ".join(
         f"{nm}: {'collision-free' if free[nm] else 'NOT collision-free'}" for nm in names), fontsize=10)
     fig.tight_layout()
-    return _save(fig, Path(out_path))
+    return save_figure(fig, Path(out_path))
 
