@@ -31,6 +31,9 @@ SLOT_WIDTH = 8  # n (3), w (3), rhs, sigma
 # Scale of each q component for the shape cost and the trust region: 50 mm, 0.5 rad.
 Q_SCALE = np.tile([0.05, 0.5, 0.5], 3)
 SLACK_SCALE_M = 1.0  # mu multiplies metres of violation, as in TrajOpt
+# The terminal residual compares the engaging hook's facing direction (unit vector) too,
+# weighted as if it sat this far out along the hook: 0.1 rad off counts like 2 mm.
+TERMINAL_DIRECTION_LEVER_M = 0.02
 
 
 @dataclass
@@ -79,7 +82,7 @@ class Parameters:
     slots: np.ndarray         # (SLOT_WIDTH, M (N+1))
     mu: float
     hook_select: np.ndarray   # (H,)
-    target: np.ndarray        # (3,)
+    target: np.ndarray        # (6,): hook point (m) and lever * hook direction (see TERMINAL_DIRECTION_LEVER_M)
     target_tol: float
     terminal_active: float
 
@@ -120,7 +123,7 @@ class OCProblem:
         o = lay.nx + lay.nu
         S = ca.reshape(z[o:o + lay.ns], M, N + 1)
         sizes = [("q0", 9, 1), ("ref", 3, N + 1), ("wref", 1, N + 1), ("qref", 9, N + 1),
-                 ("slots", SLOT_WIDTH, M * (N + 1)), ("mu", 1, 1), ("hook", H, 1), ("target", 3, 1),
+                 ("slots", SLOT_WIDTH, M * (N + 1)), ("mu", 1, 1), ("hook", H, 1), ("target", 6, 1),
                  ("tol", 1, 1), ("term_active", 1, 1)]
         pvec = ca.MX.sym("p", sum(r * c for _, r, c in sizes))
         pieces, off = {}, 0
@@ -146,7 +149,8 @@ class OCProblem:
         # one stage function per knot, so the tip and the slot points share the chain frames
         stage_fn = ca.Function("stage", [q, q_fix, slot], [m.tip_pose(q_eff)[0], ca.vertcat(*lin)])
         tip, margins = stage_fn.map(N + 1)(X, p_q0, p_slot)  # (3, N+1), (M, N+1): lin - rhs
-        hook_fn = ca.Function("hook_stage", [q, q_fix], [m.prickles(q_eff)[0]])
+        P_hooks, D_hooks = m.prickles(q_eff)
+        hook_fn = ca.Function("hook_stage", [q, q_fix], [ca.vertcat(P_hooks, TERMINAL_DIRECTION_LEVER_M * D_hooks)])
 
         L = m.tendon_lengths.map(N)(X[:, :N])                # (9, N)
         X_next = m.step.map(N)(X[:, :N], U, dt)
@@ -159,7 +163,7 @@ class OCProblem:
         # Every cost term is a least-squares residual r_i scaled by sqrt(weight / count), so
         # J_i = |r_i|^2 and a Gauss-Newton Hessian 2 J_r^T J_r is available (ocp.md section 3).
         hook = hook_fn(X[:, N], p_q0) @ p_hook
-        term_err = hook - p_target
+        term_err = hook - p_target  # (6,): the point must meet the target (constraint), the direction should
         residuals = {
             "tracking": np.sqrt(w.tracking / (N + 1)) * ca.vec(ca.repmat(ca.sqrt(p_wref), 3, 1) * track),
             "shape": np.sqrt(w.shape / (N + 1)) * ca.vec(shape),
@@ -194,7 +198,7 @@ class OCProblem:
         lim = np.tile(self.v_max * dt, N)
         lbg.append(-lim)
         ubg.append(lim)
-        g.append(p_term * ca.sumsqr(term_err) - p_tol**2)
+        g.append(p_term * ca.sumsqr(term_err[0:3]) - p_tol**2)
         lbg.append([-np.inf])
         ubg.append([0.0])
         n_curved = sum(int(gi.shape[0]) for gi in g)  # rows whose curvature enters the Hessian
@@ -289,13 +293,14 @@ class OCProblem:
         # terminal knot
         l_term = ca.SX.sym("lam_term")
         hook_sel = ca.SX.sym("hook", self.H)
-        target = ca.SX.sym("target", 3)
+        target = ca.SX.sym("target", 6)
         p_term = ca.SX.sym("p_term")
         h = hook_fn(q, q_fix) @ hook_sel
         err = h - target
         J_h = ca.jacobian(h, q)
         c_term = w.terminal / w.tracking_scale_m**2
-        H_N = H_x + 2 * lf * c_term * p_term**2 * (J_h.T @ J_h) + ca.hessian(l_term * p_term * ca.sumsqr(err), q)[0]
+        H_N = (H_x + 2 * lf * c_term * p_term**2 * (J_h.T @ J_h)
+               + ca.hessian(l_term * p_term * ca.sumsqr(err[0:3]), q)[0])
         blkN = ca.Function("hess_terminal", [q, q_fix, slot, wref, lf, l_bend, l_term, hook_sel, target, p_term],
                            [ca.densify(H_N)])
 

@@ -24,7 +24,7 @@ from planner.contacts import (
 from planner.evaluation import AllowedContacts, prickle_capsules
 from planner.heuristic import SECTION_INDEX
 from planner.ocp_params import OptimalOptions, SCPStatus
-from planner.ocp_problem import OCProblem, Parameters
+from planner.ocp_problem import TERMINAL_DIRECTION_LEVER_M, OCProblem, Parameters
 from planner.pipeline import Context, PlanRequest, PlanResult, choose_feature, finish, reach_depth
 from planner.references import circumnutation_q, growth_split
 from planner.scp import CollisionLinearizer, SCPResult, solve_scp
@@ -181,6 +181,7 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
     N = opt.knots - 1
     feature = None
     target = np.zeros(3)
+    D_goal = np.zeros(3)
     hook = 0
     tol = 1e-3
     info: dict = {"options": opt.to_json()}
@@ -201,8 +202,10 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
         if why:
             return _infeasible(ctx, req, q0, f"feature {feature.id}: {why}", t_start, info)
         q_end, _ = solve_ik(ctx, target, hook, q_seed, moving, feature)
-        # the OCP's terminal target is where the engaging hook ends in that configuration
-        target = np.asarray(model.prickles(q_end)[0])[:, hook]
+        # the OCP's terminal target is where the engaging hook ends in that configuration,
+        # and the direction it faces there
+        P_goal, D_goal = (np.asarray(a)[:, hook] for a in model.prickles(q_end))
+        target = P_goal
         P_end, D_end = ctx.rw.prickles(q_end)
         surface, cos_f = hook_feature_distances(P_end[:, hook:hook + 1], D_end[:, hook:hook + 1], feature)
         info["attach"] = {"feature": feature.id, "target_robot_m": target.tolist(), "hook": model.prickle_names[hook],
@@ -216,7 +219,8 @@ def plan_optimal(ctx: Context, req: PlanRequest) -> PlanResult:
     else:
         T = opt.cycles * opt.period_s
         q_end = None
-    grid = _solve_grid(ctx, req, opt, T, q0, q_end, feature, hook, target, tol, moving, say)
+    terminal = np.concatenate([target, TERMINAL_DIRECTION_LEVER_M * D_goal])
+    grid = _solve_grid(ctx, req, opt, T, q0, q_end, feature, hook, terminal, tol, moving, say)
     t, tip_ref, problem, res, dt = grid.t, grid.tip_ref, grid.problem, grid.result, grid.dt
     t_build = grid.t_build
     lay = problem.lay
@@ -282,7 +286,7 @@ class Grid:
 
 
 def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, T: float, q0: np.ndarray,
-                q_end: np.ndarray | None, feature, hook: int, target: np.ndarray, tol: float, moving: np.ndarray,
+                q_end: np.ndarray | None, feature, hook: int, terminal: np.ndarray, tol: float, moving: np.ndarray,
                 say) -> Grid:
     """Build (or reuse) the OCP for ``opt.knots`` knots over [0, T] s and run the collision loop."""
     model = ctx.model
@@ -303,7 +307,7 @@ def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, T: float, q
         wref = np.clip(1.0 - smooth_fade(t / T), 0.0, 1.0)
     params = Parameters(q0=q0, ref=tip_ref.T, ref_weight=wref, qref=Qref.T,
                         slots=np.zeros((8, problem.lay.M * (N + 1))), mu=opt.scp.initial_merit_coeff,
-                        hook_select=np.eye(problem.H)[hook], target=target, target_tol=tol,
+                        hook_select=np.eye(problem.H)[hook], target=terminal, target_tol=tol,
                         terminal_active=1.0 if req.task == "attach" else 0.0)
     X0 = initial_guess(ctx, req, opt, Qref, t)
     U0 = problem.controls_from_states(X0)

@@ -85,7 +85,13 @@ def _run(args: list[str], out: Path, hash_seed: str = "0") -> Run:
 def runs(tmp_path_factory) -> dict[str, Run]:
     """Every plan of this module, run once as a CLI process, two at a time (2 cores)."""
     base = tmp_path_factory.mktemp("optimal")
+    calibrated = base / "calibrated_robot.toml"
+    calibrated.write_text(calibrated_robot_text())
     jobs = {
+        # a robot that bends much less than its geometry says (as calibrated robots do)
+        "attach_cal": (["plan", "--method", "optimal", "--task", "attach", "--scene", "builtin:iss-rack",
+                        "--out", str(base / "attach_cal"), "--quiet", "--no-report", "--knots", "60", "--robot",
+                        str(calibrated)], "0"),
         "attach_a": (_plan_args("attach", "optimal_one_bar.toml", base / "attach_a", 60), "0"),
         # the same input in a second folder, another process with another hash seed
         "attach_b": (_plan_args("attach", "optimal_one_bar.toml", base / "attach_b", 60), "12345"),
@@ -104,6 +110,24 @@ def runs(tmp_path_factory) -> dict[str, Run]:
         futures = {name: pool.submit(_run, args, Path(args[args.index("--out") + 1]), seed)
                    for name, (args, seed) in jobs.items()}
         return {name: f.result() for name, f in futures.items()}
+
+
+def calibrated_robot_text() -> str:
+    """The default robot with the calibration a fit to hardware might give (gains well below 1)."""
+    from tendril_model.description import default_robot_text
+
+    text = default_robot_text()
+    for old, new in (("zero_length_mm = 290.0", "zero_length_mm = 294.0"), ("zero_length_mm = 98.0",
+                                                                            "zero_length_mm = 104.0")):
+        assert old in text
+        text = text.replace(old, new)
+    parts = text.split("[sections.calibration]")
+    assert len(parts) == 4
+    gains = {2: (0.60, 0.86), 3: (0.70, 1.12)}  # middle, tip: (bending, extension)
+    for i, (g_b, g_e) in gains.items():
+        parts[i] = parts[i].replace("bending_gain = 1.0", f"bending_gain = {g_b}", 1)
+        parts[i] = parts[i].replace("extension_gain = 1.0", f"extension_gain = {g_e}", 1)
+    return "[sections.calibration]".join(parts)
 
 
 def _ok(run: Run) -> dict:
@@ -270,9 +294,29 @@ def test_attach_collision_free_at_fine_resolution(attach):
 
 
 def test_attach_reaches_capture_tolerance(attach):
+    assert attach.plan["attachment"]["feature"] == "bar"
+    bar = {f.id: f for f in load_scene(attach.plan["scene"]["source"]).attachable_features()}["bar"]
+    ends = sorted([tuple(bar.p0), tuple(bar.p1)])
+    np.testing.assert_allclose(ends, [BAR_P0, BAR_P1], atol=1e-12)  # as the scene file says
+    assert 0.5 * bar.diameter_m == pytest.approx(BAR_RADIUS)
+    assert_engaged(attach)
+
+
+def test_calibrated_robot_attaches_facing_the_bar(runs):
+    """With bending gains of 0.6-0.7 the hook point the IK chose on the default rack can also be
+    reached facing away from the bar (which an OCP matching the point alone did); the plan must
+    end with the hook facing it (checked from its schedule)."""
+    plan = _ok(runs["attach_cal"])
+    folder = load_folder(runs["attach_cal"].out)
+    assert plan["robot"]["sections"][1]["calibration"]["bending_gain"] == 0.6
+    assert_engaged(folder)
+
+
+def assert_engaged(attach: Folder) -> None:
     att = attach.plan["attachment"]
     assert att is not None
-    assert att["feature"] == "bar"
+    bar = {f.id: f for f in load_scene(attach.plan["scene"]["source"]).attachable_features()}[att["feature"]]
+    bar_p0, bar_p1, bar_radius = bar.p0, bar.p1, 0.5 * bar.diameter_m
     k = att["engage_knot"]
     assert 0 < k < len(attach.t)
     names = attach.model.prickle_names
@@ -281,16 +325,16 @@ def test_attach_reaches_capture_tolerance(attach):
     P, D = attach.model.evaluate(attach.model.prickles, attach.Q[k])
     hook = to_world(attach, P[0][:, h])
     facing = D[0][:, h] @ Rotation.from_quat(attach.plan["base_pose"]["quaternion_xyzw"]).as_matrix().T
-    d = BAR_P1 - BAR_P0
-    c = BAR_P0 + np.clip((hook - BAR_P0) @ d / (d @ d), 0, 1) * d
-    surface = np.linalg.norm(hook - c) - BAR_RADIUS
+    d = bar_p1 - bar_p0
+    c = bar_p0 + np.clip((hook - bar_p0) @ d / (d @ d), 0, 1) * d
+    surface = np.linalg.norm(hook - c) - bar_radius
     capture = attach.model.robot.prickles.capture_distance_m
     assert surface <= capture, f"hook {surface * 1e3:.2f} mm from the bar surface at the engage knot"
     # the hook faces the bar (proximally, onto it), within 60 deg
     assert facing @ (c - hook) / np.linalg.norm(c - hook) >= np.cos(np.deg2rad(60.0))
     # the reported point lies on the bar's centre line, near the hook
     point = np.asarray(att["point_m"])
-    assert np.linalg.norm(np.cross(point - BAR_P0, d / np.linalg.norm(d))) < 1e-6
+    assert np.linalg.norm(np.cross(point - bar_p0, d / np.linalg.norm(d))) < 1e-6
     assert np.linalg.norm(point - c) < 0.01
     # after engaging, the prickle section is shorter and the bar is still gripped
     assert attach.Q[-1, 6] < attach.Q[k, 6]
