@@ -1,11 +1,12 @@
 """The optimal-control problem, built once as a parametric CasADi NLP (ocp.md sections 1-4).
 
-Knots k = 0..N with a fixed step dt. State x_k = q_k (9: per section s, b_x, b_y; SI);
-control u_k = the nine tendon path strain rates (1/s), piecewise constant. Dynamics are
-the exact discrete map of tendril_model (``TendrilModel.step``: L' = L exp(u dt),
-q' = M^-1 L'), imposed as multiple-shooting gaps. Everything that changes between
-solves (initial state, reference, collision slots, penalty, trust region centre and
-size) is a parameter or a bound: the NLP is never rebuilt.
+Knots k = 0..N with a step dt (a parameter: one built problem serves every horizon). State
+x_k = q_k (9: per section s, b_x, b_y; SI); control u_k = the nine tendon path strain
+rates (1/s), piecewise constant. Dynamics are the exact discrete map of tendril_model
+(``TendrilModel.step``: L' = L exp(u dt), q' = M^-1 L'), imposed as multiple-shooting
+gaps. Everything that changes between solves (initial state, reference, collision slots,
+penalty, trust region centre and size) is a parameter or a bound: the NLP is never
+rebuilt.
 
 Robot-frame quantities only: the caller transforms contact normals and witness points
 from the world into the robot base frame before filling the slots.
@@ -85,20 +86,27 @@ class Parameters:
     target: np.ndarray        # (6,): hook point (m) and lever * hook direction (see TERMINAL_DIRECTION_LEVER_M)
     target_tol: float
     terminal_active: float
+    dt: float                 # knot step, s
 
     def vector(self) -> np.ndarray:
         return np.concatenate([self.q0, self.ref.T.ravel(), self.ref_weight, self.qref.T.ravel(),
                                self.slots.T.ravel(), [self.mu], self.hook_select, self.target,
-                               [self.target_tol, self.terminal_active]])
+                               [self.target_tol, self.terminal_active, self.dt]])
+
+
+def problem_key(options: OptimalOptions) -> tuple:
+    """The options that shape the NLP (the others only change parameter values)."""
+    scp = options.scp
+    return (options.knots, options.weights, scp.contacts_per_knot, scp.clearance_buffer_m, scp.ipopt_max_iter,
+            scp.ipopt_tol, options.hessian, options.expand)
 
 
 class OCProblem:
     """The NLP, its solvers (a cold IPOPT and a warm-started IPOPT), bounds and helpers."""
 
-    def __init__(self, model: TendrilModel, options: OptimalOptions, dt: float, moving: np.ndarray) -> None:
+    def __init__(self, model: TendrilModel, options: OptimalOptions, moving: np.ndarray) -> None:
         self.model = model
         self.opt = options
-        self.dt = dt
         N = options.knots - 1
         self.moving = np.asarray(moving, bool)  # (9,) which q components may change
         per = options.scp.contacts_per_knot
@@ -113,7 +121,7 @@ class OCProblem:
     # ---------------------------------------------------------------------------- build
     def _build(self) -> None:
         m, opt, w = self.model, self.opt, self.opt.weights
-        N, M, H, dt = self.lay.N, self.lay.M, self.H, self.dt
+        N, M, H = self.lay.N, self.lay.M, self.H
         # Matrix decision variables with stage Functions mapped over the knots (MX graph,
         # ocp.md section 6): building is fast and derivatives are maps of stage derivatives.
         lay = self.lay
@@ -124,7 +132,7 @@ class OCProblem:
         S = ca.reshape(z[o:o + lay.ns], M, N + 1)
         sizes = [("q0", 9, 1), ("ref", 3, N + 1), ("wref", 1, N + 1), ("qref", 9, N + 1),
                  ("slots", SLOT_WIDTH, M * (N + 1)), ("mu", 1, 1), ("hook", H, 1), ("target", 6, 1),
-                 ("tol", 1, 1), ("term_active", 1, 1)]
+                 ("tol", 1, 1), ("term_active", 1, 1), ("dt", 1, 1)]
         pvec = ca.MX.sym("p", sum(r * c for _, r, c in sizes))
         pieces, off = {}, 0
         for name, r, c in sizes:
@@ -132,7 +140,7 @@ class OCProblem:
             off += r * c
         p_q0, p_ref, p_wref, p_qref = pieces["q0"], pieces["ref"], pieces["wref"], pieces["qref"]
         p_slot, p_mu, p_hook, p_target = pieces["slots"], pieces["mu"], pieces["hook"], pieces["target"]
-        p_tol, p_term = pieces["tol"], pieces["term_active"]
+        p_tol, p_term, dt = pieces["tol"], pieces["term_active"], pieces["dt"]
 
         # Stage functions see the fixed components of q as the parameter q0, so their
         # derivatives (and Hessian blocks) with respect to those components vanish.
@@ -191,13 +199,14 @@ class OCProblem:
             g.append(ca.vec(X[3 * j + 1, :] ** 2 + X[3 * j + 2, :] ** 2))
             lbg.append(np.full(N + 1, -np.inf))
             ubg.append(np.full(N + 1, m.robot.sections[j].bend_max_rad ** 2))
-        # motor rate: the exact length change over a step, within the schedule's limit
-        self.v_max = self._motor_speed_limit()
+        # motor rate: the exact length change over a step, within the schedule's limit (the
+        # bounds depend on dt and are set per solve: constraint_bounds)
         dL = L * (ca.exp(U * dt) - 1)
+        o_rate = sum(int(gi.shape[0]) for gi in g)
+        self._rate_rows = slice(o_rate, o_rate + 9 * N)
         g.append(ca.vec(dL))
-        lim = np.tile(self.v_max * dt, N)
-        lbg.append(-lim)
-        ubg.append(lim)
+        lbg.append(np.full(9 * N, -np.inf))
+        ubg.append(np.full(9 * N, np.inf))
         g.append(p_term * ca.sumsqr(term_err[0:3]) - p_tol**2)
         lbg.append([-np.inf])
         ubg.append([0.0])
@@ -266,8 +275,9 @@ class OCProblem:
         linear in the knot count). Returns that upper triangle over z.
         """
         m, opt, w = self.model, self.opt, self.opt.weights
-        N, M, dt = self.lay.N, self.lay.M, self.dt
+        N, M = self.lay.N, self.lay.M
         buf = opt.scp.clearance_buffer_m
+        dt = ca.SX.sym("dt")
         u = ca.SX.sym("u", 9)
         lf = ca.SX.sym("lam_f")
         wref = ca.SX.sym("wref")
@@ -289,7 +299,7 @@ class OCProblem:
         lag = -ca.dot(l_gap, m.step(q, u, dt)) + ca.dot(l_rate, L_q * (ca.exp(u * dt) - 1))
         H_xu = ca.hessian(lag, xu)[0] + ca.diagcat(H_x, ca.SX.zeros(9, 9))
         H_xu = ca.densify(H_xu)
-        blk = ca.Function("hess_stage", [q, u, q_fix, slot, wref, lf, l_gap, l_rate, l_bend], [H_xu])
+        blk = ca.Function("hess_stage", [q, u, q_fix, slot, wref, lf, l_gap, l_rate, l_bend, dt], [H_xu])
         # terminal knot
         l_term = ca.SX.sym("lam_term")
         hook_sel = ca.SX.sym("hook", self.H)
@@ -316,21 +326,23 @@ class OCProblem:
         slots = pieces["slots"]
         wref_all = pieces["wref"]
         blocks = blk.map(N)(X[:, :N], U, pieces["q0"], slots[:, :M * N], wref_all[:, :N], lam_f, lam_gap, lam_rate,
-                            lam_bend[:, :N])
+                            lam_bend[:, :N], pieces["dt"])
         last = blkN(X[:, N], pieces["q0"], slots[:, M * N:], wref_all[:, N], lam_f, lam_bend[:, N], lam_term,
                     pieces["hook"], pieces["target"], pieces["term_active"])
         # The blocks cover disjoint variables (x_k, u_k) and x_N, so each nonzero of the upper
         # triangle over z is one block entry or none: a gather of the blocks' nonzeros plus
         # the constant Gauss-Newton terms of the linear residuals (shape, effort, jerk).
         values = ca.vertcat(ca.vec(blocks), ca.vec(last), 0)
-        rows, cols, gather, linear = self._hessian_pattern()
+        rows, cols, gather, fixed, jerk = self._hessian_pattern()
         sp = ca.Sparsity.triplet(self.lay.n, self.lay.n, rows.tolist(), cols.tolist())
-        # triplet() orders nonzeros column-major; rows/cols/gather/linear are already in that order
-        return ca.sparsity_cast(values[gather.tolist()] + 2 * lam_f * ca.DM(linear), sp)
+        # triplet() orders nonzeros column-major; rows/cols/gather/... are already in that order
+        linear = ca.DM(fixed) + ca.DM(jerk) / pieces["dt"] ** 4
+        return ca.sparsity_cast(values[gather.tolist()] + 2 * lam_f * linear, sp)
 
-    def _hessian_pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _hessian_pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Upper-triangle nonzeros over z (column-major order): rows, cols, the index of each in
-        the stacked block nonzeros (the last index is a zero), and the linear residuals' value."""
+        the stacked block nonzeros (the last index is a zero), and the linear residuals' values:
+        shape and effort, and jerk at dt = 1 s (it scales as dt^-4)."""
         N, lay = self.lay.N, self.lay
         n = lay.n
         # each decision variable's block and its place in it (-1: in no block, e.g. the slacks)
@@ -355,7 +367,8 @@ class OCProblem:
         r_b, c_b = np.concatenate(r_b), np.concatenate(c_b)
         import scipy.sparse as sp
 
-        lin = sp.triu(self._linear_gn_scipy()).tocoo()
+        fixed_gn, jerk_gn = (sp.triu(a).tocsr() for a in self._linear_gn_scipy())
+        lin = (abs(fixed_gn) + abs(jerk_gn)).tocoo()
         rows = np.concatenate([r_b, lin.row])
         cols = np.concatenate([c_b, lin.col])
         key = np.unique(cols.astype(np.int64) * n + rows)  # column-major order, duplicates merged
@@ -365,15 +378,16 @@ class OCProblem:
         same = (blk[rows] >= 0) & (blk[rows] == blk[cols])
         offset = np.where(blk[rows] == N, 18 * 18 * N, 18 * 18 * np.maximum(blk[rows], 0))
         gather = np.where(same, offset + loc[cols] * size + loc[rows], zero)
-        lin_csc = lin.tocsr()
-        linear = np.asarray(lin_csc[rows, cols]).ravel()
-        return rows, cols, gather, linear
+        fixed = np.asarray(fixed_gn[rows, cols]).ravel()
+        jerk = np.asarray(jerk_gn[rows, cols]).ravel()
+        return rows, cols, gather, fixed, jerk
 
     def _linear_gn_scipy(self):
-        """J^T J of the linear residuals (shape, effort, jerk) over z, as a scipy CSC matrix."""
+        """J^T J of the linear residuals over z as scipy CSC matrices: (shape + effort, jerk at
+        dt = 1 s)."""
         import scipy.sparse as sp
 
-        w, N, lay, dt = self.opt.weights, self.lay.N, self.lay, self.dt
+        w, N, lay, dt = self.opt.weights, self.lay.N, self.lay, 1.0
         d = np.zeros(lay.n)
         d[:lay.nx] = w.shape / (N + 1) / np.tile(Q_SCALE, N + 1) ** 2
         d[lay.nx:lay.nx + lay.nu] = w.effort / N / w.effort_scale_per_s**2
@@ -382,17 +396,23 @@ class OCProblem:
         JtJ = (w.jerk / max(N - 2, 1)) * (D.T @ D)
         place_u = sp.csc_matrix((np.ones(lay.nu), (lay.nx + np.arange(lay.nu), np.arange(lay.nu))),
                                 shape=(lay.n, lay.nu))
-        full = (sp.diags(d) + place_u @ JtJ @ place_u.T).tocsc()
-        full.sort_indices()
-        return full
+        return sp.diags(d).tocsc(), (place_u @ JtJ @ place_u.T).tocsc()
 
-    def _motor_speed_limit(self) -> np.ndarray:
+    def motor_speed_limit(self, dt: float) -> np.ndarray:
         """Per tendon (tendon order) pay-out speed limit in m/s with one count of margin per step."""
         from planner.replay import replay_speed_m_per_s
         from tendril_model import Actuation
 
         act = Actuation(self.model)
-        return replay_speed_m_per_s(act, self.dt)[act.motor_of_tendon]
+        return replay_speed_m_per_s(act, dt)[act.motor_of_tendon]
+
+    def constraint_bounds(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """lbg, ubg for knot step ``dt`` (s): the motor-rate rows allow v_max dt per step."""
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        lim = np.tile(self.motor_speed_limit(dt) * dt, self.lay.N)
+        lbg[self._rate_rows] = -lim
+        ubg[self._rate_rows] = lim
+        return lbg, ubg
 
     # ---------------------------------------------------------------------------- numbers
     def bounds(self, qbar: np.ndarray, trust: float, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -423,7 +443,8 @@ class OCProblem:
 
     def solve(self, z0: np.ndarray, params: Parameters, lbx: np.ndarray, ubx: np.ndarray, warm: dict | None):
         """One NLP solve; returns (z, f, stats, multipliers)."""
-        args = {"x0": z0, "p": params.vector(), "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}
+        lbg, ubg = self.constraint_bounds(params.dt)
+        args = {"x0": z0, "p": params.vector(), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         solver = self.solver_cold
         if warm is not None:
             args["lam_x0"] = warm["lam_x"]
@@ -442,7 +463,7 @@ class OCProblem:
         out[lay.nx + lay.nu:] = np.maximum(0.0, -margins).T.ravel()
         return out
 
-    def controls_from_states(self, X: np.ndarray) -> np.ndarray:
+    def controls_from_states(self, X: np.ndarray, dt: float) -> np.ndarray:
         """The exact strain rates between consecutive states: log(L_{k+1} / L_k) / dt."""
         L = self.model.evaluate(self.model.tendon_lengths, X.T)[0]
-        return (np.diff(np.log(L), axis=0) / self.dt).T
+        return (np.diff(np.log(L), axis=0) / dt).T

@@ -24,7 +24,7 @@ from planner.contacts import (
 from planner.evaluation import AllowedContacts, prickle_capsules
 from planner.heuristic import SECTION_INDEX
 from planner.ocp_params import OptimalOptions, SCPStatus
-from planner.ocp_problem import TERMINAL_DIRECTION_LEVER_M, OCProblem, Parameters
+from planner.ocp_problem import TERMINAL_DIRECTION_LEVER_M, OCProblem, Parameters, problem_key
 from planner.pipeline import Context, PlanRequest, PlanResult, choose_feature, finish, reach_depth
 from planner.references import circumnutation_q, growth_split
 from planner.scp import CollisionLinearizer, SCPResult, solve_scp
@@ -42,10 +42,11 @@ def _moving_mask(opt: OptimalOptions) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- build once
 class ProblemCache:
-    """Built OCPs, reused by later plans with the same robot, options, dt and moving set.
+    """Built OCPs, reused by later plans with the same robot, problem options and moving set.
 
     Everything that changes between plans of one such problem (initial state, reference,
-    collision slots, penalty, trust region, terminal target) is a parameter or a bound, so a
+    collision slots, penalty, trust region, terminal target, knot step) is a parameter or a
+    bound, so a
     built problem is simply re-solved (rockit's repeated_solve pattern). Least recently used
     problems are dropped beyond ``size``.
     """
@@ -56,14 +57,14 @@ class ProblemCache:
         self.hits = 0
         self.builds = 0
 
-    def get(self, model, opt: OptimalOptions, dt: float, moving: np.ndarray) -> tuple[OCProblem, bool]:
+    def get(self, model, opt: OptimalOptions, moving: np.ndarray) -> tuple[OCProblem, bool]:
         """(problem, built now?)."""
-        key = (model.robot.sha256(), opt, round(float(dt), 12), np.asarray(moving, bool).tobytes())
+        key = (model.robot.sha256(), problem_key(opt), np.asarray(moving, bool).tobytes())
         if key in self._items:
             self._items.move_to_end(key)
             self.hits += 1
             return self._items[key], False
-        problem = OCProblem(model, opt, dt, moving)
+        problem = OCProblem(model, opt, moving)
         self.builds += 1
         self._items[key] = problem
         while len(self._items) > self.size:
@@ -299,7 +300,7 @@ def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, T: float, q
     dt = float(t[1] - t[0])
     say(f"building the OCP: {opt.knots} knots, dt {dt:.3f} s, {opt.scp.contacts_per_knot} collision slots per knot")
     tb = time.perf_counter()
-    problem, built = PROBLEMS.get(model, opt, dt, moving)
+    problem, built = PROBLEMS.get(model, opt, moving)
     t_build = time.perf_counter() - tb if built else 0.0
     tip_ref = model.evaluate(model.tip_pose, Qref)[0]
     wref = np.ones(N + 1)
@@ -308,9 +309,9 @@ def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, T: float, q
     params = Parameters(q0=q0, ref=tip_ref.T, ref_weight=wref, qref=Qref.T,
                         slots=np.zeros((8, problem.lay.M * (N + 1))), mu=opt.scp.initial_merit_coeff,
                         hook_select=np.eye(problem.H)[hook], target=terminal, target_tol=tol,
-                        terminal_active=1.0 if req.task == "attach" else 0.0)
+                        terminal_active=1.0 if req.task == "attach" else 0.0, dt=dt)
     X0 = initial_guess(ctx, req, opt, Qref, t)
-    U0 = problem.controls_from_states(X0)
+    U0 = problem.controls_from_states(X0, dt)
     lay = problem.lay
     z0 = lay.join(X0, U0, np.zeros((lay.M, N + 1)))
     lin = CollisionLinearizer(problem, ctx.rw, ctx.world, opt.scp, feature.id if feature is not None else None)

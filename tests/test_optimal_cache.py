@@ -35,3 +35,26 @@ def test_second_plan_reuses_the_built_problem_and_matches() -> None:
                       method="optimal", optimal=OptimalOptions(knots=41, cycles=1.0))
     plan(req)
     assert PROBLEMS.builds == builds + 2
+
+
+def test_other_horizon_and_period_reuse_the_problem_and_match_a_fresh_build() -> None:
+    """The knot step is a parameter and the task options only change parameter values: a plan
+    with another period (so another dt) re-solves the built NLP and gives exactly what a
+    freshly built problem gives."""
+    def other():
+        req = PlanRequest(scene=load_scene(str(SCENE)), robot=load_default_robot(), task="circumnutate",
+                          method="optimal", optimal=OptimalOptions(knots=40, cycles=1.0, period_s=26.0,
+                                                                   amplitude_m=0.025))
+        return plan(req)
+
+    PROBLEMS._items.clear()
+    builds = PROBLEMS.builds
+    first = _plan()
+    reused = other()
+    assert PROBLEMS.builds == builds + 1, "another period rebuilt the NLP"
+    assert reused.status == "ok"
+    assert reused.t[1] - reused.t[0] != first.t[1] - first.t[0]  # a different knot step indeed
+    PROBLEMS._items.clear()
+    fresh = other()
+    assert PROBLEMS.builds == builds + 2
+    np.testing.assert_array_equal(reused.schedule.counts, fresh.schedule.counts)

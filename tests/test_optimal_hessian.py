@@ -21,7 +21,7 @@ def test_stagewise_hessian_matches_reference(design: str) -> None:
 
     model = TendrilModel(parse_robot(doc) if design != "ring" else load_default_robot())
     opt = OptimalOptions(knots=24)
-    pb = OCProblem(model, opt, 0.25, _moving_mask(opt))
+    pb = OCProblem(model, opt, _moving_mask(opt))
     rng = np.random.default_rng(7)
     f_ref, f_new = pb.hessian_reference, pb.hessian_stagewise
     for _ in range(3):
@@ -29,7 +29,8 @@ def test_stagewise_hessian_matches_reference(design: str) -> None:
         args[0][: pb.lay.nx] = np.tile(model.q_reference() + 0.05, pb.lay.N + 1)  # valid lengths
         args[1] = rng.uniform(0.0, 1.0, f_ref.size_in(1)[0])  # weights and flags are non-negative
         args[1][:9] = model.q_reference()
-        args[1][-1] = 1.0                                        # terminal active
+        args[1][-2] = 1.0                                        # terminal active
+        args[1][-1] = 0.25                                       # dt, s
         args[2] = np.array([0.7])
         A = f_ref(*args).full()
         B = f_new(*args).full()  # the upper triangle, as IPOPT takes it
