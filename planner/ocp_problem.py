@@ -98,7 +98,8 @@ def problem_key(options: OptimalOptions) -> tuple:
     """The options that shape the NLP (the others only change parameter values)."""
     scp = options.scp
     return (options.knots, options.weights, scp.contacts_per_knot, scp.clearance_buffer_m, scp.ipopt_max_iter,
-            scp.ipopt_tol, options.hessian, options.expand)
+            scp.ipopt_tol, scp.mumps_pivot_order, scp.mumps_scaling, scp.mumps_permuting_scaling, options.hessian,
+            options.expand)
 
 
 class OCProblem:
@@ -224,7 +225,10 @@ class OCProblem:
                      "ipopt.sb": "yes", "calc_lam_p": False,
                      "ipopt.max_iter": self.opt.scp.ipopt_max_iter, "ipopt.tol": self.opt.scp.ipopt_tol,
                      "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 5,
-                     "ipopt.linear_solver": "mumps", "expand": self.opt.expand}
+                     "ipopt.linear_solver": "mumps", "expand": self.opt.expand,
+                     "ipopt.mumps_pivot_order": self.opt.scp.mumps_pivot_order,
+                     "ipopt.mumps_scaling": self.opt.scp.mumps_scaling,
+                     "ipopt.mumps_permuting_scaling": self.opt.scp.mumps_permuting_scaling}
 
         if self.opt.hessian == "gauss-newton":
             # Gauss-Newton for the costs (Jacobian products, positive semi-definite) plus the
