@@ -62,22 +62,23 @@ LAST_STANDARD_RESULT: Any = None
 
 # ----------------------------------------------------------------------------- build cache
 @contextlib.contextmanager
-def build_once():
+def build_once(size: int = 1):
     """Within the block, ``plan()`` builds each distinct OCP once and re-solves it afterwards,
-    through the planner's own cache (``planner.optimal.PROBLEMS``), emptied on entry so the
-    first plan of each knot count includes the build. Yields the cache."""
+    through the planner's own cache (``planner.optimal.PROBLEMS``, holding at least ``size``
+    problems), emptied on entry so the first plan of each knot count includes the build.
+    Yields the cache."""
     from planner.optimal import PROBLEMS
 
     saved = PROBLEMS._items.copy()
     PROBLEMS._items.clear()
-    size = PROBLEMS.size
-    PROBLEMS.size = max(size, 1)
+    old_size = PROBLEMS.size
+    PROBLEMS.size = max(old_size, size)
     try:
         yield PROBLEMS
     finally:
         PROBLEMS._items.clear()
         PROBLEMS._items.update(saved)
-        PROBLEMS.size = size
+        PROBLEMS.size = old_size
 
 
 # ----------------------------------------------------------------------------- one plan
@@ -129,18 +130,9 @@ def _median(records: list[dict], key: str) -> float:
     return float(statistics.median(vals)) if vals else float("nan")
 
 
-def bench_knots(knots: int, repeats: int, cache, scene, robot) -> tuple[dict, Any]:
-    """Cold plan (builds the NLP) + ``repeats`` re-solves; returns (summary, last PlanResult)."""
-    t0 = time.perf_counter()
-    cold, res = run_plan(knots, scene, robot)
+def summarize(knots: int, cold: dict, reps: list[dict], cache) -> dict:
+    """The figures of one knot count from its cold (building) plan and its re-solves."""
     build_s = cold["time_build_s"]
-    reps: list[dict] = []
-    for i in range(repeats):
-        last = reps[-1]["plan_wall_s"] if reps else cold["plan_wall_s"] - build_s
-        if i > 0 and time.perf_counter() - t0 + last > REPEAT_BUDGET_S:
-            break
-        rec, res = run_plan(knots, scene, robot)
-        reps.append(rec)
     mode = "build-once, re-solve" if cache is not None else "full plan each repeat"
     timed = reps if reps else [cold]
     same = all(r["status"] == cold["status"] and r["collision_iterations"] == cold["collision_iterations"]
@@ -178,7 +170,34 @@ def bench_knots(knots: int, repeats: int, cache, scene, robot) -> tuple[dict, An
     if mode.startswith("full"):  # every repeat rebuilt: its solve_time_s includes the build
         summary["solve_time_s_median_excl_build"] = float(statistics.median(
             r["solve_time_s"] - r["time_build_s"] for r in timed))
-    return summary, res
+    return summary
+
+
+def bench_all(counts: list[int], repeats: dict[int, int], cache, scene, robot) -> tuple[dict[int, dict], dict]:
+    """Cold plan (builds the NLP) of every knot count, then the re-solves in interleaved rounds
+    (each round runs every count once, in rotated order), so drift in the machine's speed
+    during the run affects every count alike and not the slope. Returns (summaries, the last
+    PlanResult per count)."""
+    colds: dict[int, dict] = {}
+    results: dict[int, Any] = {}
+    for n in counts:
+        colds[n], results[n] = run_plan(n, scene, robot)
+        print(f"  {n} knots: build {colds[n]['time_build_s']:.2f} s, cold loop {colds[n]['loop_s']:.3f} s "
+              f"({colds[n]['status']})", flush=True)
+    reps: dict[int, list[dict]] = {n: [] for n in counts}
+    t0 = time.perf_counter()
+    for r in range(max(repeats.get(n, 3) for n in counts)):
+        order = counts[r % len(counts):] + counts[:r % len(counts)]
+        for n in order:
+            if len(reps[n]) >= repeats.get(n, 3):
+                continue
+            last = reps[n][-1]["plan_wall_s"] if reps[n] else colds[n]["plan_wall_s"]
+            if reps[n] and time.perf_counter() - t0 + last > REPEAT_BUDGET_S:
+                continue
+            reps[n].append(run_plan(n, scene, robot)[0])
+        print(f"  round {r + 1}: " + ", ".join(f"{n}: {reps[n][-1]['loop_s']:.3f} s" for n in counts if reps[n]),
+              flush=True)
+    return {n: summarize(n, colds[n], reps[n], cache) for n in counts}, results
 
 
 def loglog_slope(knots: list[int], times: list[float]) -> float:
@@ -198,15 +217,10 @@ def main(knots: tuple[int, ...] = KNOTS, repeats: dict[int, int] | None = None, 
     scene = load_scene(SCENE)
     robot = load_default_robot()
     t_all = time.perf_counter()
-    rows: dict[int, dict] = {}
-    std_result = None
-    with build_once() as cache:
-        for n in sorted(set(knots) | {STANDARD_KNOTS}):
-            rows[n], res = bench_knots(n, repeats.get(n, 3), cache, scene, robot)
-            if n == STANDARD_KNOTS:
-                std_result = res
-            print(f"  {n} knots: build {rows[n]['build_s']:.2f} s, loop median {rows[n]['loop_s_median']:.3f} s "
-                  f"({rows[n]['repeats']} repeats, {rows[n]['status']})", flush=True)
+    counts = sorted(set(knots) | {STANDARD_KNOTS})
+    with build_once(size=len(counts)) as cache:
+        rows, results = bench_all(counts, repeats, cache, scene, robot)
+        std_result = results[STANDARD_KNOTS]
     std = rows[STANDARD_KNOTS]
     LAST_STANDARD_RESULT = std_result
     scale_knots = [n for n in sorted(rows) if n in knots]

@@ -254,8 +254,10 @@ def _ocp_reference(ocp: dict | None):
     if ocp is not None and bench_ocp.LAST_STANDARD_RESULT is not None:
         s = ocp["standard"]
         return bench_ocp.LAST_STANDARD_RESULT, s["loop_s_median"], s["solve_time_s_median"], "bench_ocp (same run)"
+    n = bench_ocp.STANDARD_KNOTS
     with bench_ocp.build_once() as cache:
-        summary, res = bench_ocp.bench_knots(bench_ocp.STANDARD_KNOTS, 3, cache, None, None)
+        rows, results = bench_ocp.bench_all([n], {n: 3}, cache, None, None)
+    summary, res = rows[n], results[n]
     return res, summary["loop_s_median"], summary["solve_time_s_median"], "bench_ompl (3 re-solves)"
 
 

@@ -65,6 +65,8 @@ class SCPParameters:
     cnt_tolerance_m: float = 1e-4
     ipopt_max_iter: int = 150
     ipopt_tol: float = 1e-5
+    # IPOPT sees the objective times this times the knot count (see OCProblem._build)
+    objective_scaling_per_knot: float = 0.01
     # MUMPS inside IPOPT: AMD ordering and no (permuting) scaling. Measured on the standard
     # attach (bench_ocp, 2 cores): loop 0.249 -> 0.193 s at 100 knots, 3.32 -> 2.84 s at 800,
     # same iterations and results; the KKT matrices here are well scaled by construction.

@@ -98,8 +98,8 @@ def problem_key(options: OptimalOptions) -> tuple:
     """The options that shape the NLP (the others only change parameter values)."""
     scp = options.scp
     return (options.knots, options.weights, scp.contacts_per_knot, scp.clearance_buffer_m, scp.ipopt_max_iter,
-            scp.ipopt_tol, scp.mumps_pivot_order, scp.mumps_scaling, scp.mumps_permuting_scaling, options.hessian,
-            options.expand)
+            scp.ipopt_tol, scp.objective_scaling_per_knot, scp.mumps_pivot_order, scp.mumps_scaling,
+            scp.mumps_permuting_scaling, options.hessian, options.expand)
 
 
 class OCProblem:
@@ -228,7 +228,15 @@ class OCProblem:
                      "ipopt.linear_solver": "mumps", "expand": self.opt.expand,
                      "ipopt.mumps_pivot_order": self.opt.scp.mumps_pivot_order,
                      "ipopt.mumps_scaling": self.opt.scp.mumps_scaling,
-                     "ipopt.mumps_permuting_scaling": self.opt.scp.mumps_permuting_scaling}
+                     "ipopt.mumps_permuting_scaling": self.opt.scp.mumps_permuting_scaling,
+                     # IPOPT relaxes bounds by 1e-8 and (3.14) returns the relaxed point; the
+                     # limit checks are exact, so project the result onto the stated bounds
+                     "ipopt.honor_original_bounds": "yes"}
+        # The cost terms are averaged over the knots, so each variable's gradient shrinks as
+        # 1/N while IPOPT's tolerances and barrier are absolute; scaling the objective with the
+        # knot count keeps their meaning per knot (measured: IPOPT iterations 16/17/21/20 at
+        # 100/200/400/800 knots instead of 16/20/22/25).
+        base_opts["ipopt.obj_scaling_factor"] = self.opt.scp.objective_scaling_per_knot * (N + 1)
 
         if self.opt.hessian == "gauss-newton":
             # Gauss-Newton for the costs (Jacobian products, positive semi-definite) plus the
