@@ -104,9 +104,14 @@ def summarize(rows: Sequence[dict], methods: Sequence[str], *, task: str = "", t
     """The summary.json object for typed result rows (one per task)."""
     per_method = {m: method_stats([r for r in rows if r["method"] == m]) for m in methods}
     pairs = [pair_stats(rows, a, b) for i, a in enumerate(methods) for b in methods[i + 1:]]
-    return {"format": SUMMARY_FORMAT, "task": task, "methods": list(methods),
-            "tasks": len(rows) if total is None else total, "rows": len(rows),
-            "per_method": per_method, "pairs": pairs}
+    out = {"format": SUMMARY_FORMAT, "task": task, "methods": list(methods),
+           "tasks": len(rows) if total is None else total, "rows": len(rows),
+           "per_method": per_method, "pairs": pairs}
+    points = sorted({r["options"] for r in rows})
+    if len(points) > 1:  # a sweep: the same figures per sweep point (options JSON -> method -> stats)
+        out["per_point"] = {pt: {m: method_stats([r for r in rows if r["method"] == m and r["options"] == pt])
+                                 for m in methods} for pt in points}
+    return out
 
 
 # ----------------------------------------------------------------------------- text
@@ -118,6 +123,16 @@ def _num(x: float | None, fmt: str = ".3g") -> str:
     return "-" if x is None else format(x, fmt)
 
 
+def _table(head: Sequence[str], body: Sequence[Sequence[str]]) -> str:
+    """Columns padded to width: text columns left-aligned, the rest right-aligned."""
+    left = 2 if head[:2] == ("sweep point", "method") else 1
+    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
+    lines = ["  ".join(c.ljust(w) if i < left else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True)))
+             for r in [head, *body]]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     """The summary as a plain-text table (what ``tendril batch`` prints at the end)."""
     head = ("method", "runs", "success", "collision-free", "attached", "median t contact s", "median solve s",
@@ -125,10 +140,14 @@ def format_summary(summary: dict[str, Any]) -> str:
     body = [(m, str(s["runs"]), _pct(s["success_rate"]), _pct(s["collision_free_rate"]), _pct(s["attach_rate"]),
              _num(s["median_time_to_contact_s"]), _num(s["median_solve_time_s"]), str(s["errors"]))
             for m, s in summary["per_method"].items()]
-    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True)))
-             for r in [head, *body]]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines = [_table(head, body)]
+    if summary.get("per_point"):
+        lines += ["", _table(("sweep point", "method", "runs", "success", "collision-free", "attached",
+                              "median t contact s", "median solve s"),
+                             [(pt, m, str(s["runs"]), _pct(s["success_rate"]), _pct(s["collision_free_rate"]),
+                               _pct(s["attach_rate"]), _num(s["median_time_to_contact_s"]),
+                               _num(s["median_solve_time_s"]))
+                              for pt, per in summary["per_point"].items() for m, s in per.items()]), ""]
     for p in summary["pairs"]:
         a, b = p["a"], p["b"]
         lines.append(f"paired {a} / {b}: {p['pairs']} pairs (same scene, seed and options), "

@@ -318,3 +318,28 @@ def test_unknown_method_or_option_is_exit_2(tmp_path, capsys, extra, option, sho
     assert option in line and shown in line
     assert not out.exists()
 
+
+
+def test_summary_breaks_a_sweep_down_per_point():
+    """Hand-made rows: two sweep points x two methods; every figure is checked by hand."""
+    from planner.batch_summary import format_summary, summarize
+
+    def row(method, point, status, solve, free, attached, contact):
+        return {"method": method, "options": point, "status": status, "solve_time_s": solve, "scene": "s",
+                "task": "attach", "seed": 0, "collision_free": free, "attached": attached,
+                "time_to_contact_s": contact, "min_clearance_m": 0.01, "mean_squared_jerk": 1.0,
+                "tip_path_length_m": 1.0}
+
+    a, b = '{"period-s":20.0}', '{"period-s":30.0}'
+    rows = [row("optimal", a, "ok", 1.0, True, True, 50.0), row("optimal", b, "infeasible", 3.0, False, False, None),
+            row("heuristic", a, "infeasible", 0.1, False, False, None), row("heuristic", b, "ok", 0.2, True, True,
+                                                                             70.0)]
+    s = summarize(rows, ["optimal", "heuristic"], task="attach")
+    assert s["per_method"]["optimal"]["success_rate"] == 0.5
+    assert s["per_method"]["optimal"]["median_solve_time_s"] == 2.0
+    assert s["per_point"][a]["optimal"]["attach_rate"] == 1.0 and s["per_point"][b]["optimal"]["attach_rate"] == 0.0
+    assert s["per_point"][b]["heuristic"]["median_time_to_contact_s"] == 70.0
+    assert s["pairs"][0]["ratios"]["solve_time_s"]["median"] == pytest.approx(12.5)  # median of 10 and 15
+    text = format_summary(s)
+    assert "sweep point" in text and text.count('{"period-s":30.0}') == 2
+    assert "per_point" not in summarize(rows[:1], ["optimal"])  # no sweep, no breakdown
