@@ -1,5 +1,7 @@
 """The batch folder: ``results.csv`` (appended row by row, fsynced; a torn last line is
-cut off), ``batch.json`` (the specification a rerun must match) and the folder lock."""
+cut off), ``batch.json`` (the specification a rerun must match) and the folder lock.
+
+Units: the columns are SI (s, m, 1/s, m^2; jerk m^2/s^6), as their names say."""
 
 from __future__ import annotations
 

@@ -6,6 +6,9 @@ Rates are over every run of the method (an ``error`` or ``no_feature`` run count
 ok, not collision-free and not attached); medians are over the runs where the value
 exists (time to contact: runs with a prickle contact). Paired ratios are method A over
 method B in the ``--methods`` order, the median of the per-pair ratios.
+
+Units: SI throughout (times s, clearance m, jerk m^2/s^6); rates are fractions 0-1. The
+figure shows clearance in mm and area in cm^2, as its axis labels say.
 """
 
 from __future__ import annotations

@@ -3,6 +3,8 @@
 Exit codes: 0 the batch ran (infeasible plans and ``error`` rows are measured outcomes, in
 the table); 1 some tasks ended without a row (cancelled, e.g. the scheduler went away;
 rerun to complete them); 2 bad input; 130 interrupted (finished rows are kept).
+
+Units: as ``tendril plan`` (options in mm and s on the command line, SI in the results).
 """
 
 from __future__ import annotations
