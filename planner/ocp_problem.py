@@ -35,6 +35,7 @@ SLACK_SCALE_M = 1.0  # mu multiplies metres of violation, as in TrajOpt
 # The terminal residual compares the engaging hook's facing direction (unit vector) too,
 # weighted as if it sat this far out along the hook: 0.1 rad off counts like 2 mm.
 TERMINAL_DIRECTION_LEVER_M = 0.02
+BEND_MARGIN_RAD = 1e-6  # the OCP keeps bends this far inside the limit the checks apply exactly
 
 
 @dataclass
@@ -199,7 +200,8 @@ class OCProblem:
         for j in bend_sections:
             g.append(ca.vec(X[3 * j + 1, :] ** 2 + X[3 * j + 2, :] ** 2))
             lbg.append(np.full(N + 1, -np.inf))
-            ubg.append(np.full(N + 1, m.robot.sections[j].bend_max_rad ** 2))
+            # IPOPT relaxes inequality bounds by ~1e-8 (relative); keep clear of the exact limit
+            ubg.append(np.full(N + 1, (m.robot.sections[j].bend_max_rad - BEND_MARGIN_RAD) ** 2))
         # motor rate: the exact length change over a step, within the schedule's limit (the
         # bounds depend on dt and are set per solve: constraint_bounds)
         dL = L * (ca.exp(U * dt) - 1)
