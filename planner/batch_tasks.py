@@ -165,7 +165,8 @@ def sweepable_actions() -> dict[str, argparse.Action]:
         if action.dest in NOT_SWEEPABLE:
             continue
         for opt in action.option_strings:
-            if opt.startswith("--"):
+            negative = isinstance(action, argparse.BooleanOptionalAction) and opt.startswith("--no-")
+            if opt.startswith("--") and not negative:  # sweep --expand=true,false, not --no-expand
                 out[opt[2:]] = action
     return out
 
@@ -290,7 +291,8 @@ def _method_setup(ns: argparse.Namespace, method: str, robot, model) -> dict[str
     if not math.isfinite(dt):
         raise PlanInputError(f"--dt: expected a positive time step in s, got {dt}")
     heur = heuristic_options(ns)
-    opt = optimal_options(ns) if method == "optimal" else None
+    # a worker runs many plans: the expanded NLP's one-off build pays for itself
+    opt = optimal_options(ns, expand_default=True) if method == "optimal" else None
     validate_request(PlanRequest(scene=None, robot=robot, task=ns.task, method=method, seed=ns.seed, dt=dt,
                                  feature=ns.feature, heuristic=heur, optimal=opt, engage_mm=ns.engage_mm))
     if method == "heuristic" or opt.initial_guess == "heuristic":

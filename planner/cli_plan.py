@@ -47,10 +47,11 @@ def heuristic_options(args: argparse.Namespace) -> HeuristicOptions:
                             direction=args.direction, coupling_compensation=args.compensate, variant=args.variant)
 
 
-def optimal_options(args: argparse.Namespace):
+def optimal_options(args: argparse.Namespace, expand_default: bool = False):
+    """The optimal method's options; one plan per process builds fastest without SX expansion."""
     from planner.optimal import OptimalOptions
 
-    return OptimalOptions.from_args(args)
+    return OptimalOptions.from_args(args, expand_default=expand_default)
 
 
 def add_common(p: argparse.ArgumentParser) -> None:

@@ -127,9 +127,16 @@ class OptimalOptions:
         group.add_argument("--initial-guess", default="reference", help="reference, straight or heuristic")
         group.add_argument("--d-safe-mm", type=float, default=8.0, help="optimal: safety distance, mm")
         group.add_argument("--max-scp-iterations", type=int, default=12, help="optimal: collision iterations")
+        group.add_argument("--expand", action=argparse.BooleanOptionalAction, default=None,
+                           help="optimal: expand the NLP to CasADi SX (about 5 s to build at 200 knots, then "
+                                "each solve about 1.7x faster) or keep it an MX graph (builds in about 0.3 s). "
+                                "Default: --no-expand for plan and compare (one plan per process), --expand "
+                                "for batch (many plans per worker)")
 
     @classmethod
-    def from_args(cls, args: argparse.Namespace) -> OptimalOptions:
+    def from_args(cls, args: argparse.Namespace, expand_default: bool = True) -> OptimalOptions:
+        """Options from the command line; ``expand_default`` applies when neither --expand
+        nor --no-expand was given."""
         from planner.errors import PlanInputError
 
         if not 10 <= args.knots <= 5000:
@@ -157,7 +164,8 @@ class OptimalOptions:
         scp = SCPParameters(max_iterations=args.max_scp_iterations, d_safe_m=args.d_safe_mm * 1e-3)
         return cls(knots=args.knots, sections=bend, grow_sections=grow, period_s=args.period_s,
                    amplitude_m=args.amplitude_mm * 1e-3, growth_per_cycle_m=args.growth_per_cycle_mm * 1e-3,
-                   cycles=args.opt_cycles, direction=args.opt_direction, initial_guess=args.initial_guess, scp=scp)
+                   cycles=args.opt_cycles, direction=args.opt_direction, initial_guess=args.initial_guess, scp=scp,
+                   expand=expand_default if getattr(args, "expand", None) is None else bool(args.expand))
 
     def to_json(self) -> dict:
         out = {}

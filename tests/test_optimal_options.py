@@ -73,3 +73,27 @@ def test_option_accepted_at_the_minimum_knot_count():
     opt = OptimalOptions.from_args(args)
     assert opt.knots == 10 and opt.direction == "cw"
     assert opt.amplitude_m == pytest.approx(0.025) and opt.scp.d_safe_m == pytest.approx(0.006)
+
+
+def test_expand_defaults_per_command_and_the_flags_override_them() -> None:
+    """plan/compare run one plan per process (no SX expansion: the build is ~20x faster);
+    a batch worker runs many (expanded: each solve faster). --expand/--no-expand override."""
+    from planner.batch_tasks import batch_from_args, parse_sweeps
+    from planner.cli import build_parser
+    from planner.cli_plan import optimal_options
+
+    parser = build_parser()
+    base = ["plan", "--scene", SCENE, "--task", "circumnutate", "--out", "unused"]
+    assert optimal_options(parser.parse_args(base)).expand is False
+    assert optimal_options(parser.parse_args([*base, "--expand"])).expand is True
+    cmp_args = ["compare", "--scene", SCENE, "--task", "circumnutate", "--out", "unused"]
+    assert optimal_options(parser.parse_args(cmp_args)).expand is False
+    batch = ["batch", "--scenes", "iss-rack:0", "--task", "circumnutate", "--methods", "optimal", "--out", "unused"]
+    assert [t.optimal.expand for t in batch_from_args(parser.parse_args(batch)).tasks] == [True]
+    assert [t.optimal.expand for t in batch_from_args(parser.parse_args([*batch, "--no-expand"])).tasks] == [False]
+    (sweep,) = parse_sweeps(["expand=true,false"])
+    assert sweep.dest == "expand" and sweep.values == (True, False)
+    from planner.errors import PlanInputError
+
+    with pytest.raises(PlanInputError, match="not a sweepable plan option"):
+        parse_sweeps(["no-expand=true"])  # would read backwards
