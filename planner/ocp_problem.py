@@ -19,6 +19,7 @@ and a hinge-squared clearance reward on the same linearised margin up to ``rhs +
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 
@@ -95,12 +96,23 @@ class Parameters:
                                [self.target_tol, self.terminal_active, self.dt]])
 
 
-def problem_key(options: OptimalOptions) -> tuple:
-    """The options that shape the NLP (the others only change parameter values)."""
-    scp = options.scp
-    return (options.knots, options.weights, scp.contacts_per_knot, scp.clearance_buffer_m, scp.ipopt_max_iter,
-            scp.ipopt_tol, scp.objective_scaling_per_knot, scp.mumps_pivot_order, scp.mumps_scaling,
-            scp.mumps_permuting_scaling, options.hessian, options.expand)
+# Options that never reach the NLP: the collision loop's own settings (they act between
+# solves) and the task's (the reference, target and knot step are parameters; the moving
+# sections are keyed separately). Every other option, including any added later, shapes it.
+LOOP_ONLY_SCP_FIELDS = ("max_iterations", "improve_ratio_threshold", "min_trust_box_size", "min_approx_improve",
+                        "min_approx_improve_frac", "initial_trust_box_size", "trust_shrink_ratio",
+                        "trust_expand_ratio", "initial_merit_coeff", "merit_coeff_increase_ratio",
+                        "max_merit_coeff_increases", "d_safe_m", "d_safe_target_m", "cnt_tolerance_m")
+TASK_ONLY_FIELDS = ("sections", "grow_sections", "move_base", "period_s", "amplitude_m", "growth_per_cycle_m",
+                    "cycles", "direction", "initial_guess", "approach_speed_m_per_s")
+
+
+def problem_key(options: OptimalOptions) -> OptimalOptions:
+    """``options`` with the fields that do not shape the NLP set to their defaults: two
+    options with the same key are served by one built problem."""
+    plain, plain_scp = type(options)(), type(options.scp)()
+    scp = dataclasses.replace(options.scp, **{f: getattr(plain_scp, f) for f in LOOP_ONLY_SCP_FIELDS})
+    return dataclasses.replace(options, scp=scp, **{f: getattr(plain, f) for f in TASK_ONLY_FIELDS})
 
 
 class OCProblem:

@@ -58,3 +58,25 @@ def test_other_horizon_and_period_reuse_the_problem_and_match_a_fresh_build() ->
     fresh = other()
     assert PROBLEMS.builds == builds + 2
     np.testing.assert_array_equal(reused.schedule.counts, fresh.schedule.counts)
+
+
+def test_problem_key_keeps_every_option_that_shapes_the_nlp() -> None:
+    """Loop-only and task-only options share a built problem; any other option, including
+    every SCP/solver field not named as loop-only, gives another one."""
+    import dataclasses
+
+    from planner.ocp_params import CostWeights, SCPParameters
+    from planner.ocp_problem import LOOP_ONLY_SCP_FIELDS, problem_key
+
+    base = problem_key(OptimalOptions())
+    assert problem_key(OptimalOptions(period_s=31.0, amplitude_m=0.02, direction="cw",
+                                      scp=SCPParameters(d_safe_m=0.012, max_iterations=3))) == base
+    for f in dataclasses.fields(SCPParameters):
+        if f.name in LOOP_ONLY_SCP_FIELDS:
+            continue
+        value = getattr(SCPParameters(), f.name)
+        changed = SCPParameters(**{f.name: value + 1 if isinstance(value, int) else value * 1.5})
+        assert problem_key(OptimalOptions(scp=changed)) != base, f"scp.{f.name} would reuse a wrong NLP"
+    assert problem_key(OptimalOptions(knots=41)) != base
+    assert problem_key(OptimalOptions(weights=CostWeights(jerk=0.03))) != base
+    assert problem_key(OptimalOptions(expand=False)) != base
