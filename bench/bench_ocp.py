@@ -6,7 +6,7 @@ knot count and re-solved: the first ``plan()`` of a knot count builds it (its
 ``extra["scp"]["time_build_s"]`` is the one-off build time); the later repeats reuse that
 built problem, so they time exactly what a re-plan costs (IK, set-up, the whole SCP loop).
 
-The planner keeps built problems in ``planner.optimal.PROBLEMS`` (the problem is stateless
+The planner keeps built problems in a ``planner.optimal.cache.ProblemCache`` (the problem is stateless
 between solves: everything that changes is a parameter or a bound; ocp.md section 4, step
 9), so repeated ``plan()`` calls re-solve. Each re-solve is checked against the cold plan of
 the same knot count (status, iterations, solves, merit).
@@ -61,30 +61,28 @@ LAST_STANDARD_RESULT: Any = None
 
 
 # ----------------------------------------------------------------------------- build cache
+CACHE: Any = None  # the ProblemCache of the enclosing build_once block (None: build per plan)
+
+
 @contextlib.contextmanager
 def build_once(size: int = 1):
-    """Within the block, ``plan()`` builds each distinct OCP once and re-solves it afterwards,
-    through the planner's own cache (``planner.optimal.PROBLEMS``, holding at least ``size``
-    problems), emptied on entry so the first plan of each knot count includes the build.
-    Yields the cache."""
-    from planner.optimal import PROBLEMS
+    """Within the block, ``run_plan`` builds each distinct OCP once and re-solves it afterwards
+    through one ProblemCache holding ``size`` problems, new on entry so the first plan of each
+    knot count includes the build. Yields the cache."""
+    global CACHE
+    from planner.optimal.cache import ProblemCache
 
-    saved = PROBLEMS._items.copy()
-    PROBLEMS._items.clear()
-    old_size = PROBLEMS.size
-    PROBLEMS.size = max(old_size, size)
+    saved, CACHE = CACHE, ProblemCache(size=size)
     try:
-        yield PROBLEMS
+        yield CACHE
     finally:
-        PROBLEMS._items.clear()
-        PROBLEMS._items.update(saved)
-        PROBLEMS.size = old_size
+        CACHE = saved
 
 
 # ----------------------------------------------------------------------------- one plan
 def make_request(knots: int, scene=None, robot=None):
-    from planner.ocp_params import OptimalOptions
-    from planner.pipeline import PlanRequest
+    from planner.core.plan_types import PlanRequest
+    from planner.optimal.params import OptimalOptions
     from scenes.loaders import load_scene
     from tendril_model import load_default_robot
 
@@ -95,11 +93,11 @@ def make_request(knots: int, scene=None, robot=None):
 
 def run_plan(knots: int, scene=None, robot=None) -> tuple[dict, Any]:
     """One attach plan; returns (timing/outcome record, PlanResult)."""
-    from planner.pipeline import plan
+    from planner.methods import plan
 
     req = make_request(knots, scene, robot)
     t0 = time.perf_counter()
-    res = plan(req)
+    res = plan(req, cache=CACHE)
     wall = time.perf_counter() - t0
     scp = res.extra.get("scp", {})
     hist = scp.get("history", [])

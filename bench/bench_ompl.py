@@ -25,8 +25,8 @@ planner's IK goal ``extra["attach"]["q_goal"]`` of the same run.
   (tendon lengths from ``TendrilModel.tendon_lengths``, per-motor limit ``Actuation.rate_limit``
   / counts per metre): the fastest motion the motors allow along that path, as the hardware
   would move (linear in counts between rows).
-* Metrics with the same functions as ours: ``planner.metrics.mean_squared_jerk`` of the tip and
-  ``planner.evaluation.clearance`` (min over the densified path, no allowed contacts). Ours
+* Metrics with the same functions as ours: ``planner.core.metrics.mean_squared_jerk`` of the tip and
+  ``planner.core.evaluation.clearance`` (min over the densified path, no allowed contacts). Ours
   are computed on our approach (up to the engage knot), also without allowed contacts.
 
 Success (OMPL): an exact solution within the budget whose time-parameterised path is within
@@ -50,13 +50,14 @@ from typing import Any
 
 import numpy as np
 
+from planner.optimal.params import Q_SCALE
+
 SEEDS = 20
 MARGIN_M = 0.002
-Q_SCALE = np.tile([0.05, 0.5, 0.5], 3)
 FREE = np.arange(3, 9)  # middle and tip (s, bx, by)
 SEGMENT_UNITS = 0.005   # scaled q units between motion checks / dense samples
 MIN_BUDGET_S = 0.05
-REST_HOLD_S = 0.3  # 3 jerk samples of rest before and after (planner.metrics.JERK_DT = 0.1 s)
+REST_HOLD_S = 0.3  # 3 jerk samples of rest before and after (planner.core.metrics.JERK_DT = 0.1 s)
 RESULTS = Path(__file__).resolve().parent / "results" / "ompl.json"
 
 
@@ -66,7 +67,7 @@ def rest_to_rest_jerk(t: np.ndarray, tip: np.ndarray) -> float:
     mean_squared_jerk only sees the interior of [t0, t_end]: a path that starts at full speed
     hides its start and stop. Both planners' motions start and end at rest, so this counts them.
     """
-    from planner.metrics import mean_squared_jerk
+    from planner.core.metrics import mean_squared_jerk
 
     tt = np.concatenate([[t[0] - REST_HOLD_S], t, [t[-1] + REST_HOLD_S]])
     pp = np.vstack([tip[:1], tip, tip[-1:]])
@@ -144,8 +145,8 @@ class AttachProblem:
 
     def evaluate(self, t: np.ndarray, Q: np.ndarray) -> dict:
         """Tip jerk, clearance (no allowed contacts), limits and path length: same functions as ours."""
-        from planner.evaluation import clearance, within_limits
-        from planner.metrics import mean_squared_jerk, tip_path_length
+        from planner.core.evaluation import clearance, within_limits
+        from planner.core.metrics import mean_squared_jerk, tip_path_length
 
         tip = self.rw.tip(Q)
         clear = clearance(self.rw, self.world, Q)
@@ -224,8 +225,8 @@ def run_ompl(prob: AttachProblem, seed: int, budget_s: float) -> dict:
 
 def ours_record(res, loop_s: float, solve_time_s: float, ctx) -> dict:
     """Our plan's approach (up to the engage knot) measured with the same functions."""
-    from planner.evaluation import clearance
-    from planner.metrics import mean_squared_jerk, tip_path_length
+    from planner.core.evaluation import clearance
+    from planner.core.metrics import mean_squared_jerk, tip_path_length
 
     k = int(res.attachment["engage_knot"]) if res.attachment else len(res.t) - 1
     t, Q = res.t[:k + 1], res.Q[:k + 1]
@@ -285,7 +286,7 @@ def main(ocp: dict | None = None, seeds: int = SEEDS, write: bool = True) -> dic
             RESULTS.write_text(json.dumps(result, indent=2) + "\n")
         return result
     result["available"] = True
-    from planner.pipeline import Context
+    from planner.core.plan_types import Context
 
     res, loop_s, solve_time_s, source = _ocp_reference(ocp)
     ctx = Context(res.request)

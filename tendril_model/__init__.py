@@ -13,6 +13,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from tendril_model.actuation import Actuation, round_counts  # noqa: E402
 from tendril_model.description import (
+    SECTION_INDEX,
+    SECTION_NAMES,
     RobotDescription,
     describe_robot,
     load_default_robot,
@@ -24,6 +26,8 @@ from tendril_model.kinematics import NQ, TendrilModel
 
 __all__ = [
     "NQ",
+    "SECTION_INDEX",
+    "SECTION_NAMES",
     "Actuation",
     "RobotDescription",
     "RobotInputError",

@@ -21,6 +21,7 @@ from typing import Any
 from tendril_model.errors import RobotInputError
 
 SECTION_NAMES = ("base", "middle", "tip")
+SECTION_INDEX = {name: j for j, name in enumerate(SECTION_NAMES)}
 N_SECTIONS = 3
 TENDONS_PER_SECTION = 3
 N_MOTORS = 9

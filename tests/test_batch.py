@@ -1,6 +1,6 @@
 """``tendril batch`` on Dask: the table, resume, worker death, failing tasks, bad input.
 
-One LocalCluster of 2 single-threaded worker processes (``planner.batch.open_client``, the
+One LocalCluster of 2 single-threaded worker processes (``planner.batch.driver.open_client``, the
 same helper the command uses, with ``retries=1``: a task is rerun after one worker death
 and recorded as ``error`` after the second) serves every test; the command line reaches it
 with ``--scheduler``. Tasks are small: the heuristic with one tip cycle (~0.4 s) and the
@@ -24,8 +24,8 @@ from pathlib import Path
 import cloudpickle
 import pytest
 
-from planner.batch import COLUMNS, RunSettings, batch_from_args, open_client, parse_scenes, run_batch, run_task
-from planner.cli import build_parser, main
+from planner.batch.driver import COLUMNS, RunSettings, batch_from_args, open_client, parse_scenes, run_batch, run_task
+from planner.cli.main import build_parser, main
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
@@ -92,8 +92,9 @@ def test_scene_ranges_and_sweeps_expand_and_ids_are_stable(tmp_path):
 
 # ----------------------------------------------------------------------------- the table
 def test_two_workers_produce_the_table(client, tmp_path, capsys):
-    from planner.heuristic import HeuristicOptions
-    from planner.pipeline import PlanRequest, plan
+    from planner.core.plan_types import PlanRequest
+    from planner.heuristic.sequence import HeuristicOptions
+    from planner.methods import plan
     from scenes.loaders import load_scene
     from tendril_model import load_robot
 
@@ -179,7 +180,7 @@ def test_rerun_skips_finished_rows_and_repairs_a_torn_line(client, tmp_path, cap
 
 
 def test_a_busy_or_foreign_folder_is_refused(tmp_path, capsys):
-    from planner.batch import folder_lock
+    from planner.batch.driver import folder_lock
 
     args = ["batch", "--scenes", "iss-rack:0", "--task", "circumnutate", "--methods", "heuristic", *SMALL,
             "--scheduler", "tcp://127.0.0.1:1"]  # refused before any connection is tried
@@ -322,7 +323,7 @@ def test_unknown_method_or_option_is_exit_2(tmp_path, capsys, extra, option, sho
 
 def test_summary_breaks_a_sweep_down_per_point():
     """Hand-made rows: two sweep points x two methods; every figure is checked by hand."""
-    from planner.batch_summary import format_summary, summarize
+    from planner.batch.summary import format_summary, summarize
 
     def row(method, point, status, solve, free, attached, contact):
         return {"method": method, "options": point, "status": status, "solve_time_s": solve, "scene": "s",

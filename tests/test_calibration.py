@@ -1,4 +1,4 @@
-"""``tendril calibrate``, the fit (tendril_model.calibration) on synthetic data.
+"""``tendril calibrate``, the fit (tendril_model.calibration.problem) on synthetic data.
 
 The data are made by the model itself, independently of the fitter's measurement function:
 a robot with a known calibration, a circumnutation-like trajectory of the calibrated shape
@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from tendril_model import Actuation, RobotDescription, TendrilModel, load_default_robot, parse_robot
-from tendril_model.calibration import (
+from tendril_model.calibration.data import REQUIRED_COLUMNS, CalibrationDataError, parse_holdout, parse_measurements
+from tendril_model.calibration.problem import (
     CalibrationProblem,
     apply_options,
     calibrate,
@@ -24,7 +25,6 @@ from tendril_model.calibration import (
     interpolate_payout,
     solve_start,
 )
-from tendril_model.calibration_data import REQUIRED_COLUMNS, CalibrationDataError, parse_holdout, parse_measurements
 from tendril_model.description import default_robot_text
 
 TRUE_SECTIONS = {"middle": {"bending_gain": 0.6, "extension_gain": 0.85, "zero_length_mm": 296.0},

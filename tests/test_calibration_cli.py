@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from test_calibration import NOISE_MM, standard_csv
 
-from planner.cli import main
+from planner.cli.main import main
 from tendril_model import TendrilModel, load_default_robot, load_robot
 from tendril_model.description import default_robot_text
 

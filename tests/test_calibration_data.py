@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from test_calibration import circumnutation, csv_text, standard_csv, synthetic, true_robot
 
-from planner.cli import main
+from planner.cli.main import main
 from tendril_model import TendrilModel, load_default_robot
-from tendril_model.calibration_data import REQUIRED_COLUMNS
+from tendril_model.calibration.data import REQUIRED_COLUMNS
 
 FAST = ["--starts", "1", "--handedness", "right", "--no-plot"]
 

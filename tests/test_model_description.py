@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 import tomli_w
 
-from planner.cli import main
+from planner.cli.main import main
 from tendril_model import RobotInputError, describe_robot, load_default_robot, load_robot, parse_robot
 
 

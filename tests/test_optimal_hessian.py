@@ -4,9 +4,9 @@ Hessian written directly with CasADi AD (an independent construction over the fu
 import numpy as np
 import pytest
 
-from planner.ocp_params import OptimalOptions
-from planner.ocp_problem import OCProblem
-from planner.optimal import _moving_mask
+from planner.optimal.method import moving_mask
+from planner.optimal.params import OptimalOptions
+from planner.optimal.problem import OCProblem
 from tendril_model import load_default_robot, parse_robot
 from tendril_model.description import default_robot_text
 
@@ -21,7 +21,7 @@ def test_stagewise_hessian_matches_reference(design: str) -> None:
 
     model = TendrilModel(parse_robot(doc) if design != "ring" else load_default_robot())
     opt = OptimalOptions(knots=24)
-    pb = OCProblem(model, opt, _moving_mask(opt))
+    pb = OCProblem(model, opt, moving_mask(opt))
     rng = np.random.default_rng(7)
     f_ref, f_new = pb.hessian_reference, pb.hessian_stagewise
     for _ in range(3):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from planner.cli import main
+from planner.cli.main import main
 
 DATA = Path(__file__).resolve().parent / "data"
 SCENE = str(DATA / "optimal_open.toml")
@@ -65,8 +65,8 @@ def test_bad_feature_id_exits_2(tmp_path, capsys):
 
 def test_option_accepted_at_the_minimum_knot_count():
     """--knots 10 is the documented minimum: it parses (the bound is inclusive)."""
-    from planner.cli import build_parser
-    from planner.ocp_params import OptimalOptions
+    from planner.cli.main import build_parser
+    from planner.optimal.params import OptimalOptions
 
     args = build_parser().parse_args(_plan(Path("unused"), "--knots", "10", "--opt-direction", "cw",
                                            "--amplitude-mm", "25", "--d-safe-mm", "6"))
@@ -78,9 +78,9 @@ def test_option_accepted_at_the_minimum_knot_count():
 def test_expand_defaults_per_command_and_the_flags_override_them() -> None:
     """plan/compare run one plan per process (no SX expansion: the build is ~20x faster);
     a batch worker runs many (expanded: each solve faster). --expand/--no-expand override."""
-    from planner.batch_tasks import batch_from_args, parse_sweeps
-    from planner.cli import build_parser
-    from planner.cli_plan import optimal_options
+    from planner.batch.tasks import batch_from_args, parse_sweeps
+    from planner.cli.main import build_parser
+    from planner.cli.plan import optimal_options
 
     parser = build_parser()
     base = ["plan", "--scene", SCENE, "--task", "circumnutate", "--out", "unused"]
@@ -93,7 +93,7 @@ def test_expand_defaults_per_command_and_the_flags_override_them() -> None:
     assert [t.optimal.expand for t in batch_from_args(parser.parse_args([*batch, "--no-expand"])).tasks] == [False]
     (sweep,) = parse_sweeps(["expand=true,false"])
     assert sweep.dest == "expand" and sweep.values == (True, False)
-    from planner.errors import PlanInputError
+    from planner.core.errors import PlanInputError
 
     with pytest.raises(PlanInputError, match="not a sweepable plan option"):
         parse_sweeps(["no-expand=true"])  # would read backwards

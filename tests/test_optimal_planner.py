@@ -1,6 +1,6 @@
 """End-to-end tests of the optimal planner through the ``tendril plan`` command line.
 
-Every plan is run once, as a real CLI process (``python -m planner.cli plan ...``), two at a
+Every plan is run once, as a real CLI process (``python -m planner.cli.main plan ...``), two at a
 time (module fixture ``runs``), and then checked *independently of the planner*: the
 schedule.csv is read here with the csv module, counts -> tendon lengths -> shape through
 ``tendril_model`` directly, capsules through ``RobotInWorld``, distances through
@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from planner.robot_world import RobotInWorld
+from planner.core.robot_world import RobotInWorld
 from scenes.collision import CollisionWorld
 from scenes.loaders import load_scene
 from tendril_model import Actuation, TendrilModel, parse_robot
@@ -76,7 +76,7 @@ def _plan_args(task: str, scene: str, out: Path, knots: int, *extra: str) -> lis
 
 def _run(args: list[str], out: Path, hash_seed: str = "0") -> Run:
     env = dict(os.environ, PYTHONHASHSEED=hash_seed)
-    proc = subprocess.run([sys.executable, "-m", "planner.cli", *args], cwd=ROOT, env=env,
+    proc = subprocess.run([sys.executable, "-m", "planner.cli.main", *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=300)
     return Run(args, out, proc.returncode, proc.stdout, proc.stderr)
 
@@ -341,7 +341,7 @@ def assert_engaged(attach: Folder) -> None:
 
 
 def test_attach_schedule_passes_verify(runs, capsys):
-    from planner.cli import main
+    from planner.cli.main import main
 
     _ok(runs["attach_a"])
     code = main(["verify", str(runs["attach_a"].out)])

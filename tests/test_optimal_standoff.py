@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.contacts import hook_feature_distances
-from planner.ocp_params import OptimalOptions
-from planner.optimal import hook_target, solve_ik, standoff_problem
-from planner.pipeline import Context, PlanRequest
+from planner.core.contacts import hook_feature_distances
+from planner.core.plan_types import Context, PlanRequest
+from planner.optimal.attach import hook_target, solve_ik, standoff_problem
+from planner.optimal.params import OptimalOptions
 from scenes.loaders import load_scene
 from tendril_model import load_default_robot
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.cli import main
+from planner.cli.main import main
 from tendril_model import Actuation, TendrilModel, load_default_robot, parse_robot
 
 HEADER = ["step", "t_s"] + [f"motor_{m}" for m in range(9)]
@@ -326,8 +326,9 @@ def test_fine_check_refines_only_where_the_robot_moves():
     """One fast row among still ones: the still intervals need only the base 4x check.
     (Uniform refinement multiplies every interval by the worst one's factor, up to 8**6:
     ``verify`` of a long schedule with one hand-edited jump then runs out of memory.)"""
-    from planner.evaluation import AllowedContacts
-    from planner.pipeline import Context, PlanRequest, fine_check
+    from planner.core.acceptance import fine_check
+    from planner.core.evaluation import AllowedContacts
+    from planner.core.plan_types import Context, PlanRequest
     from scenes.loaders import load_scene
 
     robot = load_default_robot()

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.errors import PlanInputError
-from planner.heuristic import HeuristicOptions, heuristic_rows, table3_increments
+from planner.core.errors import PlanInputError
+from planner.heuristic.sequence import HeuristicOptions, heuristic_rows, table3_increments
 from tendril_model import Actuation
 
 DELTA = 5.1  # mm, the paper's step

@@ -1,4 +1,4 @@
-"""The replay of command rows (planner.replay) and the plan metrics (planner.metrics)
+"""The replay of command rows (planner.heuristic.replay) and the plan metrics (planner.core.metrics)
 against hand computations and closed forms on synthetic inputs."""
 
 from __future__ import annotations
@@ -6,15 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.heuristic import HeuristicOptions, heuristic_rows
-from planner.metrics import (
+from planner.core.metrics import (
     compute_metrics,
     explored_area,
     max_strain_rate,
     mean_squared_jerk,
     tip_path_length,
 )
-from planner.replay import replay_rows
+from planner.heuristic.replay import replay_rows
+from planner.heuristic.sequence import HeuristicOptions, heuristic_rows
 from tendril_model import Actuation
 
 DT = 0.1

@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from planner.plots import write_plots
-from planner.report import MAX_FRAMES, write_report
+from planner.output.plots import write_plots
+from planner.output.report import MAX_FRAMES, write_report
 
 CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser")
 CHROMIUM_FLAGS = (

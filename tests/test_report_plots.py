@@ -1,4 +1,4 @@
-"""Unit tests of the plan plots (planner.plots) and the HTML report (planner.report)."""
+"""Unit tests of the plan plots (planner.output.plots) and the HTML report (planner.output.report)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from planner.plots import PLOT_FILES, frame_indices, write_comparison_figure, write_plots
-from planner.report import MAX_FRAMES, build_figure, display_meshes, write_report
+from planner.output.plots import PLOT_FILES, frame_indices, write_comparison_figure, write_plots
+from planner.output.report import MAX_FRAMES, build_figure, display_meshes, write_report
 
 
 @pytest.fixture(scope="module")
@@ -127,7 +127,7 @@ def test_report_failed_plan_banner(tmp_path: Path, report_synth) -> None:
 
 
 def test_report_atomic_write_leaves_no_temp_on_error(plan: dict, tmp_path: Path, monkeypatch) -> None:
-    import planner.atomic as atomic
+    import planner.output.atomic as atomic
 
     out = tmp_path / "report.html"
     out.write_text("old")

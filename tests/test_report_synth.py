@@ -17,7 +17,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from planner.plots import quat_xyzw_to_matrix
+from scenes.geometry import quat_to_matrix as quat_xyzw_to_matrix
 
 ROBOT_RADIUS_M = 0.012
 BASE_POSITION_M = [0.40, -0.25, 0.10]

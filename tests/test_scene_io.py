@@ -10,7 +10,7 @@ import pytest
 import trimesh
 import yaml
 
-from planner import cli_scene
+from planner.cli import scene as cli_scene
 from scenes import (
     CollisionWorld,
     SceneInputError,

@@ -1,0 +1,1 @@
+"""Batches on Dask: task lists and sweeps, the worker, results CSV, driver and summary."""

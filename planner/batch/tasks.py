@@ -1,0 +1,398 @@
+"""What a batch runs (docs/batch.md): ``--scenes`` and ``--sweep`` parsing, the tasks and
+their stable ids, and the results-table columns (SI units)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from planner.core.errors import PlanInputError
+from planner.heuristic.sequence import HeuristicOptions
+
+BATCH_FORMAT = "tendril-batch/1"
+RESULTS_NAME, SPEC_NAME, LOCK_NAME, PLANS_NAME = "results.csv", "batch.json", ".batch.lock", "plans"
+BATCH_FILES = frozenset({RESULTS_NAME, SPEC_NAME, LOCK_NAME, PLANS_NAME, "summary.json", "summary.png"})
+
+#: plan.json's ``metrics`` keys (interfaces.md), then the optimal circumnutation's tracking errors.
+METRIC_COLUMNS = ("solve_time_s", "min_clearance_m", "collision_free", "tip_path_length_m", "mean_squared_jerk",
+                  "max_strain_rate_per_s", "attached", "time_to_contact_s", "explored_area_m2")
+EXTRA_METRIC_COLUMNS = ("tracking_rms_m", "tracking_max_m")
+COLUMNS = ("task_id", "scene", "seed", "method", "task", "options", "status", "message", *METRIC_COLUMNS,
+           *EXTRA_METRIC_COLUMNS, "metrics_extra", "attached_feature", "wall_time_s", "worker", "finished_utc")
+FLOAT_COLUMNS = frozenset({"solve_time_s", "min_clearance_m", "tip_path_length_m", "mean_squared_jerk",
+                           "max_strain_rate_per_s", "time_to_contact_s", "explored_area_m2", *EXTRA_METRIC_COLUMNS,
+                           "wall_time_s"})
+BOOL_COLUMNS = frozenset({"collision_free", "attached"})
+ERROR, NO_FEATURE = "error", "no_feature"
+MESSAGE_MAX_CHARS = 2000
+
+#: ``--scenes PRESET:RANGES`` -> one builtin scene spec per seed.
+PRESETS = {"iss-rack": "builtin:iss-rack?seed={seed}"}
+MAX_SEEDS_PER_RANGE = 100_000
+SCENE_EXTENSIONS = (".toml", ".yaml", ".yml", ".urdf", ".stl", ".obj", ".ply", ".glb", ".gltf")
+
+#: Options of ``tendril plan`` that describe the scene, robot or output rather than the run.
+NOT_SWEEPABLE = frozenset({"scene", "units", "base_pose", "robot", "task", "c_header", "no_report", "order", "help"})
+_TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
+
+DEFAULT_RETRIES = 2
+CONNECT_TIMEOUT_S = 10
+
+
+# ----------------------------------------------------------------------------- scenes
+def parse_scenes(items: Sequence[str]) -> list[str]:
+    """``--scenes`` values -> scene specs, in order, duplicates dropped.
+
+    Each item is ``PRESET:RANGES`` (``iss-rack:0-99``, ``iss-rack:0-3,7,10-12``: one
+    ``builtin:iss-rack?seed=N`` per seed), a ``builtin:`` spec, a scene file (recorded by
+    absolute path), or ``@LIST`` (a text file of such items, one a line, ``#`` comments;
+    relative file paths in it are relative to the list). Raises PlanInputError.
+    """
+    specs: list[str] = []
+    for item in items:
+        if item.startswith("@"):
+            specs += [s for line, base in _list_lines(item) for s in _scene_item(line, base)]
+        else:
+            specs += _scene_item(item, Path.cwd())
+    if not specs:
+        raise PlanInputError("--scenes: expected at least one scene (iss-rack:A-B, builtin:iss-rack?seed=N or files)")
+    return list(dict.fromkeys(specs))
+
+
+def _list_lines(item: str) -> list[tuple[str, Path]]:
+    path = Path(item[1:]).expanduser()
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise PlanInputError(f"--scenes {item}: cannot read the scene list ({exc.strerror}); expected @FILE "
+                             "naming a text file of scenes, one a line") from None
+    lines = [ln.split("#", 1)[0].strip() for ln in text.splitlines()]
+    return [(ln, path.resolve().parent) for ln in lines if ln]
+
+
+def _scene_item(item: str, base: Path) -> list[str]:
+    item = item.strip()
+    if not item:
+        raise PlanInputError("--scenes: empty scene; expected iss-rack:A-B, builtin:iss-rack?seed=N or a file")
+    if item.startswith("builtin:"):
+        _check_builtin(item)
+        return [item]
+    m = re.fullmatch(r"([A-Za-z][A-Za-z0-9_-]*):(.*)", item)
+    if m and not (base / item).exists():
+        preset, ranges = m.groups()
+        if preset not in PRESETS:
+            raise PlanInputError(f"--scenes {item!r}: unknown preset {preset!r}; expected "
+                                 f"{' or '.join(PRESETS)}:A-B[,C,...] (rack seeds), builtin:... or scene files")
+        return [PRESETS[preset].format(seed=s) for s in parse_seed_ranges(ranges, item)]
+    return [_scene_file(item, base)]
+
+
+def parse_seed_ranges(text: str, item: str = "") -> list[int]:
+    """``"0-3,7,10-12"`` -> [0, 1, 2, 3, 7, 10, 11, 12] (non-negative integers, inclusive ranges)."""
+    where = f"--scenes {item or text!r}"
+    seeds: list[int] = []
+    for part in text.split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if not m:
+            raise PlanInputError(f"{where}: bad seed range {part.strip()!r}; expected non-negative integers "
+                                 "A or A-B separated by commas, e.g. iss-rack:0-3,7,10-12")
+        a = int(m.group(1))
+        b = int(m.group(2)) if m.group(2) is not None else a
+        if b < a:
+            raise PlanInputError(f"{where}: seed range {a}-{b} runs backwards; expected A-B with A <= B")
+        if b - a >= MAX_SEEDS_PER_RANGE:
+            raise PlanInputError(f"{where}: seed range {a}-{b} has more than {MAX_SEEDS_PER_RANGE} seeds")
+        seeds += range(a, b + 1)
+    return seeds
+
+
+def _check_builtin(spec: str) -> None:
+    from scenes.loaders import load_scene
+
+    load_scene(spec)  # SceneInputError names the field; a builtin rack builds in milliseconds
+
+
+def _scene_file(item: str, base: Path) -> str:
+    path = (base / Path(item).expanduser()).resolve()
+    if not path.is_file():
+        raise PlanInputError(f"--scenes {item!r}: no such scene file; expected iss-rack:A-B, builtin:iss-rack?seed=N "
+                             "or an existing scene file")
+    if path.suffix.lower() not in SCENE_EXTENSIONS:
+        raise PlanInputError(f"--scenes {item!r}: unknown scene file type {path.suffix or 'none'!r}; expected one "
+                             f"of {', '.join(SCENE_EXTENSIONS)}")
+    return str(path)
+
+
+def scene_fingerprint(spec: str) -> str | None:
+    """SHA-256 of a scene file's bytes (None for builtin scenes, which their spec defines)."""
+    if spec.startswith("builtin:"):
+        return None
+    return hashlib.sha256(Path(spec).read_bytes()).hexdigest()
+
+
+# ----------------------------------------------------------------------------- sweeps
+@dataclass(frozen=True)
+class Sweep:
+    """One ``--sweep NAME=v1,v2`` over a ``tendril plan`` option (``name`` without dashes)."""
+
+    name: str
+    dest: str
+    values: tuple
+
+
+def plan_options_parser() -> argparse.ArgumentParser:
+    """A parser with exactly the options ``tendril plan`` takes (to look sweep names up)."""
+    from planner.cli.plan import add_plan_options
+
+    p = argparse.ArgumentParser(add_help=False)
+    add_plan_options(p)
+    return p
+
+
+def sweepable_actions() -> dict[str, argparse.Action]:
+    """Long option name (no dashes) -> argparse action, for every sweepable plan option."""
+    out: dict[str, argparse.Action] = {}
+    for action in plan_options_parser()._actions:
+        if action.dest in NOT_SWEEPABLE:
+            continue
+        for opt in action.option_strings:
+            negative = isinstance(action, argparse.BooleanOptionalAction) and opt.startswith("--no-")
+            if opt.startswith("--") and not negative:  # sweep --expand=true,false, not --no-expand
+                out[opt[2:]] = action
+    return out
+
+
+def parse_sweeps(texts: Sequence[str]) -> list[Sweep]:
+    """``--sweep`` values (``NAME=v1,v2,...``; ``;`` separates values that contain commas,
+    e.g. ``sections=tip;middle,tip``) -> sweeps, converted like the plan option's own values."""
+    actions = sweepable_actions()
+    sweeps: list[Sweep] = []
+    for text in texts:
+        name, eq, raw = text.partition("=")
+        name = name.strip().lstrip("-")
+        if not eq or not name:
+            raise PlanInputError(f"--sweep {text!r}: expected NAME=v1,v2,... (e.g. period-s=10,20,40)")
+        if name not in actions:
+            raise PlanInputError(f"--sweep {text!r}: {name!r} is not a sweepable plan option; expected one of "
+                                 f"{', '.join(sorted(actions))}")
+        if any(s.name == name for s in sweeps):
+            raise PlanInputError(f"--sweep {text!r}: {name} is swept twice; expected each option once")
+        parts = [v.strip() for v in raw.split(";" if ";" in raw else ",")]
+        if not raw.strip() or any(not v for v in parts):
+            raise PlanInputError(f"--sweep {text!r}: empty value; expected NAME=v1,v2,...")
+        values = tuple(dict.fromkeys(_convert(actions[name], v, name, text) for v in parts))
+        sweeps.append(Sweep(name=name, dest=actions[name].dest, values=values))
+    return sweeps
+
+
+def _convert(action: argparse.Action, raw: str, name: str, text: str) -> Any:
+    if action.nargs == 0:  # a flag such as --compensate
+        if raw.lower() in _TRUE + _FALSE:
+            return raw.lower() in _TRUE
+        raise PlanInputError(f"--sweep {text!r}: {name} is a flag; expected true or false values, got {raw!r}")
+    conv = action.type or str
+    try:
+        value = conv(raw)
+    except (TypeError, ValueError):
+        raise PlanInputError(f"--sweep {text!r}: expected {getattr(conv, '__name__', 'valid')} values for --{name}, "
+                             f"got {raw!r}") from None
+    if isinstance(value, float) and not math.isfinite(value):
+        raise PlanInputError(f"--sweep {text!r}: expected finite values for --{name}, got {raw!r}")
+    return value
+
+
+def sweep_points(sweeps: Sequence[Sweep]) -> list[dict[str, Any]]:
+    """Cartesian product of the sweeps as {option name: value} dicts ([{}] without sweeps)."""
+    return [dict(zip([s.name for s in sweeps], combo, strict=True))
+            for combo in itertools.product(*[s.values for s in sweeps])]
+
+
+def options_text(point: dict[str, Any]) -> str:
+    """The compact JSON of a sweep point, as the ``options`` column holds it."""
+    return json.dumps(point, separators=(",", ":"))
+
+
+# ----------------------------------------------------------------------------- tasks
+@dataclass(frozen=True)
+class BatchTask:
+    """One (scene, method, options) run: everything a worker needs, nothing it must read
+    from the driver's disk except a scene file (same absolute path on every machine)."""
+
+    task_id: str
+    scene: str
+    scene_sha256: str | None
+    units: str
+    base_pose: str | None
+    method: str
+    task: str
+    seed: int
+    dt: float
+    feature: str | None
+    engage_mm: float
+    heuristic: HeuristicOptions
+    optimal: Any
+    point: dict = field(default_factory=dict)
+    robot: dict = field(default_factory=dict, repr=False)
+    robot_sha256: str = ""
+
+    @property
+    def options(self) -> str:
+        return options_text(self.point)
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How tasks are run (not part of their identity): ``plans_dir`` keeps each plan folder."""
+
+    plans_dir: str | None = None
+    report: bool = True
+    c_header: bool = False
+
+
+@dataclass(frozen=True)
+class Batch:
+    """The tasks of one batch (in submission order) and the spec ``batch.json`` records."""
+
+    tasks: tuple[BatchTask, ...]
+    methods: tuple[str, ...]
+    task: str
+    spec: dict
+    notes: tuple[str, ...] = ()
+
+
+def parse_methods(text: str) -> tuple[str, ...]:
+    """``--methods optimal,heuristic`` -> ("optimal", "heuristic")."""
+    from planner.methods import METHODS
+
+    methods = tuple(dict.fromkeys(m.strip() for m in text.split(",") if m.strip()))
+    bad = [m for m in methods if m not in METHODS]
+    if bad or not methods:
+        raise PlanInputError(f"--methods: expected a comma-separated list of {', '.join(METHODS)}, "
+                             f"got {bad[0] if bad else text!r}")
+    return methods
+
+
+def _method_setup(ns: argparse.Namespace, method: str, robot, model) -> dict[str, Any]:
+    """The validated plan inputs one method reads from the (swept) options."""
+    from planner.cli.plan import heuristic_options, optimal_options
+    from planner.core.plan_types import PlanRequest, validate_request
+    from planner.heuristic.sequence import heuristic_rows
+
+    dt = ns.dt if ns.dt is not None else 0.1
+    if not math.isfinite(dt):
+        raise PlanInputError(f"--dt: expected a positive time step in s, got {dt}")
+    heur = heuristic_options(ns)
+    # a worker runs many plans: the expanded NLP's one-off build pays for itself
+    opt = optimal_options(ns, expand_default=True) if method == "optimal" else None
+    validate_request(PlanRequest(scene=None, robot=robot, task=ns.task, method=method, seed=ns.seed, dt=dt,
+                                 feature=ns.feature, heuristic=heur, optimal=opt, engage_mm=ns.engage_mm))
+    if method == "heuristic" or opt.initial_guess == "heuristic":
+        heuristic_rows(model, heur)  # validates sections, orders, variant, direction, cycles
+    return {"seed": int(ns.seed), "dt": float(dt), "feature": ns.feature, "engage_mm": float(ns.engage_mm),
+            "heuristic": heur, "optimal": opt}
+
+
+def _identity_options(setup: dict[str, Any]) -> dict[str, Any]:
+    out = {k: setup[k] for k in ("seed", "dt", "feature", "engage_mm")}
+    opt = setup["optimal"]
+    reads_heuristic = opt is None or opt.initial_guess == "heuristic"  # the optimal method's initial guess
+    out["heuristic"] = dataclasses.asdict(setup["heuristic"]) if reads_heuristic else None
+    out["optimal"] = None if opt is None else opt.to_json()
+    return out
+
+
+def task_id(identity: dict[str, Any]) -> str:
+    """Stable id of a run: 16 hex digits of the SHA-256 of its canonical JSON identity."""
+    blob = json.dumps(identity, sort_keys=True, separators=(",", ":"), default=list).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def batch_from_args(args: argparse.Namespace) -> Batch:
+    """Validate the command line (PlanInputError & co. -> exit 2) and build every task."""
+    from scenes.loaders import parse_base_pose
+    from scenes.toml_io import check_units
+    from tendril_model import TendrilModel, load_robot
+
+    methods = parse_methods(args.methods)
+    scenes = parse_scenes(args.scenes)
+    sweeps = parse_sweeps(args.sweep or [])
+    check_units(args.units, "--units", "units")
+    if args.base_pose:
+        parse_base_pose(args.base_pose)
+    robot = load_robot(args.robot)
+    model = TendrilModel(robot)
+    robot_doc, robot_sha = robot.to_json_dict(), robot.sha256()
+    points = sweep_points(sweeps)
+    setups = [(point, {m: _point_setup(args, point, sweeps, m, robot, model) for m in methods}) for point in points]
+    prints = {s: scene_fingerprint(s) for s in scenes}
+    tasks = []
+    for scene in scenes:
+        for point, per_method in setups:
+            for method in methods:
+                setup = per_method[method]
+                identity = {"format": BATCH_FORMAT, "scene": scene, "scene_sha256": prints[scene], "units": args.units,
+                            "base_pose": args.base_pose, "method": method, "task": args.task, "sweep": point,
+                            "options": _identity_options(setup), "robot_sha256": robot_sha}
+                tasks.append(BatchTask(task_id=task_id(identity), scene=scene, scene_sha256=prints[scene],
+                                       units=args.units, base_pose=args.base_pose, method=method, task=args.task,
+                                       seed=setup["seed"], dt=setup["dt"], feature=setup["feature"],
+                                       engage_mm=setup["engage_mm"], heuristic=setup["heuristic"],
+                                       optimal=setup["optimal"], point=point, robot=robot_doc, robot_sha256=robot_sha))
+    spec = _spec(args, scenes, prints, sweeps, methods, robot, tasks)
+    return Batch(tasks=tuple(tasks), methods=methods, task=args.task, spec=spec,
+                 notes=tuple(_unread_sweep_notes(sweeps, setups, methods)))
+
+
+def _unread_sweep_notes(sweeps: Sequence[Sweep], setups: list, methods: Sequence[str]) -> list[str]:
+    """Say which swept options a method does not read: its runs repeat for each value
+    (kept, so that every sweep point has a pair)."""
+    notes = []
+    for m in methods:
+        ignored = []
+        for s in sweeps:
+            groups: dict[str, set[str]] = {}
+            for point, per_method in setups:
+                rest = options_text({k: v for k, v in point.items() if k != s.name})
+                groups.setdefault(rest, set()).add(json.dumps(_identity_options(per_method[m]), sort_keys=True,
+                                                              default=list))
+            if all(len(g) == 1 for g in groups.values()):
+                ignored.append(f"--{s.name}")
+        if ignored:
+            notes.append(f"the {m} method does not read {', '.join(ignored)}: its runs repeat for each value "
+                         "(so that every sweep point is paired)")
+    return notes
+
+
+def _point_setup(args, point, sweeps, method, robot, model) -> dict[str, Any]:
+    ns = argparse.Namespace(**vars(args))
+    for s in sweeps:
+        setattr(ns, s.dest, point[s.name])
+    try:
+        return _method_setup(ns, method, robot, model)
+    except PlanInputError as exc:
+        if not point:
+            raise
+        raise PlanInputError(f"--sweep point {options_text(point)}: {exc}") from None
+
+
+def _spec(args, scenes, prints, sweeps, methods, robot, tasks) -> dict[str, Any]:
+    plan_dests = {a.dest for a in plan_options_parser()._actions} - {"scene", "units", "base_pose", "robot", "task",
+                                                                      "help", "c_header", "no_report"}
+    ids = "\n".join(sorted(t.task_id for t in tasks)).encode()
+    return {"format": BATCH_FORMAT, "task": args.task, "methods": list(methods), "scenes": scenes,
+            "scene_sha256": {s: h for s, h in prints.items() if h is not None},
+            "sweeps": {s.name: list(s.values) for s in sweeps}, "units": args.units, "base_pose": args.base_pose,
+            "robot": {"source": robot.source, "sha256": robot.sha256()},
+            "plan_options": {d: getattr(args, d, None) for d in sorted(plan_dests)},
+            "n_tasks": len(tasks), "task_ids_sha256": hashlib.sha256(ids).hexdigest()}
+
+

@@ -1,0 +1,1 @@
+"""Plan types, target choice, acceptance, metrics, schedules, verify, robot-in-world, engage; imports no method."""

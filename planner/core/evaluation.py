@@ -1,0 +1,128 @@
+"""Shape, clearance and contact evaluation of a trajectory in a scene (world frame, m).
+
+Shared by every planning method and by ``tendril verify``, so all of them measure a
+trajectory the same way. Allowed contacts (a prickle capsule touching the feature it is
+engaging) are excluded from the clearance from their starting knot on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.core.robot_world import RobotInWorld
+
+# Knots whose nearest pair is an allowed contact are re-queried with this margin (m);
+# a knot with nothing closer reports this value, a lower bound of its true clearance.
+EXCLUSION_QUERY_MARGIN = 0.1
+
+
+@dataclass
+class AllowedContacts:
+    """(capsule index, object id) pairs allowed to touch from knot ``start`` on."""
+
+    pairs: list[tuple[int, str]] = field(default_factory=list)
+    start: int = 0
+
+    def active(self, k: int) -> bool:
+        return bool(self.pairs) and k >= self.start
+
+
+@dataclass
+class Clearance:
+    """Per-knot signed clearance (K,) in m, with the object and capsule realising it."""
+
+    distance: np.ndarray
+    object_id: list[str | None]
+    capsule: np.ndarray
+
+    def worst(self) -> int:
+        return int(np.argmin(self.distance))
+
+
+def clearance(rw: RobotInWorld, world, Q: np.ndarray, allowed: AllowedContacts | None = None,
+              cutoff: float = np.inf) -> Clearance:
+    """Minimum signed distance between the capsule chain and the scene at each knot."""
+    A, B, r = rw.capsules(Q)
+    d, obj, cap = world.min_distance(A, B, r, cutoff=cutoff, return_argmin=True)
+    ids = world.object_ids
+    obj_ids: list[str | None] = [ids[o] if o >= 0 else None for o in obj]
+    if allowed is not None and allowed.pairs:
+        pair_set = set(allowed.pairs)
+        redo = [k for k in range(len(d)) if allowed.active(k) and (int(cap[k]), obj_ids[k]) in pair_set]
+        if redo:
+            idx = np.array(redo)
+            batch = world.query(A[idx], B[idx], r[idx], margin=EXCLUSION_QUERY_MARGIN, exclude=allowed.pairs)
+            for local, k in enumerate(redo):
+                rows = np.nonzero(batch.knot == local)[0]
+                if len(rows):
+                    best = rows[np.argmin(batch.distance[rows])]
+                    d[k] = batch.distance[best]
+                    obj_ids[k] = batch.object_ids[batch.object_index[best]]
+                    cap[k] = batch.capsule[best]
+                else:
+                    d[k] = min(EXCLUSION_QUERY_MARGIN, cutoff)
+                    obj_ids[k] = None
+                    cap[k] = -1
+    return Clearance(np.asarray(d, dtype=float), obj_ids, np.asarray(cap))
+
+
+def prickle_capsules(rw: RobotInWorld) -> list[int]:
+    """Indices of the capsules that carry prickle hardware (for allowed-contact lists)."""
+    model = rw.model
+    lay = model.layout
+    pk = model.robot.prickles
+    names = [s.name for s in model.robot.sections]
+    spots: list[tuple[int, float]] = []
+    if pk.design == "ring":
+        j = names.index(pk.section)
+        n_sp = model.robot.sections[j].spacer_count
+        spots.append((j, (pk.spacer % n_sp) / (n_sp - 1)))
+    else:
+        spots += [(2, 1.0), (1, 1.0)]
+    caps: list[int] = []
+    for j, frac in spots:
+        for c in range(len(lay.section)):
+            if lay.section[c] == j and lay.frac_start[c] - 1e-12 <= frac <= lay.frac_end[c] + 1e-12:
+                caps.append(c)
+        # the capsule next across a section boundary also touches the spacer
+        if frac >= 1.0 and j + 1 < len(names):
+            caps.append(int(np.nonzero(lay.section == j + 1)[0][0]))
+        if frac <= 0.0 and j > 0:
+            caps.append(int(np.nonzero(lay.section == j - 1)[0][-1]))
+    return sorted(set(caps))
+
+
+def max_point_motion(rw: RobotInWorld, Q: np.ndarray) -> np.ndarray:
+    """(K-1,) largest displacement (m) of any backbone sample between consecutive knots."""
+    P = rw.backbone(Q)
+    return np.max(np.linalg.norm(np.diff(P, axis=0), axis=2), axis=1)
+
+
+def within_limits(model, Q: np.ndarray, tol: float = 1e-9) -> list[str]:
+    """Shape-limit violations (section lengths and bend magnitudes) of knots Q (K, 9)."""
+    out: list[str] = []
+    for j, sec in enumerate(model.robot.sections):
+        s = Q[:, 3 * j]
+        bend = np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2])
+        bad = np.nonzero((s < sec.length_min_m - tol) | (s > sec.length_max_m + tol))[0]
+        if len(bad):
+            k = int(bad[0])
+            out.append(f"knot {k}: {sec.name} length {s[k] * 1e3:.3f} mm outside "
+                       f"[{sec.length_min_m * 1e3:g}, {sec.length_max_m * 1e3:g}] mm")
+        bad = np.nonzero(bend > sec.bend_max_rad + tol)[0]
+        if len(bad):
+            k = int(bad[0])
+            out.append(f"knot {k}: {sec.name} bend {np.rad2deg(bend[k]):.2f} deg above the limit "
+                       f"{np.rad2deg(sec.bend_max_rad):g} deg")
+    return out
+
+
+def refine_times(t: np.ndarray, factor: int) -> np.ndarray:
+    """Times subdivided ``factor`` times between consecutive knots (linear)."""
+    if len(t) < 2:
+        return t.copy()
+    frac = np.arange(factor) / factor
+    fine = (t[:-1, None] + np.diff(t)[:, None] * frac[None, :]).ravel()
+    return np.append(fine, t[-1])

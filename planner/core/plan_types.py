@@ -1,0 +1,92 @@
+"""What a plan request and a plan result hold, and the per-request context (model, actuation,
+robot-in-world, collision world). SI inside (m, rad, s); world frame for outputs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from planner.core.contacts import ContactEvent
+from planner.core.errors import PlanInputError
+from planner.core.evaluation import AllowedContacts, Clearance
+from planner.core.robot_world import RobotInWorld
+from planner.core.schedule import Schedule
+from scenes.collision import CollisionWorld
+from tendril_model import Actuation, RobotDescription, TendrilModel
+
+TASKS = ("circumnutate", "attach")
+
+
+@dataclass
+class PlanRequest:
+    """What to plan. ``options`` holds method options (see the method's options class)."""
+
+    scene: Any
+    robot: RobotDescription
+    task: str
+    method: str
+    seed: int = 0
+    dt: float = 0.1
+    feature: str | None = None
+    heuristic: Any = None
+    optimal: Any = None
+    engage_mm: float = 10.0
+    progress: Callable[[str], None] | None = None
+
+
+@dataclass
+class PlanResult:
+    """A planned trajectory and its evaluation. Q is (K, 9) SI; lengths (K, 9) m."""
+
+    request: PlanRequest
+    t: np.ndarray
+    Q: np.ndarray
+    status: str
+    message: str
+    rw: RobotInWorld
+    lengths: np.ndarray
+    tip: np.ndarray
+    backbone: np.ndarray
+    clearance: Clearance
+    metrics: dict
+    attachment: dict | None
+    contacts: list[ContactEvent]
+    schedule: Schedule | None
+    allowed: AllowedContacts
+    reference_tip: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+class Context:
+    """Model, actuation, robot-in-world and collision world for one request."""
+
+    def __init__(self, request: PlanRequest) -> None:
+        self.model = TendrilModel(request.robot)
+        self.act = Actuation(self.model)
+        pose = request.scene.base_pose
+        self.rw = RobotInWorld.from_pose(self.model, pose.position_m, pose.quaternion_xyzw)
+        self.world = CollisionWorld(request.scene)
+        self.features = request.scene.attachable_features()
+
+
+def validate_request(req: PlanRequest) -> None:
+    if req.task not in TASKS:
+        raise PlanInputError(f"--task: expected one of {', '.join(TASKS)}, got {req.task!r}")
+    if req.dt <= 0:
+        raise PlanInputError(f"--dt: expected a positive time step in s, got {req.dt}")
+    if req.feature is not None and req.task != "attach":
+        raise PlanInputError("--feature: only meaningful with --task attach")
+
+
+class NoFeature(RuntimeError):
+    """The attach task has no attachable feature to go for (exit 1: job ran, no result)."""
+
+

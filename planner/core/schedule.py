@@ -1,0 +1,165 @@
+"""Encoder-count schedules: discretisation, limit checks, CSV/JSON and the C header.
+
+``schedule.csv`` (interfaces.md): ``step,t_s,motor_0..motor_8``; absolute encoder-count
+targets relative to the robot's zero reference, integers; times in seconds. Rounding is
+deterministic (round half up). Limits are enforced by refusing, never by clipping: a
+schedule whose consecutive rows differ by more than rate limit x dt, or that leaves the
+position limits, raises :class:`ScheduleRejected`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from planner.core.errors import PlanInputError, ScheduleRejected
+from tendril_model import Actuation, RobotDescription
+
+SCHEDULE_FORMAT = "tendril-schedule/1"
+HEADER = ["step", "t_s"] + [f"motor_{m}" for m in range(9)]
+
+
+@dataclass
+class Schedule:
+    """Times (K,) in s and integer counts (K, 9), motor order."""
+
+    t_s: np.ndarray
+    counts: np.ndarray
+
+
+def format_time(t: float) -> str:
+    return f"{t:.6f}"
+
+
+def discretise(act: Actuation, t: np.ndarray, lengths_m: np.ndarray) -> Schedule:
+    """Round tendon path lengths (K, 9, tendon order, m) at times t to encoder targets."""
+    t_txt = np.array([float(format_time(x)) for x in t])
+    return Schedule(t_s=t_txt, counts=act.counts_from_lengths(lengths_m))
+
+
+def violations(act: Actuation, sched: Schedule) -> list[str]:
+    """Human-readable limit violations (empty when the schedule is within every limit)."""
+    out: list[str] = []
+    lo, hi = act.position_limits()
+    c = sched.counts
+    for m in range(9):
+        bad = np.nonzero((c[:, m] < lo[m]) | (c[:, m] > hi[m]))[0]
+        if len(bad):
+            k = int(bad[0])
+            out.append(f"motor_{m} step {k}: {int(c[k, m])} counts outside the position limits "
+                       f"[{lo[m]}, {hi[m]}]")
+    if len(c) > 1:
+        dt = np.diff(sched.t_s)
+        if np.any(dt <= 0):
+            k = int(np.nonzero(dt <= 0)[0][0])
+            out.append(f"step {k + 1}: time {sched.t_s[k + 1]} s does not increase")
+        else:
+            allowed = act.rate_limit[None, :] * dt[:, None] + 1e-9
+            jump = np.abs(np.diff(c, axis=0))
+            for m in range(9):
+                bad = np.nonzero(jump[:, m] > allowed[:, m])[0]
+                if len(bad):
+                    k = int(bad[0])
+                    out.append(f"motor_{m} step {k + 1}: moves {int(jump[k, m])} counts in {dt[k]:.6g} s, "
+                               f"rate limit allows {allowed[k, m]:.6g}")
+    return out
+
+
+def check(act: Actuation, sched: Schedule) -> None:
+    """Raise ScheduleRejected with every violation if the schedule breaks a limit."""
+    v = violations(act, sched)
+    if v:
+        raise ScheduleRejected("schedule refused: " + "; ".join(v[:5]) + (f" (+{len(v) - 5} more)" if len(v) > 5
+                                                                         else ""))
+
+
+def csv_text(sched: Schedule) -> str:
+    lines = [",".join(HEADER)]
+    for k, (t, row) in enumerate(zip(sched.t_s, sched.counts, strict=True)):
+        lines.append(",".join([str(k), format_time(t)] + [str(int(x)) for x in row]))
+    return "\n".join(lines) + "\n"
+
+
+def metadata(robot: RobotDescription, plan_bytes: bytes) -> dict:
+    zero = {s.name: s.calibration.zero_length_m * 1e3 for s in robot.sections}
+    return {
+        "format": SCHEDULE_FORMAT,
+        "units": {"t_s": "s", "motor_k": "encoder counts relative to zero_reference"},
+        "counts_per_mm": list(robot.motors.counts_per_mm),
+        "count_sign": robot.motors.count_sign,
+        "zero_reference": {
+            "description": "every extensible section at its zero-reference length (fully compressed), all straight",
+            "section_length_mm": zero,
+        },
+        "rate_limit_counts_per_s": list(robot.motors.rate_limit_counts_per_s),
+        "robot_sha256": robot.sha256(),
+        "plan_sha256": hashlib.sha256(plan_bytes).hexdigest(),
+    }
+
+
+def read_schedule_csv(path: Path) -> Schedule:
+    """Parse schedule.csv; bad content raises PlanInputError naming the file and field."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise PlanInputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    if not lines or lines[0].strip().split(",") != HEADER:
+        raise PlanInputError(f"{path}: header: expected {','.join(HEADER)}")
+    t, rows = [], []
+    for i, ln in enumerate(lines[1:], start=1):
+        parts = ln.split(",")
+        if len(parts) != len(HEADER):
+            raise PlanInputError(f"{path}: line {i + 1}: expected {len(HEADER)} columns, got {len(parts)}")
+        try:
+            step = int(parts[0])
+            t.append(float(parts[1]))
+            rows.append([int(x) for x in parts[2:]])
+        except ValueError:
+            raise PlanInputError(f"{path}: line {i + 1}: expected an integer step, a float t_s and integer "
+                                 "motor counts") from None
+        if step != i - 1:
+            raise PlanInputError(f"{path}: line {i + 1}: step: expected {i - 1}, got {step}")
+        if not np.isfinite(t[-1]):
+            raise PlanInputError(f"{path}: line {i + 1}: t_s: expected a finite time")
+    if not rows:
+        raise PlanInputError(f"{path}: expected at least one schedule row")
+    return Schedule(np.array(t), np.array(rows, dtype=np.int64))
+
+
+def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril_schedule") -> str:
+    """A C header for the motor-controller sketch: steps x 9 int32 counts plus times in ms."""
+    K = len(sched.t_s)
+    dt = np.diff(sched.t_s)
+    uniform = K > 1 and np.allclose(dt, dt[0], atol=1e-9)
+    up = name.upper()
+    lines = [
+        "/* Generated by tendril-planner. Do not edit. */",
+        "/* Encoder-count targets relative to the zero reference (every extensible section fully",
+        "   compressed, straight); motors 0-2 base, 3-5 middle, 6-8 tip. Times in milliseconds. */",
+        f"/* robot_sha256: {robot.sha256()} */",
+        f"#ifndef {up}_H",
+        f"#define {up}_H",
+        "#include <stdint.h>",
+        f"#define {up}_STEPS {K}",
+        f"#define {up}_MOTORS 9",
+    ]
+    if uniform:
+        lines.append(f"#define {up}_DT_MS {int(round(dt[0] * 1000))}")
+    lines.append(f"static const uint32_t {name}_t_ms[{up}_STEPS] = {{")
+    lines.append("  " + ", ".join(str(int(round(t * 1000))) for t in sched.t_s))
+    lines.append("};")
+    lines.append(f"static const int32_t {name}_counts[{up}_STEPS][{up}_MOTORS] = {{")
+    for row in sched.counts:
+        lines.append("  {" + ", ".join(str(int(x)) for x in row) + "},")
+    lines.append("};")
+    lines.append(f"#endif /* {up}_H */")
+    return "\n".join(lines) + "\n"
+
+
+def schedule_json_text(meta: dict) -> str:
+    return json.dumps(meta, indent=2) + "\n"

@@ -1,0 +1,52 @@
+"""Which attachable feature an attach plan goes for, and whether growth can reach it.
+Units: m; world frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.core.errors import PlanInputError
+from planner.core.plan_types import Context, NoFeature, PlanRequest
+
+
+def choose_feature(ctx: Context, req: PlanRequest):
+    """The named feature, or the nearest one along the entry direction ahead of the base."""
+    if not ctx.features:
+        raise NoFeature(f"{req.scene.source}: the scene has no attachable feature (bar, pipe, handrail) "
+                        "for --task attach")
+    if req.feature is not None:
+        for f in ctx.features:
+            if f.id == req.feature:
+                return f
+        raise PlanInputError(f"--feature: no attachable feature {req.feature!r} in {req.scene.source}; "
+                             f"expected one of {', '.join(f.id for f in ctx.features)}")
+    reachable = [f for f in ctx.features if reach_depth(ctx, f) is not None]
+    if not reachable:
+        raise NoFeature(f"{req.scene.source}: no attachable feature is reachable by growth from the base pose "
+                        f"(features: {', '.join(f.id for f in ctx.features)}); pass --feature ID or --base-pose")
+    return min(reachable, key=lambda f: reach_depth(ctx, f))
+
+
+REACH_LATERAL_FRACTION = 0.75
+
+
+def reach_depth(ctx: Context, feature) -> float | None:
+    """Depth along the entry direction at which the feature crosses the robot's reach, or
+    None when it does not: some point of its centre line must lie between the shortest and
+    longest robot length along the entry axis, within ``REACH_LATERAL_FRACTION`` of the tip's
+    longest length off the axis (what a tip bend with a gently bent middle covers; bars far
+    off the axis need S-shaped robots that are rarely collision-free in a rack)."""
+    secs = ctx.model.robot.sections
+    L_min = sum(s.length_min_m for s in secs)
+    L_max = sum(s.length_max_m for s in secs)
+    lateral_max = REACH_LATERAL_FRACTION * secs[2].length_max_m
+    base, ez = ctx.rw.position, ctx.rw.entry_direction
+    u = np.linspace(0.0, 1.0, 201)[:, None]
+    pts = feature.p0 + u * (feature.p1 - feature.p0)
+    depth = (pts - base) @ ez
+    lateral = np.linalg.norm((pts - base) - depth[:, None] * ez, axis=1)
+    ok = (depth >= L_min * 0.9) & (depth <= L_max) & (lateral <= lateral_max)
+    return float(depth[ok].min()) if ok.any() else None
+
+

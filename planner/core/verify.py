@@ -1,0 +1,117 @@
+"""``tendril verify``: re-derive a plan folder's safety from its schedule.csv alone.
+
+counts -> tendon lengths -> shape (q) -> capsules -> collision at 4x the plan's time
+resolution (motors interpolated linearly between rows, as the hardware does, refined until
+no backbone point moves more than the smallest capsule radius between checks), plus the
+position limits, the count-rate limit between rows, the shape limits and the metadata
+hashes. Nothing from plan.json's predicted shapes is trusted; plan.json supplies only the
+robot description, the scene reference, the base pose and the allowed contacts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from planner.core.errors import PlanInputError
+from planner.core.evaluation import AllowedContacts, within_limits
+from planner.core.schedule import SCHEDULE_FORMAT, read_schedule_csv, violations
+from tendril_model import parse_robot
+
+
+@dataclass
+class Verdict:
+    ok: bool
+    problems: list[str] = field(default_factory=list)
+    facts: dict = field(default_factory=dict)
+
+    def text(self) -> str:
+        head = "PASS" if self.ok else "FAIL"
+        lines = [f"verify: {head}"]
+        lines += [f"  {k}: {v}" for k, v in self.facts.items()]
+        lines += [f"  violation: {p}" for p in self.problems]
+        return "\n".join(lines)
+
+
+def _load_json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise PlanInputError(f"{path}: file not found (expected a plan folder)") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise PlanInputError(f"{path}: not readable JSON ({exc})") from None
+
+
+def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, factor: int = 4) -> Verdict:
+    """Check a plan folder; returns a Verdict (bad input raises PlanInputError/SceneInputError)."""
+    from planner.core.acceptance import Unverifiable, fine_check
+    from planner.core.plan_types import Context, PlanRequest
+    from scenes.loaders import load_scene
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise PlanInputError(f"{folder}: expected a plan folder")
+    plan_path = folder / "plan.json"
+    plan = _load_json(plan_path)
+    if plan.get("format") != "tendril-plan/1":
+        raise PlanInputError(f"{plan_path}: format: expected \"tendril-plan/1\", got {plan.get('format')!r}")
+    problems: list[str] = []
+    csv_path = folder / "schedule.csv"
+    if not csv_path.exists():
+        return Verdict(False, [f"no schedule.csv (plan status {plan.get('status')!r}: {plan.get('message', '')})"])
+    sched = read_schedule_csv(csv_path)
+    robot = parse_robot(plan["robot"], source=f"{plan_path}:robot")
+    meta_path = folder / "schedule.json"
+    meta = _load_json(meta_path)
+    if meta.get("format") != SCHEDULE_FORMAT:
+        problems.append(f"schedule.json format {meta.get('format')!r}, expected {SCHEDULE_FORMAT!r}")
+    if meta.get("robot_sha256") != robot.sha256():
+        problems.append("schedule.json robot_sha256 does not match plan.json's robot")
+    from planner.output.plan_folder import plan_identity
+
+    if meta.get("plan_sha256") != hashlib.sha256(plan_identity(plan)).hexdigest():
+        problems.append("schedule.json plan_sha256 does not match plan.json")
+    if list(meta.get("counts_per_mm", [])) != list(robot.motors.counts_per_mm):
+        problems.append("schedule.json counts_per_mm differ from the robot description")
+
+    spec = scene_spec or plan["scene"]["source"]
+    scene = load_scene(spec)
+    if scene_spec is None and scene.sha256 != plan["scene"]["sha256"]:
+        problems.append(f"scene {spec} changed since planning (sha256 differs)")
+    if base_pose is not None:
+        scene.base_pose = base_pose
+    else:
+        from scenes.model import Pose
+
+        bp = plan["base_pose"]
+        scene.base_pose = Pose(np.array(bp["position_m"], float), np.array(bp["quaternion_xyzw"], float))
+    ctx = Context(PlanRequest(scene=scene, robot=robot, task=plan.get("task", "circumnutate"),
+                              method=plan.get("method", "optimal")))
+    problems += violations(ctx.act, sched)
+    lengths = ctx.act.lengths_from_counts(sched.counts)
+    Q = ctx.model.evaluate_fast(ctx.model.q_from_lengths, lengths)[0]
+    problems += within_limits(ctx.model, Q, tol=1e-6)
+    ac = plan.get("allowed_contacts") or {}
+    allowed = AllowedContacts([(int(c), str(o)) for c, o in ac.get("pairs", [])], int(ac.get("start_knot", 0)))
+    if allowed.pairs and not 0 <= allowed.start < len(sched.t_s):
+        raise PlanInputError(f"{plan_path}: allowed_contacts.start_knot: expected a knot index below {len(sched.t_s)}")
+    if problems and any("rate limit" in p for p in problems):
+        # a schedule that breaks the rate limit is already rejected; checking its jumps
+        # densely could need millions of configurations
+        return Verdict(False, problems, {"rows": len(sched.t_s)})
+    try:
+        tf, _Qf, clear = fine_check(ctx, sched.t_s, lengths, allowed, factor=factor)
+    except Unverifiable as exc:
+        return Verdict(False, [*problems, f"unverifiable: {exc}"], {"rows": len(sched.t_s)})
+    dmin = float(clear.distance.min())
+    if dmin <= 0.0:
+        k = clear.worst()
+        problems.append(f"collision at t = {tf[k]:.3f} s: capsule {int(clear.capsule[k])} penetrates "
+                        f"{clear.object_id[k]} by {-dmin * 1e3:.2f} mm")
+    facts = {"rows": len(sched.t_s), "checked_configurations": len(tf), "min_clearance_mm": round(dmin * 1e3, 3),
+             "duration_s": float(sched.t_s[-1] - sched.t_s[0])}
+    return Verdict(not problems, problems, facts)

@@ -1,0 +1,83 @@
+"""Task references for the optimal planner (robot base frame, SI).
+
+The reference is the generalised baseline of model.md section 7.3 written in q: per
+section s(t) (growth), and for the bending sections a bend vector of magnitude gamma(t)
+whose direction phi(t) turns once per period, so that the tip sweeps a loop of the set
+radius. The tip reference is the forward kinematics of that configuration reference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.optimal.params import OptimalOptions
+from tendril_model import SECTION_INDEX, TendrilModel
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    """C2 ramp from 0 to 1 on [0, 1] (quintic), flat at both ends."""
+    x = np.clip(x, 0.0, 1.0)
+    return x**3 * (10 - 15 * x + 6 * x**2)
+
+
+def growth_split(model: TendrilModel, sections: tuple[str, ...], total: float) -> dict[int, float]:
+    """Share a total growth (m) between sections in proportion to their extension ranges."""
+    idx = [SECTION_INDEX[s] for s in sections]
+    ranges = np.array([model.robot.sections[j].length_max_m - model.robot.sections[j].length_min_m for j in idx])
+    if not len(idx) or ranges.sum() <= 0:
+        return {}
+    share = total * ranges / ranges.sum()
+    return {j: float(min(g, r)) for j, g, r in zip(idx, share, ranges, strict=True)}
+
+
+def bend_for_amplitude(model: TendrilModel, Q: np.ndarray, bend_sections: list[int], amplitude: np.ndarray
+                       ) -> np.ndarray:
+    """Per knot, the common bend angle (rad) of ``bend_sections`` that moves the tip sideways
+    by ``amplitude`` (m), from the forward kinematics on a table of angles."""
+    gmax = min(model.robot.sections[j].bend_max_rad for j in bend_sections)
+    grid = np.linspace(0.0, gmax, 121)
+    K = len(Q)
+    trial = np.repeat(Q[None, :, :], len(grid), axis=0).reshape(-1, 9).copy()
+    for j in bend_sections:
+        trial[:, 3 * j + 1] = np.repeat(grid, K)
+        trial[:, 3 * j + 2] = 0.0
+    p = model.evaluate(model.tip_pose, trial)[0].reshape(len(grid), K, 3)
+    p0 = p[0]
+    lateral = np.linalg.norm((p - p0[None])[:, :, :2], axis=2)  # (G, K)
+    gamma = np.empty(K)
+    for k in range(K):
+        lat = np.maximum.accumulate(lateral[:, k])
+        gamma[k] = np.interp(amplitude[k], lat, grid) if amplitude[k] < lat[-1] else gmax
+    return gamma
+
+
+def circumnutation_q(model: TendrilModel, opt: OptimalOptions, t: np.ndarray, q_start: np.ndarray,
+                     q_end: np.ndarray | None = None, envelope: str = "ramp") -> np.ndarray:
+    """Configuration reference (K, 9): growth from q_start (or a blend to q_end), plus a loop.
+
+    ``envelope`` "ramp" raises the loop radius smoothly over the first half period and keeps
+    it; "bell" raises and lowers it (sin^2), so the loop closes onto q_end at the final time.
+    """
+    T = float(t[-1]) if t[-1] > 0 else 1.0
+    K = len(t)
+    Q = np.repeat(q_start[None, :], K, axis=0)
+    if q_end is None:
+        growth = growth_split(model, opt.grow_sections, opt.growth_per_cycle_m * opt.cycles)
+        for j, g in growth.items():
+            Q[:, 3 * j] = np.minimum(q_start[3 * j] + g * t / T, model.robot.sections[j].length_max_m)
+    else:
+        w = smoothstep(t / T)[:, None]
+        Q = (1 - w) * q_start[None, :] + w * q_end[None, :]
+    if envelope == "ramp":
+        env = smoothstep(t / (0.5 * opt.period_s))
+    else:
+        env = np.sin(np.pi * t / T) ** 2
+    bend_sections = [SECTION_INDEX[s] for s in opt.sections]
+    if bend_sections and opt.amplitude_m > 0:
+        gamma = bend_for_amplitude(model, Q, bend_sections, opt.amplitude_m * env)
+        sense = 1.0 if opt.direction == "ccw" else -1.0
+        phi = sense * 2 * np.pi * t / opt.period_s
+        for j in bend_sections:
+            Q[:, 3 * j + 1] += gamma * np.cos(phi)
+            Q[:, 3 * j + 2] += gamma * np.sin(phi)
+    return Q

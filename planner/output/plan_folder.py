@@ -1,0 +1,165 @@
+"""Writing the plan folder (interfaces.md): plan.json, schedule.csv/json, report, plots.
+
+The folder is assembled in a temporary sibling directory and renamed into place, so a
+failed run leaves nothing half-written, and an existing folder is replaced only when it
+is a plan folder (it holds plan.json and nothing but plan-folder files); anything else is
+refused rather than overwritten. A plan that is not ``ok`` gets plan.json, the report and
+the plots (so it can be inspected) but never a schedule.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from planner.core.errors import PlanInputError
+from planner.core.plan_types import PlanResult
+from planner.core.schedule import c_header_text, csv_text, metadata, schedule_json_text
+
+PLAN_FORMAT = "tendril-plan/1"
+PLAN_FILES = {"plan.json", "schedule.csv", "schedule.json", "report.html", "schedule.h"}
+
+
+def _round(x, digits: int = 9):
+    """Round floats in nested lists for stable, compact JSON."""
+    return np.round(np.asarray(x, dtype=float), digits).tolist()
+
+
+def plan_json(res: PlanResult) -> dict:
+    """The plan.json object (units in key names; world frame = the scene's)."""
+    req = res.request
+    scene = req.scene
+    Q = res.Q
+    section_q = Q.reshape(len(Q), 3, 3).copy()
+    section_q[:, :, 0] *= 1e3
+    pose = scene.base_pose
+    return {
+        "format": PLAN_FORMAT,
+        "method": req.method,
+        "task": req.task,
+        "status": res.status,
+        "message": res.message,
+        "seed": req.seed,
+        "robot": req.robot.to_json_dict(),
+        "scene": {"source": scene.source, "sha256": scene.sha256, "units": "m"},
+        "base_pose": {"position_m": _round(pose.position_m), "quaternion_xyzw": _round(pose.quaternion_xyzw)},
+        "entry_direction": _round(res.rw.entry_direction),
+        "t_s": _round(res.t, 6),
+        "tendon_length_mm": _round(res.lengths * 1e3, 6),
+        "section_q": _round(section_q, 9),
+        "tip_m": _round(res.tip),
+        "backbone_m": _round(res.backbone, 6),
+        "clearance_m": _round(res.clearance.distance, 6),
+        "clearance_object": res.clearance.object_id,
+        "reference_tip_m": None if res.reference_tip is None else _round(res.reference_tip),
+        "metrics": res.metrics,
+        "attachment": res.attachment,
+        "allowed_contacts": {"pairs": [[int(c), o] for c, o in res.allowed.pairs], "start_knot": res.allowed.start},
+        "contact_events": [e.to_json() for e in res.contacts[:200]],
+        "options": res.extra.get("options", {}),
+        "details": {k: v for k, v in res.extra.items() if k not in ("options", "rows_mm")},
+    }
+
+
+def json_safe(x):
+    """JSON has no inf/nan: non-finite numbers become null."""
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    return x
+
+
+def plan_bytes(plan: dict) -> bytes:
+    """plan.json as written: indented JSON, non-finite numbers as null."""
+    return (json.dumps(json_safe(plan), indent=1, allow_nan=False) + "\n").encode()
+
+
+WALL_CLOCK_KEYS = frozenset({"solve_time_s", "time_build_s", "time_query_s", "time_solve_s"})
+
+
+def _without_wall_clock(x):
+    if isinstance(x, dict):
+        return {k: (None if k in WALL_CLOCK_KEYS else _without_wall_clock(v)) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_without_wall_clock(v) for v in x]
+    return x
+
+
+def plan_identity(plan: dict) -> bytes:
+    """The bytes that schedule.json's ``plan_sha256`` hashes: plan.json with its
+    non-reproducible wall-clock timings (``WALL_CLOCK_KEYS``, wherever they occur) set to
+    null, so that the same inputs give byte-identical schedule files."""
+    return plan_bytes(_without_wall_clock(plan))
+
+
+def _check_out_dir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise PlanInputError(f"--out {out}: expected a folder, found a file")
+    if out.is_dir():
+        entries = {p.name for p in out.iterdir()}
+        ours = {n for n in entries if n in PLAN_FILES or n.endswith(".png")}
+        if entries and ("plan.json" not in entries or entries - ours):
+            raise PlanInputError(f"--out {out}: folder exists and is not a plan folder; expected a new or empty "
+                                 "folder (nothing was changed)")
+    # the nearest existing ancestor must be a writable folder; nothing is created here
+    parent = out.parent if str(out.parent) else Path(".")
+    anc = parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise PlanInputError(f"--out {out}: {anc} is not a folder")
+    if not os.access(anc, os.W_OK):
+        raise PlanInputError(f"--out {out}: folder {anc} is not writable")
+
+
+def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, report: bool = True) -> Path:
+    """Write the plan folder atomically; returns the folder path."""
+    out = Path(out)
+    _check_out_dir(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PlanInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        plan = plan_json(res)
+        (tmp / "plan.json").write_bytes(plan_bytes(plan))
+        if res.ok and res.schedule is not None:
+            (tmp / "schedule.csv").write_text(csv_text(res.schedule))
+            (tmp / "schedule.json").write_text(schedule_json_text(metadata(res.request.robot, plan_identity(plan))))
+            if c_header:
+                (tmp / "schedule.h").write_text(c_header_text(res.schedule, res.request.robot))
+        if report:
+            write_visuals(plan, res, tmp)
+        if out.exists():
+            trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+            os.replace(out, trash / out.name)
+            os.replace(tmp, out)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def write_visuals(plan: dict, res: PlanResult, folder: Path) -> None:
+    """PNG plots and report.html into ``folder``."""
+    from planner.output.plots import write_plots
+    from planner.output.report import write_report
+    from scenes.model import scene_meshes
+
+    meshes = scene_meshes(res.request.scene)
+    features = [{"id": f.id, "p0": f.p0.tolist(), "p1": f.p1.tolist(), "diameter_m": f.diameter_m}
+                for f in res.request.scene.attachable_features()]
+    pngs = write_plots(plan, folder, meshes=meshes, features=features)
+    write_report(plan, folder / "report.html", meshes=meshes, features=features, png_paths=pngs)
