@@ -11,7 +11,7 @@ import os
 # 2 cores. One thread unless the user says otherwise; must be set before casadi loads.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from tendril_model.actuation import Actuation, round_counts  # noqa: E402
+from tendril_model.actuation import Actuation, PlanningLimits, RoundingMargins, round_counts  # noqa: E402
 from tendril_model.description import (
     SECTION_INDEX,
     SECTION_NAMES,
@@ -26,6 +26,8 @@ from tendril_model.kinematics import NQ, TendrilModel
 
 __all__ = [
     "NQ",
+    "PlanningLimits",
+    "RoundingMargins",
     "SECTION_INDEX",
     "SECTION_NAMES",
     "Actuation",

@@ -10,7 +10,9 @@ Schedules are per motor (motor index order 0..8); tendon order is section-major.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
+import casadi as ca
 import numpy as np
 
 from tendril_model.kinematics import TendrilModel
@@ -25,6 +27,35 @@ def round_counts(x: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     f = np.floor(x)
     return (f + (x - f >= 0.5)).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class RoundingMargins:
+    """Worst-case shape change (per section) that rounding every motor to whole counts can cause.
+
+    ``length_m`` (3,): section length, m; ``bend_rad`` (3,): bend magnitude |b|, rad. A plan
+    that keeps every length and bend this far inside its limit stays inside after rounding.
+    """
+
+    length_m: np.ndarray
+    bend_rad: np.ndarray
+
+
+@dataclass(frozen=True)
+class PlanningLimits:
+    """The shape limits a planner should aim inside so that the rounded schedule still holds
+    the robot's limits: ``q_lower``/``q_upper`` (9,) (m for lengths, rad for the bend
+    components' box) and ``bend_max_rad`` (3,) for the bend magnitude, each pulled in by the
+    rounding margins. A fixed-length section (the base) keeps its exact length."""
+
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    bend_max_rad: np.ndarray
+
+
+# The Jacobian of q(L) varies with the configuration only through the calibration's
+# length-dependent bending gain; the margins take its worst sample and this factor on top.
+ROUNDING_MARGIN_SAFETY = 1.25
 
 
 @dataclass(frozen=True)
@@ -86,6 +117,55 @@ class Actuation:
 
     def q_from_counts(self, counts: np.ndarray) -> np.ndarray:
         return self.model.evaluate(self.model.q_from_lengths, self.lengths_from_counts(counts))[0]
+
+    @cached_property
+    def rounding_margins(self) -> RoundingMargins:
+        """How far rounding to counts can move each section's length (m) and bend (rad).
+
+        Rounding moves motor m by at most half a count, so tendon path length j by
+        dL_j = 0.5 / |counts_per_m| of its motor. To first order a shape component moves by
+        dq_i = sum_j |dq_i/dL_j| dL_j (the exact Jacobian of the model's ``q_from_lengths``);
+        the bend magnitude by at most hypot(dq_bx, dq_by). The Jacobian is sampled at the
+        reference and at the corners of the length/bend box, and the largest value, times
+        ROUNDING_MARGIN_SAFETY, is returned.
+        """
+        m = self.model
+        L = ca.SX.sym("L", 9)
+        jac = ca.Function("dq_dL", [L], [ca.jacobian(m.q_from_lengths(L), L)])
+        dL = (0.5 / np.abs(self.counts_per_m))[self.motor_of_tendon]  # tendon order
+        worst = np.zeros(9)
+        for q in self._sample_configurations():
+            J = np.asarray(jac(m.evaluate(m.tendon_lengths, q)[0][0]))
+            worst = np.maximum(worst, np.abs(J) @ dL)
+        worst *= ROUNDING_MARGIN_SAFETY
+        return RoundingMargins(length_m=worst[0::3].copy(), bend_rad=np.hypot(worst[1::3], worst[2::3]))
+
+    @cached_property
+    def planning_limits(self) -> PlanningLimits:
+        """The robot's shape limits pulled in by :attr:`rounding_margins`."""
+        m, r = self.model, self.rounding_margins
+        lo, hi = m.q_lower.copy(), m.q_upper.copy()
+        bend = np.array([s.bend_max_rad for s in self.robot.sections]) - r.bend_rad
+        for j, sec in enumerate(self.robot.sections):
+            if sec.length_max_m > sec.length_min_m:
+                lo[3 * j] += r.length_m[j]
+                hi[3 * j] -= r.length_m[j]
+            lo[3 * j + 1:3 * j + 3] = -bend[j]
+            hi[3 * j + 1:3 * j + 3] = bend[j]
+        return PlanningLimits(lo, hi, bend)
+
+    def _sample_configurations(self) -> list[np.ndarray]:
+        """The reference and the corners of every section's length range x bend directions."""
+        m = self.model
+        out = [m.q_reference()]
+        for frac in (0.0, 1.0):
+            for ang in np.linspace(0.0, 2 * np.pi, 8, endpoint=False):
+                q = np.zeros(9)
+                for j, sec in enumerate(self.robot.sections):
+                    q[3 * j] = sec.length_min_m + frac * (sec.length_max_m - sec.length_min_m)
+                    q[3 * j + 1:3 * j + 3] = sec.bend_max_rad * np.array([np.cos(ang), np.sin(ang)])
+                out.append(q)
+        return out
 
     def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Per motor (lower, upper) count limits implied by the section length and bend limits.

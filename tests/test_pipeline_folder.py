@@ -326,8 +326,7 @@ def test_fine_check_refines_only_where_the_robot_moves():
     """One fast row among still ones: the still intervals need only the base 4x check.
     (Uniform refinement multiplies every interval by the worst one's factor, up to 8**6:
     ``verify`` of a long schedule with one hand-edited jump then runs out of memory.)"""
-    from planner.core.acceptance import fine_check
-    from planner.core.evaluation import AllowedContacts
+    from planner.core.acceptance import fine_configurations
     from planner.core.plan_types import Context, PlanRequest
     from scenes.loaders import load_scene
 
@@ -338,8 +337,8 @@ def test_fine_check_refines_only_where_the_robot_moves():
     payout = np.zeros((6, 9))
     payout[3:, [7, 8]] = 15e-3                # the tip swings between knots 2 and 3
     L = ctx.act.lengths_from_payout(payout)
-    tf, Qf, clear = fine_check(ctx, t, L, AllowedContacts())
-    assert len(Qf) == len(tf) == len(clear.distance)
+    tf, Qf = fine_configurations(ctx, t, L)
+    assert len(Qf) == len(tf) and set(t) <= set(tf)
     still = np.sum((tf > t[0] + 1e-9) & (tf < t[2] - 1e-9))   # inside the two still intervals 0-1, 1-2
     assert still <= 2 * 4 + 1, f"{still} configurations checked where nothing moves"
 

@@ -1,17 +1,33 @@
-"""Evaluation and acceptance of a planned trajectory: limits, clearance at 4x the knot
-resolution (the check ``tendril verify`` repeats from the schedule), the schedule's limits,
-metrics, and the assembled PlanResult. SI inside (m, rad, s).
+"""The one acceptance check, run on the schedule as it will be written, by ``plan`` and by
+``tendril verify`` alike, and the assembly of a PlanResult around it.
+
+Acceptance (:func:`accept_schedule`): the integer counts' position and rate limits; the
+counts turned back into tendon lengths and shapes through the model, at ``FINE_FACTOR`` x
+the row resolution (motors interpolated linearly between rows, as the hardware does, and
+refined where the robot moves more than the thinnest capsule's radius between checks); the
+shape limits (section lengths and bends) and the clearance to the scene at every checked
+configuration. Every figure a message quotes is the one the metrics report. SI inside
+(m, rad, s); world frame for clearance.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from planner.core.contacts import ContactEvent, first_contact
-from planner.core.evaluation import AllowedContacts, Clearance, clearance, max_point_motion, within_limits
+from planner.core.evaluation import (
+    AllowedContacts,
+    Clearance,
+    clearance,
+    limit_margins,
+    max_point_motion,
+    within_limits,
+)
 from planner.core.metrics import compute_metrics
 from planner.core.plan_types import Context, PlanRequest, PlanResult
-from planner.core.schedule import discretise, violations
+from planner.core.schedule import Schedule, discretise, violations
 
 FINE_FACTOR = 4
 MAX_FINE_CONFIGURATIONS = 200_000
@@ -32,66 +48,108 @@ def _fine_times(t: np.ndarray, motion: np.ndarray, r_min: float, factor: int) ->
     return np.append(np.concatenate(parts), t[-1]) if parts else t.copy()
 
 
-def fine_check(ctx: Context, t: np.ndarray, lengths: np.ndarray, allowed: AllowedContacts,
-               factor: int = FINE_FACTOR) -> tuple[np.ndarray, np.ndarray, Clearance]:
-    """Clearance at ``factor`` x the plan's resolution, motors interpolated linearly between
-    knots as the hardware does; an interval where a backbone point moves more than the
-    smallest capsule radius between checks is subdivided further, on its own. Returns
-    (t_fine, Q_fine, clearance). Raises Unverifiable above MAX_FINE_CONFIGURATIONS."""
-    r_min = min(s.outer_radius_m for s in ctx.model.robot.sections)
+def fine_configurations(ctx: Context, t: np.ndarray, lengths: np.ndarray, factor: int = FINE_FACTOR
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Times (F,) and shapes (F, 9) at ``factor`` x the rows' resolution, tendon lengths
+    interpolated linearly between rows as the motors move; an interval where a backbone
+    point moves more than the smallest capsule radius between checks is subdivided further,
+    on its own. Every row time is among the returned times. Raises Unverifiable above
+    MAX_FINE_CONFIGURATIONS."""
     if len(t) > 1:
+        r_min = min(s.outer_radius_m for s in ctx.model.robot.sections)
         Q = ctx.model.evaluate_fast(ctx.model.q_from_lengths, lengths)[0]
-        # bound the motion of a sub-interval by the knot-to-knot motion (near-linear map)
-        motion = max_point_motion(ctx.rw, Q)
-        tf = _fine_times(t, motion, r_min, factor)
+        # bound the motion of a sub-interval by the row-to-row motion (near-linear map)
+        tf = _fine_times(t, max_point_motion(ctx.rw, Q), r_min, factor)
     else:
         tf = t.copy()
     Lf = np.column_stack([np.interp(tf, t, lengths[:, i]) for i in range(lengths.shape[1])])
-    Qf = ctx.model.evaluate_fast(ctx.model.q_from_lengths, Lf)[0]
-    fine_allowed = AllowedContacts(allowed.pairs, int(np.searchsorted(tf, t[allowed.start]))
+    return tf, ctx.model.evaluate_fast(ctx.model.q_from_lengths, Lf)[0]
+
+
+@dataclass
+class Acceptance:
+    """The verdict on a schedule and the figures behind it (SI; clearance in the world frame).
+
+    ``min_clearance_m`` is the smallest signed clearance over every checked configuration
+    (allowed contacts excluded), ``limit_margin`` the smallest distance of any moving
+    section's length (m) and bend (rad) from its limit over the configurations after the
+    first row (the zero reference sits on the length limits by definition).
+    """
+
+    ok: bool
+    problems: list[str] = field(default_factory=list)
+    checked_configurations: int = 0
+    min_clearance_m: float = float("inf")
+    limit_margin: dict[str, float] = field(default_factory=dict)
+    t_fine: np.ndarray | None = None
+    clearance: Clearance | None = None
+
+    def facts(self) -> dict:
+        """The figures ``verify`` prints and plan.json records (mm and deg for people)."""
+        out: dict = {"checked_configurations": self.checked_configurations,
+                     "min_clearance_mm": round(self.min_clearance_m * 1e3, 3)}
+        if self.limit_margin:
+            # + 0.0 turns a rounded -0.0 into 0.0
+            out["min_length_margin_mm"] = round(self.limit_margin["length_m"] * 1e3, 4) + 0.0
+            out["min_bend_margin_deg"] = round(float(np.rad2deg(self.limit_margin["bend_rad"])), 4) + 0.0
+        return out
+
+
+def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, factor: int = FINE_FACTOR
+                    ) -> Acceptance:
+    """The acceptance check of a schedule (counts as written): limits in counts, then shape
+    limits and clearance of the shapes the counts command, densely between rows."""
+    problems = violations(ctx.act, sched)
+    if any("rate limit" in p or "does not increase" in p for p in problems):
+        # a schedule that jumps is already refused; checking its jumps densely could need
+        # millions of configurations
+        return Acceptance(False, problems)
+    lengths = ctx.act.lengths_from_counts(sched.counts)
+    try:
+        tf, Qf = fine_configurations(ctx, sched.t_s, lengths, factor)
+    except Unverifiable as exc:
+        return Acceptance(False, [*problems, f"unverifiable: {exc}"])
+    problems += [f"limit: {p}" for p in within_limits(ctx.model, Qf, times=tf)]
+    fine_allowed = AllowedContacts(allowed.pairs, int(np.searchsorted(tf, sched.t_s[allowed.start]))
                                    if allowed.pairs else 0)
-    return tf, Qf, clearance(ctx.rw, ctx.world, Qf, fine_allowed)
+    clear = clearance(ctx.rw, ctx.world, Qf, fine_allowed)
+    dmin = float(clear.distance.min())
+    if dmin <= 0.0:
+        k = clear.worst()
+        problems.append(f"collision at t = {tf[k]:.3f} s: capsule {int(clear.capsule[k])} penetrates "
+                        f"{clear.object_id[k]} by {-dmin * 1e3:.2f} mm")
+    # the zero reference (the first row) sits on the length limits by definition
+    moving = Qf[tf > tf[0]] if len(tf) > 1 else Qf
+    return Acceptance(not problems, problems, len(tf), dmin, limit_margins(ctx.model, moving), tf, clear)
 
 
 def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths: np.ndarray, status: str,
            message: str, attachment: dict | None, contacts: list[ContactEvent], allowed: AllowedContacts,
            solve_time: float, reference_tip: np.ndarray | None = None, extra: dict | None = None) -> PlanResult:
-    """Evaluate a trajectory (limits, clearance at 4x, schedule) and assemble the result."""
+    """Discretise a trajectory, accept it on its counts, and assemble the result: ``ok`` only
+    when the method succeeded and :func:`accept_schedule` passes the schedule; otherwise no
+    schedule is kept and the message says why."""
     extra = dict(extra or {})
-    tip = ctx.rw.tip(Q)
-    backbone = ctx.rw.backbone(Q)
-    clear = clearance(ctx.rw, ctx.world, Q, allowed)
-    problems: list[str] = []
-    lim = within_limits(ctx.model, Q)
-    if lim:
-        problems.append("limit: " + lim[0])
-    try:
-        tf, _Qf, fine = fine_check(ctx, t, lengths, allowed)
-    except Unverifiable as exc:
-        tf, fine = t, clear
-        problems.append(f"unverifiable: {exc}")
-    extra["fine_check"] = {"knots": int(len(tf)), "min_clearance_m": float(fine.distance.min())}
-    if fine.distance.min() <= 0.0:
-        k = fine.worst()
-        problems.append(f"collision: penetrates {fine.object_id[k]} by {-fine.distance[k] * 1e3:.1f} mm "
-                        f"at t = {tf[k]:.2f} s")
     sched = discretise(ctx.act, t, lengths)
-    v = violations(ctx.act, sched)
-    if v:
-        problems.append("schedule: " + v[0])
-    if problems and status == "ok":
-        status = "infeasible"
-        message = "; ".join(problems)
-    elif problems:
-        message = "; ".join([message, *problems]) if message else "; ".join(problems)
-    attached = attachment is not None and status == "ok"
+    verdict = accept_schedule(ctx, sched, allowed)
+    extra["acceptance"] = verdict.facts()
+    if verdict.problems:
+        # the acceptance problems first when they are what refuses the plan
+        parts = [*verdict.problems, message] if status == "ok" else [message, *verdict.problems]
+        status = "infeasible" if status == "ok" else status
+        message = "; ".join(p for p in parts if p)
+    clear = clearance(ctx.rw, ctx.world, Q, allowed)  # per knot, for plots and the report
+    attached = attachment is not None and status == "ok" and bool(attachment.get("engaged", True))
     first = first_contact(contacts)
-    metrics = compute_metrics(t, tip, lengths, clear.distance, ctx.rw.entry_direction, attached,
+    metrics = compute_metrics(t, ctx.rw.tip(Q), lengths, clear.distance, ctx.rw.entry_direction, attached,
                               None if first is None else first.t_s, solve_time)
-    metrics["collision_free"] = bool(metrics["collision_free"] and fine.distance.min() > 0.0)
+    # the figures of the acceptance check, so messages, metrics and verify agree
+    metrics["min_clearance_m"] = verdict.min_clearance_m
+    metrics["collision_free"] = bool(verdict.min_clearance_m > 0.0)
+    if verdict.limit_margin:
+        metrics["min_length_margin_m"] = verdict.limit_margin["length_m"]
+        metrics["min_bend_margin_rad"] = verdict.limit_margin["bend_rad"]
     return PlanResult(request=req, t=t, Q=Q, status=status, message=message, rw=ctx.rw, lengths=lengths,
-                      tip=tip, backbone=backbone, clearance=clear, metrics=metrics, attachment=attachment,
-                      contacts=contacts, schedule=sched if status == "ok" else None, allowed=allowed,
-                      reference_tip=reference_tip, extra=extra)
-
-
+                      tip=ctx.rw.tip(Q), backbone=ctx.rw.backbone(Q), clearance=clear, metrics=metrics,
+                      attachment=attachment, contacts=contacts, schedule=sched if status == "ok" else None,
+                      allowed=allowed, reference_tip=reference_tip, extra=extra)

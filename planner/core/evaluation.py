@@ -100,23 +100,66 @@ def max_point_motion(rw: RobotInWorld, Q: np.ndarray) -> np.ndarray:
     return np.max(np.linalg.norm(np.diff(P, axis=0), axis=2), axis=1)
 
 
-def within_limits(model, Q: np.ndarray, tol: float = 1e-9) -> list[str]:
-    """Shape-limit violations (section lengths and bend magnitudes) of knots Q (K, 9)."""
+# Shape-limit checks allow this much (m, rad) for floating-point round trips through q(L).
+LIMIT_TOLERANCE = 1e-9
+
+
+def within_limits(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, times: np.ndarray | None = None) -> list[str]:
+    """Shape-limit violations (section lengths and bend magnitudes) of shapes Q (K, 9): the
+    first per section and kind, located by knot index, or by time (s) when ``times`` is given."""
     out: list[str] = []
+
+    def where(k: int) -> str:
+        return f"knot {k}" if times is None else f"t = {times[k]:.3f} s"
+
     for j, sec in enumerate(model.robot.sections):
         s = Q[:, 3 * j]
         bend = np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2])
         bad = np.nonzero((s < sec.length_min_m - tol) | (s > sec.length_max_m + tol))[0]
         if len(bad):
             k = int(bad[0])
-            out.append(f"knot {k}: {sec.name} length {s[k] * 1e3:.3f} mm outside "
+            out.append(f"{where(k)}: {sec.name} length {s[k] * 1e3:.3f} mm outside "
                        f"[{sec.length_min_m * 1e3:g}, {sec.length_max_m * 1e3:g}] mm")
         bad = np.nonzero(bend > sec.bend_max_rad + tol)[0]
         if len(bad):
             k = int(bad[0])
-            out.append(f"knot {k}: {sec.name} bend {np.rad2deg(bend[k]):.2f} deg above the limit "
+            out.append(f"{where(k)}: {sec.name} bend {np.rad2deg(bend[k]):.2f} deg above the limit "
                        f"{np.rad2deg(sec.bend_max_rad):g} deg")
     return out
+
+
+def first_outside(model, limits, Q: np.ndarray) -> tuple[int, str] | None:
+    """The first shape of Q (K, 9) outside ``limits`` (a tendril_model PlanningLimits), with
+    what it breaks in words, or None when every shape is inside."""
+    lo, hi, bmax = limits.q_lower, limits.q_upper, limits.bend_max_rad
+    first: tuple[int, str] | None = None
+    for j, sec in enumerate(model.robot.sections):
+        s = Q[:, 3 * j]
+        bend = np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2])
+        checks = (((s < lo[3 * j] - LIMIT_TOLERANCE) | (s > hi[3 * j] + LIMIT_TOLERANCE),
+                   lambda k, s=s, sec=sec: f"{sec.name} length {s[k] * 1e3:.2f} mm, limits "
+                                           f"[{sec.length_min_m * 1e3:g}, {sec.length_max_m * 1e3:g}] mm"),
+                  (bend > bmax[j] + LIMIT_TOLERANCE,
+                   lambda k, b=bend, sec=sec: f"{sec.name} bend {np.rad2deg(b[k]):.1f} deg, limit "
+                                              f"{np.rad2deg(sec.bend_max_rad):g} deg"))
+        for bad, words in checks:
+            idx = np.flatnonzero(bad)
+            if len(idx) and (first is None or idx[0] < first[0]):
+                first = (int(idx[0]), words(int(idx[0])))
+    return first
+
+
+def limit_margins(model, Q: np.ndarray) -> dict[str, float]:
+    """Smallest distance of any moving section's length (m) and bend magnitude (rad) from its
+    limits over shapes Q (K, 9); negative when a limit is broken. The base (fixed length) is
+    left out of the length margin."""
+    length, bend = np.inf, np.inf
+    for j, sec in enumerate(model.robot.sections):
+        s = Q[:, 3 * j]
+        if sec.length_max_m > sec.length_min_m:
+            length = min(length, float(np.min(np.minimum(s - sec.length_min_m, sec.length_max_m - s))))
+        bend = min(bend, float(np.min(sec.bend_max_rad - np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2]))))
+    return {"length_m": length, "bend_rad": bend}
 
 
 def refine_times(t: np.ndarray, factor: int) -> np.ndarray:

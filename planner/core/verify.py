@@ -1,10 +1,9 @@
 """``tendril verify``: re-derive a plan folder's safety from its schedule.csv alone.
 
-counts -> tendon lengths -> shape (q) -> capsules -> collision at 4x the plan's time
-resolution (motors interpolated linearly between rows, as the hardware does, refined until
-no backbone point moves more than the smallest capsule radius between checks), plus the
-position limits, the count-rate limit between rows, the shape limits and the metadata
-hashes. Nothing from plan.json's predicted shapes is trusted; plan.json supplies only the
+The schedule goes through the very acceptance check ``plan`` ran before writing it
+(:func:`planner.core.acceptance.accept_schedule`: counts -> tendon lengths -> shapes ->
+limits and collision at 4x the rows' resolution), plus the metadata hashes. Nothing
+from plan.json's predicted shapes is trusted; plan.json supplies only the
 robot description, the scene reference, the base pose and the allowed contacts.
 """
 
@@ -17,9 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.core.acceptance import accept_schedule
 from planner.core.errors import PlanInputError
-from planner.core.evaluation import AllowedContacts, within_limits
-from planner.core.schedule import SCHEDULE_FORMAT, read_schedule_csv, violations
+from planner.core.evaluation import AllowedContacts
+from planner.core.plan_types import Context, PlanRequest
+from planner.core.schedule import SCHEDULE_FORMAT, read_schedule_csv
 from tendril_model import parse_robot
 
 
@@ -48,8 +49,6 @@ def _load_json(path: Path) -> dict:
 
 def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, factor: int = 4) -> Verdict:
     """Check a plan folder; returns a Verdict (bad input raises PlanInputError/SceneInputError)."""
-    from planner.core.acceptance import Unverifiable, fine_check
-    from planner.core.plan_types import Context, PlanRequest
     from scenes.loaders import load_scene
 
     folder = Path(folder)
@@ -91,27 +90,11 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
         scene.base_pose = Pose(np.array(bp["position_m"], float), np.array(bp["quaternion_xyzw"], float))
     ctx = Context(PlanRequest(scene=scene, robot=robot, task=plan.get("task", "circumnutate"),
                               method=plan.get("method", "optimal")))
-    problems += violations(ctx.act, sched)
-    lengths = ctx.act.lengths_from_counts(sched.counts)
-    Q = ctx.model.evaluate_fast(ctx.model.q_from_lengths, lengths)[0]
-    problems += within_limits(ctx.model, Q, tol=1e-6)
     ac = plan.get("allowed_contacts") or {}
     allowed = AllowedContacts([(int(c), str(o)) for c, o in ac.get("pairs", [])], int(ac.get("start_knot", 0)))
     if allowed.pairs and not 0 <= allowed.start < len(sched.t_s):
         raise PlanInputError(f"{plan_path}: allowed_contacts.start_knot: expected a knot index below {len(sched.t_s)}")
-    if problems and any("rate limit" in p for p in problems):
-        # a schedule that breaks the rate limit is already rejected; checking its jumps
-        # densely could need millions of configurations
-        return Verdict(False, problems, {"rows": len(sched.t_s)})
-    try:
-        tf, _Qf, clear = fine_check(ctx, sched.t_s, lengths, allowed, factor=factor)
-    except Unverifiable as exc:
-        return Verdict(False, [*problems, f"unverifiable: {exc}"], {"rows": len(sched.t_s)})
-    dmin = float(clear.distance.min())
-    if dmin <= 0.0:
-        k = clear.worst()
-        problems.append(f"collision at t = {tf[k]:.3f} s: capsule {int(clear.capsule[k])} penetrates "
-                        f"{clear.object_id[k]} by {-dmin * 1e3:.2f} mm")
-    facts = {"rows": len(sched.t_s), "checked_configurations": len(tf), "min_clearance_mm": round(dmin * 1e3, 3),
-             "duration_s": float(sched.t_s[-1] - sched.t_s[0])}
+    verdict = accept_schedule(ctx, sched, allowed, factor=factor)
+    problems += verdict.problems
+    facts = {"rows": len(sched.t_s), "duration_s": float(sched.t_s[-1] - sched.t_s[0]), **verdict.facts()}
     return Verdict(not problems, problems, facts)

@@ -5,6 +5,7 @@ engage motion once a prickle meets the target feature. SI inside (m, s).
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -12,19 +13,65 @@ import numpy as np
 from planner.core.acceptance import finish
 from planner.core.contacts import ContactEvent, detect_contacts, first_contact, point_segment_closest
 from planner.core.engage import append_engage
-from planner.core.evaluation import AllowedContacts, prickle_capsules
+from planner.core.evaluation import AllowedContacts, first_outside, prickle_capsules
 from planner.core.plan_types import Context, PlanRequest, PlanResult
 from planner.core.targets import choose_feature
 from planner.heuristic.replay import replay_rows
 from planner.heuristic.sequence import HeuristicOptions, heuristic_rows
+from tendril_model import PlanningLimits
+
+
+@dataclass
+class HeuristicTrajectory:
+    """The paper's sequence as the motors run it, stopped before it leaves the robot's limits.
+
+    ``rows_mm`` (n, 9): the whole sequence (pay-out per motor, mm, as in the paper), from
+    the zero reference (a non-extensible variant's preload row follows it);
+    ``rows_used``: how many of them the trajectory runs; ``t`` (K,) s and ``payout_m``
+    (K, 9) m: the replayed knots; ``row_knots``: the knot at which each used row is reached;
+    ``stop``: why the sequence was stopped early (None when it ran to its end).
+    """
+
+    rows_mm: np.ndarray
+    rows_used: int
+    t: np.ndarray
+    payout_m: np.ndarray
+    row_knots: np.ndarray
+    stop: str | None
+
+
+def robot_limits(model) -> PlanningLimits:
+    """The robot's own shape limits, in the PlanningLimits form."""
+    return PlanningLimits(model.q_lower, model.q_upper, np.array([s.bend_max_rad for s in model.robot.sections]))
+
+
+def heuristic_trajectory(ctx: Context, opt: HeuristicOptions, dt: float) -> HeuristicTrajectory:
+    """Replay the sequence at the motors' rate and stop it at the last row before any knot's
+    actual shape would leave the robot's limits: the shape the knot's rounded counts command
+    through the coupling (not one section's own pay-out), as the schedule will carry it."""
+    rows = heuristic_rows(ctx.model, opt)
+    if np.any(rows[0] != 0.0):  # the robot starts at the zero reference, then moves to the preload
+        rows = np.vstack([np.zeros(9), rows])
+    traj = replay_rows(ctx.act, rows, dt)
+    counts = ctx.act.counts_from_lengths(ctx.act.lengths_from_payout(traj.payout_m))
+    Q = ctx.model.evaluate_fast(ctx.model.q_from_lengths, ctx.act.lengths_from_counts(counts))[0]
+    bad = first_outside(ctx.model, robot_limits(ctx.model), Q)
+    if bad is None:
+        return HeuristicTrajectory(rows, len(rows), traj.t, traj.payout_m, traj.row_knots, None)
+    k, words = bad
+    used = max(1, int(np.searchsorted(traj.row_knots, k)))  # rows fully reached before knot k
+    kept = replay_rows(ctx.act, rows[:used], dt)
+    stop = (f"heuristic stopped after row {used - 1} of {len(rows) - 1}: the next row would take the {words} "
+            f"at t = {traj.t[k]:.1f} s")
+    return HeuristicTrajectory(rows, used, kept.t, kept.payout_m, kept.row_knots, stop)
 
 
 def _heuristic_trajectory(ctx: Context, req: PlanRequest) -> tuple[np.ndarray, np.ndarray, dict]:
     opt = req.heuristic or HeuristicOptions()
-    rows = heuristic_rows(ctx.model, opt)
-    traj = replay_rows(ctx.act, rows, req.dt)
-    info: dict[str, Any] = {"rows_mm": rows.tolist(), "row_knots": traj.row_knots.tolist()}
-    return traj.t, traj.payout_m, info
+    ht = heuristic_trajectory(ctx, opt, req.dt)
+    info: dict[str, Any] = {"rows_mm": ht.rows_mm.tolist(), "rows_used": ht.rows_used,
+                            "row_knots": ht.row_knots.tolist(), "stopped": ht.stop}
+    return ht.t, ht.payout_m, info
 
 
 def plan_heuristic(ctx: Context, req: PlanRequest) -> PlanResult:
@@ -35,7 +82,7 @@ def plan_heuristic(ctx: Context, req: PlanRequest) -> PlanResult:
     allowed = AllowedContacts()
     attachment = None
     contacts: list[ContactEvent] = []
-    status, message = "ok", ""
+    status, message = "ok", info["stopped"] or ""
     feature = choose_feature(ctx, req) if req.task == "attach" else None
     P, D = ctx.rw.prickles(Q)
     features = [feature] if feature is not None else ctx.features
@@ -44,8 +91,8 @@ def plan_heuristic(ctx: Context, req: PlanRequest) -> PlanResult:
     if req.task == "attach":
         if first is None:
             capture_mm = ctx.model.robot.prickles.capture_distance_m * 1e3
-            status, message = "infeasible", (f"no prickle came within {capture_mm:g} mm of feature {feature.id} "
-                                             "while circumnutating")
+            reason = f"no prickle came within {capture_mm:g} mm of feature {feature.id} while circumnutating"
+            status, message = "infeasible", "; ".join(m for m in (reason, message) if m)
         else:
             k = first.knot
             t, Q = append_engage(ctx, req, t[:k + 1], Q[:k + 1], req.dt)

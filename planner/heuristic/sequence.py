@@ -164,16 +164,23 @@ def nonextensible_clean(model: TendrilModel, opt: HeuristicOptions) -> np.ndarra
 
 
 def _preload_row(model: TendrilModel, opt: HeuristicOptions, orders: dict[str, list[int]]) -> np.ndarray:
+    """Pay-out (9, mm) that extends each chosen extensible section off its compression stop.
+
+    The tendons of every distal section run through the extended one, so they pay out the
+    same amount: a straight extension then leaves the distal sections' shapes unchanged
+    (without it, preloading the middle would compress the tip through the coupling).
+    """
     row = np.zeros(9)
     for name in orders:
-        sec = model.robot.sections[SECTION_INDEX[name]]
+        j = SECTION_INDEX[name]
+        sec = model.robot.sections[j]
         if not sec.extensible:
             continue
         pre = opt.preload_mm
         if pre is None:
             pre = 0.5 * (sec.length_max_m - sec.length_min_m) * 1e3
-        for m in sec.motors:
-            row[m] = pre
+        for distal in model.robot.sections[j:]:
+            row[list(distal.motors)] += pre
     return row
 
 

@@ -84,7 +84,7 @@ def solve_ik(ctx: Context, target: np.ndarray, hook: int, q_seed: np.ndarray, mo
     scale = Q_SCALE
     f = ca.sumsqr((hook_pt - target) / 1e-3) + 1e-3 * ca.sumsqr((q - q_seed) / scale)
     g = [q[3 * j + 1] ** 2 + q[3 * j + 2] ** 2 for j in range(1, 3)]
-    bmax = [model.robot.sections[j].bend_max_rad ** 2 for j in range(1, 3)]
+    bmax = [ctx.act.planning_limits.bend_max_rad[j] ** 2 for j in range(1, 3)]
     lbg, ubg = [-np.inf] * 2, bmax
     if feature is not None:
         Rt, pos = ctx.rw.rotation.T, ctx.rw.position
@@ -100,8 +100,8 @@ def solve_ik(ctx: Context, target: np.ndarray, hook: int, q_seed: np.ndarray, mo
         ubg += [cap - 0.0005, 1.0]
     solver = ca.nlpsol("ik", "ipopt", {"x": q, "f": f, "g": ca.vertcat(*g)},
                        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.max_iter": 300})
-    lo = model.q_lower.copy()
-    hi = model.q_upper.copy()
+    lo = ctx.act.planning_limits.q_lower.copy()
+    hi = ctx.act.planning_limits.q_upper.copy()
     lo[~moving] = q_seed[~moving]
     hi[~moving] = q_seed[~moving]
     sol = solver(x0=np.clip(q_seed, lo, hi), lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)

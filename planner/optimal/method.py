@@ -31,6 +31,7 @@ from planner.optimal.params import OptimalOptions, SCPStatus
 from planner.optimal.problem import TERMINAL_DIRECTION_LEVER_M, OCProblem, Parameters
 from planner.optimal.references import circumnutation_q, growth_split, smoothstep
 from planner.optimal.scp import CollisionLinearizer, SCPResult, solve_scp
+from tendril_model import PlanningLimits
 
 # A heuristic seed: (ctx, req) -> (t (K,) s, Q (K, 9)) of the paper's sequence replayed; the
 # methods registry hands it in, so this method does not import the other one.
@@ -223,17 +224,17 @@ def initial_guess(ctx: Context, req: PlanRequest, opt: OptimalOptions, Qref: np.
             # hand over to the reference so the seed ends at the attach configuration
             w = smoothstep(t / t[-1])[:, None]
             X = (1 - w) * X + w * Qref
-    X = inside_limits(model, X)
+    X = inside_limits(ctx.act.planning_limits, X)
     X[0] = model.q_reference()
     return X.T.copy()
 
 
-def inside_limits(model, X: np.ndarray) -> np.ndarray:
-    """States (K, 9) clipped into the length limits and scaled inside the bend limits."""
-    X = np.clip(X, model.q_lower, model.q_upper)
+def inside_limits(limits: PlanningLimits, X: np.ndarray) -> np.ndarray:
+    """States (K, 9) clipped into the planning length limits and scaled inside the bend limits."""
+    X = np.clip(X, limits.q_lower, limits.q_upper)
     for j in range(3):
         bend = np.hypot(X[:, 3 * j + 1], X[:, 3 * j + 2])
-        cap = model.robot.sections[j].bend_max_rad * 0.999
+        cap = limits.bend_max_rad[j] * 0.999
         scale = np.where(bend > cap, cap / np.maximum(bend, 1e-300), 1.0)
         X[:, 3 * j + 1] *= scale
         X[:, 3 * j + 2] *= scale

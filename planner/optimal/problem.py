@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from planner.optimal.params import Q_SCALE, OptimalOptions
-from tendril_model import TendrilModel
+from tendril_model import Actuation, TendrilModel
 
 SLOT_WIDTH = 8  # n (3), w (3), rhs, sigma
 SLACK_SCALE_M = 1.0  # mu multiplies metres of violation, as in TrajOpt
@@ -128,6 +128,8 @@ class OCProblem:
         M = len(self.slot_sections)
         self.lay = Layout(N, M)
         self.H = len(model.prickle_names)
+        # the limits pulled in by the worst effect of rounding to counts (docs/acceptance.md)
+        self.limits = Actuation(model).planning_limits
         self._build()
 
     # ---------------------------------------------------------------------------- build
@@ -211,7 +213,7 @@ class OCProblem:
             g.append(ca.vec(X[3 * j + 1, :] ** 2 + X[3 * j + 2, :] ** 2))
             lbg.append(np.full(N + 1, -np.inf))
             # IPOPT relaxes inequality bounds by ~1e-8 (relative); keep clear of the exact limit
-            ubg.append(np.full(N + 1, (m.robot.sections[j].bend_max_rad - BEND_MARGIN_RAD) ** 2))
+            ubg.append(np.full(N + 1, (self.limits.bend_max_rad[j] - BEND_MARGIN_RAD) ** 2))
         # motor rate: the exact length change over a step, within the schedule's limit (the
         # bounds depend on dt and are set per solve: constraint_bounds)
         dL = L * (ca.exp(U * dt) - 1)
@@ -425,7 +427,6 @@ class OCProblem:
     def motor_speed_limit(self, dt: float) -> np.ndarray:
         """Per tendon (tendon order) pay-out speed limit in m/s with one count of margin per step."""
         from planner.heuristic.replay import replay_speed_m_per_s
-        from tendril_model import Actuation
 
         act = Actuation(self.model)
         return replay_speed_m_per_s(act, dt)[act.motor_of_tendon]
@@ -441,9 +442,9 @@ class OCProblem:
     # ---------------------------------------------------------------------------- numbers
     def bounds(self, qbar: np.ndarray, trust: float, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx: shape limits intersected with the trust box |q - qbar| <= trust * Q_SCALE."""
-        m, lay = self.model, self.lay
-        lo_q = np.tile(m.q_lower[:, None], (1, lay.N + 1))
-        hi_q = np.tile(m.q_upper[:, None], (1, lay.N + 1))
+        lay = self.lay
+        lo_q = np.tile(self.limits.q_lower[:, None], (1, lay.N + 1))
+        hi_q = np.tile(self.limits.q_upper[:, None], (1, lay.N + 1))
         box = trust * Q_SCALE[:, None]
         lo = np.maximum(lo_q, qbar - box)
         hi = np.minimum(hi_q, qbar + box)
