@@ -1,49 +1,102 @@
-"""The one engage (and, for the opposed design, release) motion after a plan reaches its
-feature: pure section-length changes in configuration space at the motors' rate, so the
-coupling is compensated by construction (distal tendons follow). Units: m, s.
+"""The one engage motion (and, on request, the release) after a plan reaches its feature.
+
+Attaching and detaching both change the length of the prickle-carrying section (the paper):
+ring design (A): the prickle section shortens, pulling the proximally facing hooks onto the
+bar; opposed design (B): the middle extends while the tip compresses by the same amount, so
+the two hook sets close on the bar between them. Both are pure section-length changes in
+configuration space, so the coupling is compensated by construction (distal tendons follow),
+run at 0.8 x the slowest motor's speed limit. The stroke (at most ``engage_mm``) ends where
+the hooks hold the bar best: the position closest to the bar surface at which some hook
+still holds it (within the capture distance, facing it), or where one seats on it (within
+``SEAT_DISTANCE_M``). A kinematic plan cannot push a hook through, or drag it past, the bar
+it holds; the hardware's further pull only tensions the hooks. The release reverses the
+stroke. Units: m, s; world frame for features.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from planner.core.contacts import FACING_ANGLE_DEG, hook_feature_distances
 from planner.core.plan_types import Context, PlanRequest
 from tendril_model import SECTION_INDEX
 
+SEAT_DISTANCE_M = 0.0005  # a hook tip this close to the bar surface sits on it [ASSUMED]
+# The stroke aims this far inside the facing cone, so that rounding to counts (a few
+# hundredths of a degree) cannot turn a holding hook into one that does not.
+HOLD_FACING_MARGIN_DEG = 2.0
+STROKE_SAMPLES = 201      # stroke positions tried between 0 and engage_mm
+ENGAGE_SPEED_FRACTION = 0.8
 
-def append_engage(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, dt: float
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Engage (and for the opposed design, release) as pure length changes at the motors' rate.
 
-    Ring: the prickle section shortens by ``engage_mm`` (equal change on its three tendons,
-    so its bend is kept). Opposed: the middle extends while the tip compresses by the same
-    amount (grasp), then the reverse (release). Distal tendons follow (compensated).
-    """
-    model = ctx.model
-    pk = model.robot.prickles
-    d = req.engage_mm * 1e-3
-    moves: list[np.ndarray] = []
+@dataclass
+class EngagedTrajectory:
+    """The trajectory with the engage (and release) appended: times (K,) s, shapes (K, 9);
+    the knots where the engage starts and ends, and where the release ends (None without)."""
+
+    t: np.ndarray
+    Q: np.ndarray
+    engage_start: int
+    engage_end: int
+    release_end: int | None
+    stroke_m: float
+
+
+def engage_direction(ctx: Context) -> np.ndarray:
+    """Unit change of the shape (9,) per metre of stroke for the robot's prickle design."""
+    pk = ctx.model.robot.prickles
+    step = np.zeros(9)
     if pk.design == "ring":
-        j = SECTION_INDEX[pk.section]
-        step = np.zeros(9)
-        step[3 * j] = -d
-        moves.append(step)
+        step[3 * SECTION_INDEX[pk.section]] = -1.0
     else:
-        grasp = np.zeros(9)
-        grasp[3] = d
-        grasp[6] = -d
-        moves += [grasp, -grasp]
-    v = min(ctx.act.rate_limit / np.abs(ctx.act.counts_per_m)) * 0.8
+        step[3 * SECTION_INDEX["middle"]] = 1.0
+        step[3 * SECTION_INDEX["tip"]] = -1.0
+    return step
+
+
+def seated_stroke(ctx: Context, q: np.ndarray, feature, engage_m: float) -> float:
+    """The stroke (m, in [0, engage_m]) along the engage direction from ``q`` at which the
+    hooks hold ``feature`` best: the first seat (a holding hook within SEAT_DISTANCE_M), else
+    the holding position closest to the surface; ``engage_m`` when no position holds."""
+    lim = ctx.act.planning_limits
+    e = np.linspace(0.0, engage_m, STROKE_SAMPLES)
+    Qs = np.clip(q[None, :] + e[:, None] * engage_direction(ctx)[None, :], lim.q_lower, lim.q_upper)
+    P, D = ctx.rw.prickles(Qs)
+    surface, cos_f = hook_feature_distances(P, D, feature)
+    cos_min = np.cos(np.deg2rad(FACING_ANGLE_DEG - HOLD_FACING_MARGIN_DEG))
+    holds = (surface <= ctx.model.robot.prickles.capture_distance_m) & (cos_f >= cos_min)
+    if not holds.any():
+        return float(engage_m)
+    best = np.where(holds, surface, np.inf).min(axis=1)  # (S,) closest holding hook per stroke
+    seated = np.flatnonzero(best <= SEAT_DISTANCE_M)
+    return float(e[seated[0]] if len(seated) else e[int(np.argmin(best))])
+
+
+def _ramp(ctx: Context, q: np.ndarray, goal: np.ndarray, t0: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Knots after ``t0`` moving linearly from q to goal at the engage speed."""
+    v = min(ctx.act.rate_limit / np.abs(ctx.act.counts_per_m)) * ENGAGE_SPEED_FRACTION
+    n = max(1, int(np.ceil(np.abs(goal - q).max() / (v * dt))))
+    w = np.arange(1, n + 1)[:, None] / n
+    return t0 + dt * np.arange(1, n + 1), q[None, :] + w * (goal - q)[None, :]
+
+
+def append_engage(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, dt: float, feature
+                  ) -> EngagedTrajectory:
+    """Append the engage stroke (seated on ``feature``, at most ``req.engage_mm``) and, with
+    ``req.release``, its reverse."""
+    lim = ctx.act.planning_limits
     q = Q[-1].copy()
-    t_list, q_list = [t], [Q]
-    t_last = t[-1]
-    for mv in moves:
-        goal = np.clip(q + mv, model.q_lower, model.q_upper)
-        n = max(1, int(np.ceil(np.abs(goal - q).max() / (v * dt))))
-        w = np.arange(1, n + 1)[:, None] / n
-        seg = q[None, :] + w * (goal - q)[None, :]
-        t_list.append(t_last + dt * np.arange(1, n + 1))
-        q_list.append(seg)
-        t_last = t_list[-1][-1]
-        q = goal
-    return np.concatenate(t_list), np.vstack(q_list)
+    stroke = seated_stroke(ctx, q, feature, req.engage_mm * 1e-3)
+    goal = np.clip(q + stroke * engage_direction(ctx), lim.q_lower, lim.q_upper)
+    t_e, Q_e = _ramp(ctx, q, goal, float(t[-1]), dt)
+    ts, Qs = [t, t_e], [Q, Q_e]
+    release_end = None
+    if req.release:
+        t_r, Q_r = _ramp(ctx, goal, q, float(t_e[-1]), dt)
+        ts.append(t_r)
+        Qs.append(Q_r)
+        release_end = len(t) + len(t_e) + len(t_r) - 1
+    return EngagedTrajectory(np.concatenate(ts), np.vstack(Qs), len(t) - 1, len(t) + len(t_e) - 1, release_end,
+                             stroke)

@@ -35,6 +35,7 @@ class PlanRequest:
     heuristic: Any = None
     optimal: Any = None
     engage_mm: float = 10.0
+    release: bool = False
     progress: Callable[[str], None] | None = None
 
 

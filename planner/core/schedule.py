@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,8 +132,27 @@ def read_schedule_csv(path: Path) -> Schedule:
     return Schedule(np.array(t), np.array(rows, dtype=np.int64))
 
 
+C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if inline int long "
+    "register restrict return short signed sizeof static struct switch typedef union unsigned void volatile "
+    "while _Bool _Complex _Imaginary bool true false".split())
+
+
+def c_identifier(name: str) -> str:
+    """``name`` as a C identifier: every character outside [A-Za-z0-9_] becomes '_' (so
+    ``my-robot`` gives ``my_robot``). Raises PlanInputError when nothing usable is left, or
+    the result starts with a digit or is a C keyword."""
+    ident = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    if not ident.strip("_") or ident[0].isdigit() or ident in C_KEYWORDS:
+        raise PlanInputError(f"--name {name!r}: expected a C identifier prefix (letters, digits and '_', "
+                             "not starting with a digit, not a C keyword)")
+    return ident
+
+
 def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril_schedule") -> str:
-    """A C header for the motor-controller sketch: steps x 9 int32 counts plus times in ms."""
+    """A C header for the motor-controller sketch: steps x 9 int32 counts plus times in ms.
+    ``name`` is made a C identifier first (:func:`c_identifier`)."""
+    name = c_identifier(name)
     K = len(sched.t_s)
     dt = np.diff(sched.t_s)
     uniform = K > 1 and np.allclose(dt, dt[0], atol=1e-9)

@@ -11,7 +11,8 @@ from typing import Any
 import numpy as np
 
 from planner.core.acceptance import finish
-from planner.core.contacts import ContactEvent, detect_contacts, first_contact, point_segment_closest
+from planner.core.attachment import attachment_record
+from planner.core.contacts import ContactEvent, detect_contacts, first_contact
 from planner.core.engage import append_engage
 from planner.core.evaluation import AllowedContacts, first_outside, prickle_capsules
 from planner.core.plan_types import Context, PlanRequest, PlanResult
@@ -95,14 +96,12 @@ def plan_heuristic(ctx: Context, req: PlanRequest) -> PlanResult:
             status, message = "infeasible", "; ".join(m for m in (reason, message) if m)
         else:
             k = first.knot
-            t, Q = append_engage(ctx, req, t[:k + 1], Q[:k + 1], req.dt)
+            eng = append_engage(ctx, req, t[:k + 1], Q[:k + 1], req.dt, feature)
+            t, Q = eng.t, eng.Q
             lengths = ctx.model.evaluate_fast(ctx.model.tendon_lengths, Q)[0]
             allowed = AllowedContacts([(c, feature.id) for c in prickle_capsules(ctx.rw)], start=k)
-            hook_idx = ctx.model.prickle_names.index(first.prickle)
-            P, _ = ctx.rw.prickles(Q[k])
-            point = point_segment_closest(P[0, hook_idx], feature.p0, feature.p1)
-            attachment = {"feature": feature.id, "point_m": point.tolist(), "prickle": first.prickle,
-                          "engage_knot": int(k)}
+            attachment = attachment_record(ctx, feature, eng)
+            attachment["first_contact_prickle"] = first.prickle
             contacts = [e for e in contacts if e.knot <= k]
     return finish(ctx, req, t, Q, lengths, status, message, attachment, contacts, allowed,
                   time.perf_counter() - t0, extra=info)

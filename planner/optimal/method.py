@@ -14,12 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.core.acceptance import finish
+from planner.core.attachment import attachment_record
 from planner.core.contacts import (
     FACING_ANGLE_DEG,
     detect_contacts,
     first_contact,
     hook_feature_distances,
-    point_segment_closest,
 )
 from planner.core.engage import append_engage
 from planner.core.evaluation import AllowedContacts, prickle_capsules
@@ -57,7 +57,6 @@ def plan_optimal(ctx: Context, req: PlanRequest, cache: ProblemCache | None = No
     model = ctx.model
     moving = moving_mask(opt)
     q0 = model.q_reference()
-    N = opt.knots - 1
     feature = None
     target = np.zeros(3)
     D_goal = np.zeros(3)
@@ -131,13 +130,12 @@ def plan_optimal(ctx: Context, req: PlanRequest, cache: ProblemCache | None = No
             status = "infeasible"
             message = (f"the prickle did not reach feature {feature.id} within the capture distance "
                        f"(miss {miss * 1e3:.1f} mm)")
-        engage_knot = N
-        t, Q = append_engage(ctx, req, t, Q, dt)
-        allowed = AllowedContacts([(c, feature.id) for c in prickle_capsules(ctx.rw)], start=engage_knot)
-        hw = ctx.rw.to_world(hook_pt)
-        attachment = {"feature": feature.id, "point_m": point_segment_closest(hw, feature.p0, feature.p1).tolist(),
-                      "prickle": model.prickle_names[hook], "engage_knot": int(engage_knot)}
-        contacts = [e for e in contacts if e.knot <= engage_knot]
+        eng = append_engage(ctx, req, t, Q, dt, feature)
+        t, Q = eng.t, eng.Q
+        allowed = AllowedContacts([(c, feature.id) for c in prickle_capsules(ctx.rw)], start=eng.engage_start)
+        attachment = attachment_record(ctx, feature, eng)
+        attachment["approach_prickle"] = model.prickle_names[hook]
+        contacts = [e for e in contacts if e.knot <= eng.engage_start]
     lengths = model.evaluate(model.tendon_lengths, Q)[0]
     ref_world = ctx.rw.to_world(tip_ref)
     if len(t) > len(ref_world):

@@ -1,0 +1,57 @@
+"""What a plan's attachment is at its end: which prickle set holds which feature, measured on
+the final configuration (world frame, m, deg), with the engage and release times (s).
+
+A hook holds a feature when its tip lies within the capture distance of the feature's
+surface and faces it within FACING_ANGLE_DEG (the contact test of planner.core.contacts).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.core.contacts import FACING_ANGLE_DEG, hook_feature_distances, point_segment_closest
+from planner.core.engage import EngagedTrajectory
+from planner.core.plan_types import Context
+
+
+def prickle_set(hook_name: str) -> str:
+    """The set a hook belongs to: ``ring_tip_7_hook2`` -> ``ring_tip_7``."""
+    return hook_name.rsplit("_hook", 1)[0]
+
+
+def hooks_on_feature(ctx: Context, q: np.ndarray, feature) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per hook at shape q (9,): surface distance (m), facing angle (deg), and whether it holds."""
+    P, D = ctx.rw.prickles(q[None, :])
+    surface, cos_f = hook_feature_distances(P, D, feature)
+    surface, cos_f = surface[0], np.clip(cos_f[0], -1.0, 1.0)
+    facing = np.rad2deg(np.arccos(cos_f))
+    holds = (surface <= ctx.model.robot.prickles.capture_distance_m) & (facing <= FACING_ANGLE_DEG)
+    return surface, facing, holds
+
+
+def attachment_record(ctx: Context, feature, eng: EngagedTrajectory) -> dict:
+    """plan.json's ``attachment``: the state at the last knot of ``eng`` as the schedule
+    commands it (its shape rounded to counts), after the release if there is one (a released
+    plan says ``engaged: false``), plus when the engage and release ran."""
+    names = ctx.model.prickle_names
+    q_end = ctx.act.q_from_counts(ctx.act.counts_from_q(eng.Q[-1][None, :]))[0]
+    surface, facing, holds = hooks_on_feature(ctx, q_end, feature)
+    candidates = np.flatnonzero(holds) if holds.any() else np.arange(len(names))
+    best = int(candidates[np.argmin(surface[candidates])])
+    P, _ = ctx.rw.prickles(q_end[None, :])
+    t = eng.t
+    return {
+        "feature": feature.id,
+        "engaged": bool(holds.any()),
+        "prickle": names[best],
+        "prickle_sets": sorted({prickle_set(names[h]) for h in np.flatnonzero(holds)}),
+        "engaged_prickles": [names[h] for h in np.flatnonzero(holds)],
+        "hook_distance_m": float(surface[best]),
+        "facing_angle_deg": float(facing[best]),
+        "point_m": point_segment_closest(P[0, best], feature.p0, feature.p1).tolist(),
+        "engage_knot": int(eng.engage_start),
+        "engage_t_s": [float(t[eng.engage_start]), float(t[eng.engage_end])],
+        "released": eng.release_end is not None,
+        "release_t_s": None if eng.release_end is None else [float(t[eng.engage_end]), float(t[eng.release_end])],
+        "stroke_m": eng.stroke_m,
+    }
