@@ -397,21 +397,6 @@ class TendrilModel:
                                                                     "chord_error", "J"])
         return self._bundle
 
-    def frame_at_arclength(self, q: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
-        """Backbone frame (p (3,), R (3,3)) at arclength ``sigma`` (m) from the robot base."""
-        q = np.asarray(q, dtype=float)
-        lengths = q[0::3]
-        if not 0.0 <= sigma <= lengths.sum() + 1e-12:
-            raise ValueError(f"arclength {sigma} m outside [0, {lengths.sum()}] m")
-        start = 0.0
-        for j in range(N_SECTIONS):
-            if sigma <= start + lengths[j] or j == N_SECTIONS - 1:
-                frac = min(max((sigma - start) / lengths[j], 0.0), 1.0)
-                p, R = self.section_frame[j](q, frac)
-                return np.asarray(p).ravel(), np.asarray(R)
-            start += lengths[j]
-        raise AssertionError("unreachable")
-
     def decoupled_tendon_change(self, q: np.ndarray, section: int, dq: np.ndarray) -> np.ndarray:
         """Tendon length changes (9, m) that move only ``section`` by ``dq`` = (ds, dbx, dby).
 

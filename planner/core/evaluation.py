@@ -118,11 +118,3 @@ def within_limits(model, Q: np.ndarray, tol: float = 1e-9) -> list[str]:
                        f"{np.rad2deg(sec.bend_max_rad):g} deg")
     return out
 
-
-def refine_times(t: np.ndarray, factor: int) -> np.ndarray:
-    """Times subdivided ``factor`` times between consecutive knots (linear)."""
-    if len(t) < 2:
-        return t.copy()
-    frac = np.arange(factor) / factor
-    fine = (t[:-1, None] + np.diff(t)[:, None] * frac[None, :]).ravel()
-    return np.append(fine, t[-1])

@@ -2,9 +2,9 @@
 
 ``schedule.csv`` (interfaces.md): ``step,t_s,motor_0..motor_8``; absolute encoder-count
 targets relative to the robot's zero reference, integers; times in seconds. Rounding is
-deterministic (round half up). Limits are enforced by refusing, never by clipping: a
-schedule whose consecutive rows differ by more than rate limit x dt, or that leaves the
-position limits, raises :class:`ScheduleRejected`.
+deterministic (round half up). Limits are enforced by refusing, never by clipping:
+:func:`violations` lists every row step that moves faster than rate limit x dt or leaves the
+position limits, and the acceptance step (planner/core/acceptance.py) refuses such a plan.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.core.errors import PlanInputError, ScheduleRejected
+from planner.core.errors import PlanInputError
 from tendril_model import Actuation, RobotDescription
 
 SCHEDULE_FORMAT = "tendril-schedule/1"
@@ -67,14 +67,6 @@ def violations(act: Actuation, sched: Schedule) -> list[str]:
                     out.append(f"motor_{m} step {k + 1}: moves {int(jump[k, m])} counts in {dt[k]:.6g} s, "
                                f"rate limit allows {allowed[k, m]:.6g}")
     return out
-
-
-def check(act: Actuation, sched: Schedule) -> None:
-    """Raise ScheduleRejected with every violation if the schedule breaks a limit."""
-    v = violations(act, sched)
-    if v:
-        raise ScheduleRejected("schedule refused: " + "; ".join(v[:5]) + (f" (+{len(v) - 5} more)" if len(v) > 5
-                                                                         else ""))
 
 
 def csv_text(sched: Schedule) -> str:
