@@ -1,4 +1,4 @@
-"""``tendril calibrate``, the fit (tendril_model.calibration.problem) on synthetic data.
+"""``tendril calibrate``, the fit (tendril_model.calibration) on synthetic data.
 
 The data are made by the model itself, independently of the fitter's measurement function:
 a robot with a known calibration, a circumnutation-like trajectory of the calibrated shape
@@ -16,13 +16,16 @@ import numpy as np
 import pytest
 
 from tendril_model import Actuation, RobotDescription, TendrilModel, load_default_robot, parse_robot
-from tendril_model.calibration.data import REQUIRED_COLUMNS, CalibrationDataError, parse_holdout, parse_measurements
-from tendril_model.calibration.problem import (
+from tendril_model.calibration import (
+    REQUIRED_COLUMNS,
+    CalibrationDataError,
     CalibrationProblem,
     apply_options,
     calibrate,
     default_parameters,
     interpolate_payout,
+    parse_holdout,
+    parse_measurements,
     solve_start,
 )
 from tendril_model.description import default_robot_text
@@ -217,7 +220,7 @@ def test_left_handed_measurement_frame_is_detected(two_cycles):
 
 def test_tip_only_small_bends_warn_that_zero_length_z_offset_and_gain_trade_off():
     """Only the tip moves, bending a little and not growing: its zero length, the z offset and
-    its bending gain are nearly degenerate (model.md section 9) and the fit says so, naming
+    its bending gain are nearly degenerate (docs/model.md §9) and the fit says so, naming
     them. (Without growth the extension gain is exactly degenerate with the zero length; it is
     fixed here, as a user would.)"""
     robot = true_robot()

@@ -15,7 +15,7 @@ from test_calibration import circumnutation, csv_text, standard_csv, synthetic, 
 
 from planner.cli.main import main
 from tendril_model import TendrilModel, load_default_robot
-from tendril_model.calibration.data import REQUIRED_COLUMNS
+from tendril_model.calibration import REQUIRED_COLUMNS
 
 FAST = ["--starts", "1", "--handedness", "right", "--no-plot"]
 

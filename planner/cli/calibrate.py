@@ -2,7 +2,7 @@
 
 Units: the printed parameters are in their display units (mm, deg, s, dimensionless gains,
 1/mm gain slopes); RMS values are mm per axis in the measurement frame. The fit itself is
-:mod:`tendril_model.calibration.problem`; docs/calibration.md describes the model and the options.
+:mod:`tendril_model.calibration`; docs/calibration.md describes the model and the options.
 
 Nothing is written until the fit, the fitted robot's validation, the report and the plot
 are all done; each file is then written atomically (temporary file, rename), so a failed
@@ -23,11 +23,25 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tendril_model.calibration.data import CalibrationDataError
+from tendril_model.calibration import (
+    CalibrationDataError,
+    CalibrationProblem,
+    CalibrationResult,
+    CalibrationResultError,
+    apply_options,
+    calibrate,
+    calibration_png,
+    default_parameters,
+    fitted_robot_text,
+    load_base,
+    load_measurements,
+    parse_holdout,
+    report_dict,
+    validate_fitted,
+)
 
 if TYPE_CHECKING:
     from tendril_model import RobotDescription
-    from tendril_model.calibration.problem import CalibrationResult
 
 EXIT_OK, EXIT_REJECTED = 0, 1
 
@@ -80,10 +94,6 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
                                                       tuple[Path | None, dict[str, Any]],
                                                       tuple[Path | None, bytes | None]]:
     """Load, fit and build every output in memory: (result, fitted robot, texts and PNG bytes)."""
-    from tendril_model.calibration.data import load_measurements, parse_holdout
-    from tendril_model.calibration.output import fitted_robot_text, load_base, report_dict, validate_fitted
-    from tendril_model.calibration.problem import CalibrationProblem, apply_options, calibrate, default_parameters
-
     out, report_path, plot_path = _output_paths(args)
     robot, base_text = load_base(args.robot)
     data = load_measurements(args.data, counts=args.counts)
@@ -102,8 +112,6 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
                          "free": args.free or [], "fix": args.fix or [], "start": args.start or []}
     png = None
     if plot_path is not None:
-        from tendril_model.calibration.plot import calibration_png
-
         png = calibration_png(data.t_s, data.tip_mm, result.predicted_mm, result.fit_mask, result.holdout_mask,
                               result.holdout_predicted_mm, cross_validated=holdout.kind == "kfold",
                               title=f"tendril calibrate: {Path(args.data).name} ({holdout.describe()})")
@@ -160,8 +168,6 @@ def _rms_line(label: str, v: np.ndarray) -> str:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from tendril_model.calibration.problem import CalibrationResultError
-
     start = time.perf_counter()
     try:
         result, fitted, (out, toml_text), (report_path, report), (plot_path, png) = run_calibration(args)

@@ -13,8 +13,6 @@ from __future__ import annotations
 import io
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 DPI = 110
 _PNG_METADATA = {"Software": None}
@@ -36,6 +34,11 @@ def calibration_png(t_s: np.ndarray, measured_mm: np.ndarray, predicted_mm: np.n
     fit = np.asarray(fit_mask, bool)
     hold = np.asarray(holdout_mask, bool)
     only_hold = hold & ~fit
+    # matplotlib loads here, not at module level: 0.5 s that every ``tendril`` command would
+    # pay, since the CLI imports this package to register ``calibrate``.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(12.0, 6.5), dpi=DPI)
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(3, 2, width_ratios=(1.0, 1.25), hspace=0.35, wspace=0.22)
