@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomlkit
 
 from tendril_model.calibration.data import CalibrationDataError
 from tendril_model.calibration.fit import CalibrationResult
@@ -94,8 +95,6 @@ def fitted_robot_text(result: CalibrationResult, base_text: str, data_label: str
     The base document is edited in place with tomlkit, so its comments (the ASSUMED tags)
     survive. ``[calibration_fit]`` is informational; the robot loader ignores it.
     """
-    import tomlkit  # loads here, not at module level: saves 25 ms of every ``tendril`` start-up
-
     doc = tomlkit.parse(base_text)
     updates = _section_updates(result)
     for sec in doc["sections"]:
@@ -117,8 +116,6 @@ def fitted_robot_text(result: CalibrationResult, base_text: str, data_label: str
 
 
 def _fit_table(result: CalibrationResult, data_label: str | None) -> Any:
-    import tomlkit  # loads here, not at module level: saves 25 ms of every ``tendril`` start-up
-
     pr = result.problem
     t = tomlkit.table()
     t.add(tomlkit.comment("Written by tendril calibrate. Informational: the robot loader ignores this table."))
