@@ -1,6 +1,6 @@
 """Constant-curvature arc of one section in singularity-free coordinates q = (s, b_x, b_y).
 
-Every formula here is written once, as CasADi SX expressions (model.md sections 4-5).
+Every formula here is written once, as CasADi SX expressions (docs/model.md §4-5).
 Units: s in m, b in rad (bend vector, |b| = bend angle gamma, direction = bend direction
 phi). Frames: the section's base frame, z along the backbone tangent, x towards the
 section's tendon 1 reference (angle 0), angles ccw about +z. The frames are torsion-free

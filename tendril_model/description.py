@@ -31,7 +31,7 @@ DEG = math.pi / 180.0
 
 @dataclass(frozen=True)
 class Calibration:
-    """Per-section calibration (model.md section 9). Dimensionless gains; lengths in m.
+    """Per-section calibration (docs/model.md §9). Dimensionless gains; lengths in m.
 
     With s the (effective) section length, the bend the section shows is
     ``b = g_b(s) * b_geometric`` with ``g_b(s) = bending_gain + bending_gain_slope_per_m *
@@ -92,7 +92,7 @@ class Prickles:
     ``design`` is ``"ring"`` (design A: ``hooks`` hooks around one spacer of ``section``)
     or ``"opposed"`` (design B: one set on the tip's distal spacer pointing proximally and
     one on the middle's distal spacer pointing distally; they grasp when the middle
-    extends while the tip compresses; our reading of model.md section 1).
+    extends while the tip compresses; our reading of docs/model.md §1).
     """
 
     design: str

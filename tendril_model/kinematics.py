@@ -4,7 +4,7 @@
 the optimiser calls symbolically and the rest of the code evaluates numerically (vectorised
 over many knots through :meth:`TendrilModel.evaluate`, which uses ``Function.map``).
 
-Conventions (model.md sections 2-6, interfaces.md):
+Conventions (docs/model.md §2-6, interfaces.md):
 
 * ``q`` is the 9-vector ``(s, b_x, b_y)`` of base, middle and tip, SI (m, rad), each in its
   own section base frame. It is the *effective* (calibrated) shape: forward kinematics uses
@@ -14,7 +14,7 @@ Conventions (model.md sections 2-6, interfaces.md):
 * Tendon path lengths ``L`` (m) run from the actuator package at the robot base to each
   tendon's termination at the distal end of its section; they are in section-major tendon
   order (base 1..3, middle 1..3, tip 1..3). ``L = M q_g`` with the block lower-triangular
-  coupling matrix ``M`` (model.md eq. C1/M).
+  coupling matrix ``M`` (docs/model.md §6, eq. C1/M).
 * Strain rates are path strain rates ``eps_dot = L_dot / L`` (1/s), with coupling.
 * Positions are in the robot base frame (origin at the base of the base section, +z along
   the backbone tangent there, +x towards base tendon 1).
@@ -109,7 +109,7 @@ class TendrilModel:
         secs = robot.sections
         self.section_A = [section_tendon_matrix(s.tendon_radius_m, s.tendon_angles_rad) for s in secs]
         # Coupling: tendon i of section j crosses every proximal section k <= j at its own
-        # radius R_j and angle theta_{j,i} (torsion-free frames; model.md section 6).
+        # radius R_j and angle theta_{j,i} (torsion-free frames; docs/model.md §6).
         M = np.zeros((NQ, NQ))
         for j in range(N_SECTIONS):
             for k in range(j + 1):
@@ -259,7 +259,7 @@ class TendrilModel:
                                                 ["q", "eps_dot", "dt"], ["c"])
 
         # Exact section-local rates (s_dot/s, u_dot) from the section's own tendon strain
-        # rates, and the paper's first-order form (corrected, model.md section 3), which is
+        # rates, and the paper's first-order form (corrected, docs/model.md §3), which is
         # a constant map and only an approximation: its errors are O(R kappa) and O(strain).
         self.section_rates_exact = []
         self.section_rates_first_order = []
@@ -401,7 +401,7 @@ class TendrilModel:
         """Tendon length changes (9, m) that move only ``section`` by ``dq`` = (ds, dbx, dby).
 
         Every tendon of every section distal to (and including) the moving one changes by
-        Delta s - R_j Delta b . n (model.md section 6): this is the coupling compensation.
+        Delta s - R_j Delta b . n (docs/model.md §6): this is the coupling compensation.
         """
         q = np.asarray(q, dtype=float)
         q2 = q.copy()

@@ -1,11 +1,11 @@
-"""The paper's heuristic circumnutation sequencing (model.md section 7), the baseline to beat.
+"""The paper's heuristic circumnutation sequencing (docs/model.md §7), the baseline to beat.
 
 A sequence is a list of command rows: per motor (motor order 0..8), the tendon pay-out in
 **mm** relative to the zero reference (+ = pay-out). Every motor runs to its own target;
 the next row is sent once all have arrived (the replay in :mod:`planner.heuristic.replay` turns rows
 into a timed trajectory).
 
-Readings (model.md section 7.4): Table 3's rows are increments, so the command is their
+Readings (docs/model.md §7.4): Table 3's rows are increments, so the command is their
 running sum (a cumulative staircase); the inner loop runs over the section's three motors;
 the rotation sense follows the motor order (default ccw); the paper did not compensate the
 coupling, so ``coupling_compensation`` defaults to False.
@@ -178,7 +178,7 @@ def _preload_row(model: TendrilModel, opt: HeuristicOptions, orders: dict[str, l
 
 
 def compensate(model: TendrilModel, rows_mm: np.ndarray, sections: tuple[str, ...]) -> np.ndarray:
-    """Add the coupling compensation (model.md section 6, eq. C1) to raw section rows.
+    """Add the coupling compensation (docs/model.md §6, eq. C1) to raw section rows.
 
     Each circumnutating section's own pay-out defines its intended shape (as if it moved
     alone); every other section keeps its zero-reference shape; the returned pay-outs are
