@@ -11,9 +11,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomlkit
 
 from tendril_model.calibration.data import CalibrationDataError
-from tendril_model.calibration.problem import CalibrationResult, CalibrationResultError
+from tendril_model.calibration.fit import CalibrationResult
+from tendril_model.calibration.problem import CalibrationResultError
 from tendril_model.description import RobotDescription, default_robot_text, load_robot, parse_robot
 
 
@@ -93,8 +95,6 @@ def fitted_robot_text(result: CalibrationResult, base_text: str, data_label: str
     The base document is edited in place with tomlkit, so its comments (the ASSUMED tags)
     survive. ``[calibration_fit]`` is informational; the robot loader ignores it.
     """
-    import tomlkit
-
     doc = tomlkit.parse(base_text)
     updates = _section_updates(result)
     for sec in doc["sections"]:
@@ -116,8 +116,6 @@ def fitted_robot_text(result: CalibrationResult, base_text: str, data_label: str
 
 
 def _fit_table(result: CalibrationResult, data_label: str | None) -> Any:
-    import tomlkit
-
     pr = result.problem
     t = tomlkit.table()
     t.add(tomlkit.comment("Written by tendril calibrate. Informational: the robot loader ignores this table."))
