@@ -24,14 +24,15 @@ from pathlib import Path
 import cloudpickle
 import pytest
 
-from planner.batch.driver import COLUMNS, RunSettings, batch_from_args, open_client, parse_scenes, run_batch, run_task
+from planner.batch.driver import COLUMNS, RunSettings, open_client, parse_scenes, run_batch, run_task
+from planner.cli.batch import batch_from_args
 from planner.cli.main import build_parser, main
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 ROOT = Path(__file__).resolve().parents[1]
 ONE_BAR = ROOT / "tests" / "data" / "optimal_one_bar.toml"
-SMALL = ["--sections", "tip", "--cycles", "1", "--knots", "30", "--quiet"]
+SMALL = ["--heuristic-sections", "tip", "--heuristic-cycles", "1", "--knots", "30", "--quiet"]
 
 
 @pytest.fixture(scope="module")
@@ -74,13 +75,13 @@ def test_scene_ranges_and_sweeps_expand_and_ids_are_stable(tmp_path):
                                           "--methods", "optimal,heuristic", *extra])
         return batch_from_args(args).tasks
 
-    swept = tasks("--sweep", "period-s=10,20", "--sweep", "sections=tip;middle,tip")
+    swept = tasks("--sweep", "period-s=10,20", "--sweep", "heuristic-sections=tip;middle,tip")
     assert len(swept) == 2 * 2 * 2 * 2
     opt = [t for t in swept if t.method == "optimal"]
     assert sorted({(t.optimal.period_s, t.heuristic.sections) for t in opt}) == [
         (10.0, ("middle", "tip")), (10.0, ("tip",)), (20.0, ("middle", "tip")), (20.0, ("tip",))]
     assert json.loads(opt[0].options) == {"period-s": opt[0].optimal.period_s,
-                                          "sections": ",".join(opt[0].heuristic.sections)}
+                                          "heuristic-sections": ",".join(opt[0].heuristic.sections)}
     assert len({t.task_id for t in swept}) == len(swept)
     assert [t.task_id for t in tasks()] == [t.task_id for t in tasks()]  # stable across runs
     # an id changes with the options its method reads, and only with those

@@ -65,12 +65,13 @@ def test_bad_feature_id_exits_2(tmp_path, capsys):
 
 def test_option_accepted_at_the_minimum_knot_count():
     """--knots 10 is the documented minimum: it parses (the bound is inclusive)."""
+    from planner.cli.arguments import option_values
     from planner.cli.main import build_parser
-    from planner.optimal.params import OptimalOptions
+    from planner.options import optimal_options
 
     args = build_parser().parse_args(_plan(Path("unused"), "--knots", "10", "--opt-direction", "cw",
                                            "--amplitude-mm", "25", "--d-safe-mm", "6"))
-    opt = OptimalOptions.from_args(args)
+    opt = optimal_options(option_values(args))
     assert opt.knots == 10 and opt.direction == "cw"
     assert opt.amplitude_m == pytest.approx(0.025) and opt.scp.d_safe_m == pytest.approx(0.006)
 
@@ -78,16 +79,23 @@ def test_option_accepted_at_the_minimum_knot_count():
 def test_expand_defaults_per_command_and_the_flags_override_them() -> None:
     """plan/compare run one plan per process (no SX expansion: the build is ~20x faster);
     a batch worker runs many (expanded: each solve faster). --expand/--no-expand override."""
-    from planner.batch.tasks import batch_from_args, parse_sweeps
+    from planner.batch.tasks import parse_sweeps
+    from planner.cli.arguments import option_values
+    from planner.cli.batch import batch_from_args
     from planner.cli.main import build_parser
-    from planner.cli.plan import optimal_options
+    from planner.cli.plan import prepare
 
     parser = build_parser()
+
+    def expand(args):
+        ns = parser.parse_args(args)
+        return prepare(ns, option_values(ns), ["optimal"])["optimal"].optimal.expand
+
     base = ["plan", "--scene", SCENE, "--task", "circumnutate", "--out", "unused"]
-    assert optimal_options(parser.parse_args(base)).expand is False
-    assert optimal_options(parser.parse_args([*base, "--expand"])).expand is True
+    assert expand(base) is False
+    assert expand([*base, "--expand"]) is True
     cmp_args = ["compare", "--scene", SCENE, "--task", "circumnutate", "--out", "unused"]
-    assert optimal_options(parser.parse_args(cmp_args)).expand is False
+    assert expand(cmp_args) is False
     batch = ["batch", "--scenes", "iss-rack:0", "--task", "circumnutate", "--methods", "optimal", "--out", "unused"]
     assert [t.optimal.expand for t in batch_from_args(parser.parse_args(batch)).tasks] == [True]
     assert [t.optimal.expand for t in batch_from_args(parser.parse_args([*batch, "--no-expand"])).tasks] == [False]

@@ -36,7 +36,7 @@ from planner.batch.tasks import (
     Batch,
     BatchTask,
     RunSettings,
-    batch_from_args,
+    build_batch,
     parse_scenes,
     parse_sweeps,
 )
@@ -222,7 +222,7 @@ def dask_setup(worker) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-__all__ = ["Batch", "BatchTask", "BatchOutcome", "RunSettings", "batch_from_args", "run_batch", "run_task",
+__all__ = ["Batch", "BatchTask", "BatchOutcome", "RunSettings", "build_batch", "run_batch", "run_task",
            "open_client", "parse_scenes", "parse_sweeps", "read_results", "COLUMNS", "DEFAULT_RETRIES", "PLANS_NAME",
            "RESULTS_NAME"]
 

@@ -3,20 +3,30 @@ their stable ids, and the results-table columns (SI units)."""
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import hashlib
 import itertools
 import json
-import math
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from planner.core.errors import PlanInputError
-from planner.heuristic.sequence import HeuristicOptions
+from planner.options import (
+    BY_NAME,
+    OPTIONS,
+    check_request,
+    check_values,
+    deprecated_names,
+    find_option,
+    parse_value,
+    request_fields,
+)
+
+if TYPE_CHECKING:
+    from planner.heuristic.sequence import HeuristicOptions
 
 BATCH_FORMAT = "tendril-batch/1"
 RESULTS_NAME, SPEC_NAME, LOCK_NAME, PLANS_NAME = "results.csv", "batch.json", ".batch.lock", "plans"
@@ -39,10 +49,6 @@ MESSAGE_MAX_CHARS = 2000
 PRESETS = {"iss-rack": "builtin:iss-rack?seed={seed}"}
 MAX_SEEDS_PER_RANGE = 100_000
 SCENE_EXTENSIONS = (".toml", ".yaml", ".yml", ".urdf", ".stl", ".obj", ".ply", ".glb", ".gltf")
-
-#: Options of ``tendril plan`` that describe the scene, robot or output rather than the run.
-NOT_SWEEPABLE = frozenset({"scene", "units", "base_pose", "robot", "task", "c_header", "no_report", "order", "help"})
-_TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
 
 DEFAULT_RETRIES = 2
 CONNECT_TIMEOUT_S = 10
@@ -142,72 +148,56 @@ def scene_fingerprint(spec: str) -> str | None:
 # ----------------------------------------------------------------------------- sweeps
 @dataclass(frozen=True)
 class Sweep:
-    """One ``--sweep NAME=v1,v2`` over a ``tendril plan`` option (``name`` without dashes)."""
+    """One ``--sweep NAME=v1,v2`` over a plan option: ``name`` as the options column shows
+    it (the flag without dashes), ``dest`` the option's name in planner.options, ``values``
+    as typed options take them (comma lists as text)."""
 
     name: str
     dest: str
     values: tuple
 
 
-def plan_options_parser() -> argparse.ArgumentParser:
-    """A parser with exactly the options ``tendril plan`` takes (to look sweep names up)."""
-    from planner.cli.plan import add_plan_options
-
-    p = argparse.ArgumentParser(add_help=False)
-    add_plan_options(p)
-    return p
-
-
-def sweepable_actions() -> dict[str, argparse.Action]:
-    """Long option name (no dashes) -> argparse action, for every sweepable plan option."""
-    out: dict[str, argparse.Action] = {}
-    for action in plan_options_parser()._actions:
-        if action.dest in NOT_SWEEPABLE:
-            continue
-        for opt in action.option_strings:
-            negative = isinstance(action, argparse.BooleanOptionalAction) and opt.startswith("--no-")
-            if opt.startswith("--") and not negative:  # sweep --expand=true,false, not --no-expand
-                out[opt[2:]] = action
-    return out
+def sweepable_names() -> list[str]:
+    """The names ``--sweep`` takes (flags without dashes)."""
+    return [o.flag[2:] for o in OPTIONS if o.sweepable]
 
 
 def parse_sweeps(texts: Sequence[str]) -> list[Sweep]:
     """``--sweep`` values (``NAME=v1,v2,...``; ``;`` separates values that contain commas,
-    e.g. ``sections=tip;middle,tip``) -> sweeps, converted like the plan option's own values."""
-    actions = sweepable_actions()
+    e.g. ``heuristic-sections=tip;middle,tip``) -> sweeps, each value parsed and checked as
+    the plan option's own. NAME is an option of ``tendril plan`` (with or without dashes; a
+    deprecated spelling is accepted and recorded under the new name)."""
     sweeps: list[Sweep] = []
     for text in texts:
         name, eq, raw = text.partition("=")
-        name = name.strip().lstrip("-")
-        if not eq or not name:
+        if not eq or not name.strip().lstrip("-"):
             raise PlanInputError(f"--sweep {text!r}: expected NAME=v1,v2,... (e.g. period-s=10,20,40)")
-        if name not in actions:
-            raise PlanInputError(f"--sweep {text!r}: {name!r} is not a sweepable plan option; expected one of "
-                                 f"{', '.join(sorted(actions))}")
-        if any(s.name == name for s in sweeps):
-            raise PlanInputError(f"--sweep {text!r}: {name} is swept twice; expected each option once")
+        try:
+            opt, _ = find_option(name)
+        except KeyError:
+            opt = None
+        if opt is None or not opt.sweepable:
+            raise PlanInputError(f"--sweep {text!r}: {name.strip()!r} is not a sweepable plan option; expected one "
+                                 f"of {', '.join(sorted(sweepable_names()))}")
+        if any(s.dest == opt.name for s in sweeps):
+            raise PlanInputError(f"--sweep {text!r}: {opt.flag[2:]} is swept twice; expected each option once")
         parts = [v.strip() for v in raw.split(";" if ";" in raw else ",")]
         if not raw.strip() or any(not v for v in parts):
             raise PlanInputError(f"--sweep {text!r}: empty value; expected NAME=v1,v2,...")
-        values = tuple(dict.fromkeys(_convert(actions[name], v, name, text) for v in parts))
-        sweeps.append(Sweep(name=name, dest=actions[name].dest, values=values))
+        label = f"--sweep {text!r}: {opt.flag}"
+        values = tuple(dict.fromkeys(_point_value(parse_value(opt, v, label)) for v in parts))
+        sweeps.append(Sweep(name=opt.flag[2:], dest=opt.name, values=values))
     return sweeps
 
 
-def _convert(action: argparse.Action, raw: str, name: str, text: str) -> Any:
-    if action.nargs == 0:  # a flag such as --compensate
-        if raw.lower() in _TRUE + _FALSE:
-            return raw.lower() in _TRUE
-        raise PlanInputError(f"--sweep {text!r}: {name} is a flag; expected true or false values, got {raw!r}")
-    conv = action.type or str
-    try:
-        value = conv(raw)
-    except (TypeError, ValueError):
-        raise PlanInputError(f"--sweep {text!r}: expected {getattr(conv, '__name__', 'valid')} values for --{name}, "
-                             f"got {raw!r}") from None
-    if isinstance(value, float) and not math.isfinite(value):
-        raise PlanInputError(f"--sweep {text!r}: expected finite values for --{name}, got {raw!r}")
-    return value
+def sweep_notes(texts: Sequence[str]) -> list[str]:
+    """The deprecation line of each old option spelling among the ``--sweep`` names."""
+    return deprecated_names(t.partition("=")[0] for t in texts)
+
+
+def _point_value(value: Any) -> Any:
+    """A parsed option value as a sweep point (and the options column) records it: comma lists as text."""
+    return ",".join(value) if isinstance(value, tuple) else value
 
 
 def sweep_points(sweeps: Sequence[Sweep]) -> list[dict[str, Any]]:
@@ -281,24 +271,14 @@ def parse_methods(text: str) -> tuple[str, ...]:
     return methods
 
 
-def _method_setup(ns: argparse.Namespace, method: str, robot, model) -> dict[str, Any]:
-    """The validated plan inputs one method reads from the (swept) options."""
-    from planner.cli.plan import heuristic_options, optimal_options
-    from planner.core.plan_types import PlanRequest, validate_request
-    from planner.heuristic.sequence import heuristic_rows
+def _method_setup(values: Mapping[str, Any], method: str, robot, model) -> dict[str, Any]:
+    """The checked plan inputs one method reads from the (swept) option values."""
+    from planner.core.plan_types import PlanRequest  # lazy: the CLI imports this module to parse
 
-    dt = ns.dt if ns.dt is not None else 0.1
-    if not math.isfinite(dt):
-        raise PlanInputError(f"--dt: expected a positive time step in s, got {dt}")
-    heur = heuristic_options(ns)
     # a worker runs many plans: the expanded NLP's one-off build pays for itself
-    opt = optimal_options(ns, expand_default=True) if method == "optimal" else None
-    validate_request(PlanRequest(scene=None, robot=robot, task=ns.task, method=method, seed=ns.seed, dt=dt,
-                                 feature=ns.feature, heuristic=heur, optimal=opt, engage_mm=ns.engage_mm))
-    if method == "heuristic" or opt.initial_guess == "heuristic":
-        heuristic_rows(model, heur)  # validates sections, orders, variant, direction, cycles
-    return {"seed": int(ns.seed), "dt": float(dt), "feature": ns.feature, "engage_mm": float(ns.engage_mm),
-            "heuristic": heur, "optimal": opt}
+    fields = request_fields(values, method, expand_default=True)
+    check_request(PlanRequest(scene=None, robot=robot, **fields), model)
+    return {k: fields[k] for k in ("seed", "dt", "feature", "engage_mm", "heuristic", "optimal")}
 
 
 def _identity_options(setup: dict[str, Any]) -> dict[str, Any]:
@@ -316,40 +296,39 @@ def task_id(identity: dict[str, Any]) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
-def batch_from_args(args: argparse.Namespace) -> Batch:
-    """Validate the command line (PlanInputError & co. -> exit 2) and build every task."""
-    from scenes.loaders import parse_base_pose
-    from scenes.toml_io import check_units
-    from tendril_model import TendrilModel, load_robot
+def build_batch(values: Mapping[str, Any], *, scenes: Sequence[str], methods: str | Sequence[str],
+                sweeps: Sequence[str] = ()) -> Batch:
+    """Check everything (PlanInputError & co.) and build every task. ``values``: every plan
+    option's value (planner.options.resolve); ``scenes``, ``methods`` and ``sweeps`` as
+    ``--scenes``, ``--methods`` and ``--sweep`` take them."""
+    from tendril_model import TendrilModel, load_robot  # lazy: the CLI imports this module to parse
 
-    methods = parse_methods(args.methods)
-    scenes = parse_scenes(args.scenes)
-    sweeps = parse_sweeps(args.sweep or [])
-    check_units(args.units, "--units", "units")
-    if args.base_pose:
-        parse_base_pose(args.base_pose)
-    robot = load_robot(args.robot)
+    values = dict(values)
+    check_values(values)
+    methods = parse_methods(methods if isinstance(methods, str) else ",".join(methods))
+    scenes = parse_scenes(scenes)
+    swept = parse_sweeps(sweeps)
+    robot = load_robot(values["robot"])
     model = TendrilModel(robot)
     robot_doc, robot_sha = robot.to_json_dict(), robot.sha256()
-    points = sweep_points(sweeps)
-    setups = [(point, {m: _point_setup(args, point, sweeps, m, robot, model) for m in methods}) for point in points]
+    points = sweep_points(swept)
+    setups = [(point, {m: _point_setup(values, point, swept, m, robot, model) for m in methods}) for point in points]
     prints = {s: scene_fingerprint(s) for s in scenes}
+    where = {"units": values["units"], "base_pose": values["base_pose"], "task": values["task"]}
     tasks = []
     for scene in scenes:
         for point, per_method in setups:
             for method in methods:
                 setup = per_method[method]
-                identity = {"format": BATCH_FORMAT, "scene": scene, "scene_sha256": prints[scene], "units": args.units,
-                            "base_pose": args.base_pose, "method": method, "task": args.task, "sweep": point,
-                            "options": _identity_options(setup), "robot_sha256": robot_sha}
+                identity = {"format": BATCH_FORMAT, "scene": scene, "scene_sha256": prints[scene], **where,
+                            "method": method, "sweep": point, "options": _identity_options(setup),
+                            "robot_sha256": robot_sha}
                 tasks.append(BatchTask(task_id=task_id(identity), scene=scene, scene_sha256=prints[scene],
-                                       units=args.units, base_pose=args.base_pose, method=method, task=args.task,
-                                       seed=setup["seed"], dt=setup["dt"], feature=setup["feature"],
-                                       engage_mm=setup["engage_mm"], heuristic=setup["heuristic"],
-                                       optimal=setup["optimal"], point=point, robot=robot_doc, robot_sha256=robot_sha))
-    spec = _spec(args, scenes, prints, sweeps, methods, robot, tasks)
-    return Batch(tasks=tuple(tasks), methods=methods, task=args.task, spec=spec,
-                 notes=tuple(_unread_sweep_notes(sweeps, setups, methods)))
+                                       method=method, point=point, robot=robot_doc, robot_sha256=robot_sha,
+                                       **where, **setup))
+    spec = _spec(values, scenes, prints, swept, methods, robot, tasks)
+    notes = sweep_notes(sweeps) + _unread_sweep_notes(swept, setups, methods)
+    return Batch(tasks=tuple(tasks), methods=methods, task=values["task"], spec=spec, notes=tuple(notes))
 
 
 def _unread_sweep_notes(sweeps: Sequence[Sweep], setups: list, methods: Sequence[str]) -> list[str]:
@@ -372,27 +351,30 @@ def _unread_sweep_notes(sweeps: Sequence[Sweep], setups: list, methods: Sequence
     return notes
 
 
-def _point_setup(args, point, sweeps, method, robot, model) -> dict[str, Any]:
-    ns = argparse.Namespace(**vars(args))
+def _point_setup(values, point, sweeps, method, robot, model) -> dict[str, Any]:
+    here = dict(values)
     for s in sweeps:
-        setattr(ns, s.dest, point[s.name])
+        here[s.dest] = parse_value(BY_NAME[s.dest], point[s.name])
     try:
-        return _method_setup(ns, method, robot, model)
+        return _method_setup(here, method, robot, model)
     except PlanInputError as exc:
         if not point:
             raise
         raise PlanInputError(f"--sweep point {options_text(point)}: {exc}") from None
 
 
-def _spec(args, scenes, prints, sweeps, methods, robot, tasks) -> dict[str, Any]:
-    plan_dests = {a.dest for a in plan_options_parser()._actions} - {"scene", "units", "base_pose", "robot", "task",
-                                                                      "help", "c_header", "no_report"}
+def _json_value(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: list(v) for k, v in value.items()}
+    return _point_value(value)
+
+
+def _spec(values, scenes, prints, sweeps, methods, robot, tasks) -> dict[str, Any]:
+    plan_options = {o.name: _json_value(values[o.name]) for o in OPTIONS
+                    if o.group != "scene" and o.name not in ("task", "method")}
     ids = "\n".join(sorted(t.task_id for t in tasks)).encode()
-    return {"format": BATCH_FORMAT, "task": args.task, "methods": list(methods), "scenes": scenes,
+    return {"format": BATCH_FORMAT, "task": values["task"], "methods": list(methods), "scenes": scenes,
             "scene_sha256": {s: h for s, h in prints.items() if h is not None},
-            "sweeps": {s.name: list(s.values) for s in sweeps}, "units": args.units, "base_pose": args.base_pose,
-            "robot": {"source": robot.source, "sha256": robot.sha256()},
-            "plan_options": {d: getattr(args, d, None) for d in sorted(plan_dests)},
-            "n_tasks": len(tasks), "task_ids_sha256": hashlib.sha256(ids).hexdigest()}
-
-
+            "sweeps": {s.name: list(s.values) for s in sweeps}, "units": values["units"],
+            "base_pose": values["base_pose"], "robot": {"source": robot.source, "sha256": robot.sha256()},
+            "plan_options": plan_options, "n_tasks": len(tasks), "task_ids_sha256": hashlib.sha256(ids).hexdigest()}

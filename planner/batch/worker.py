@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import threading
@@ -24,6 +23,7 @@ from planner.batch.tasks import (
     scene_fingerprint,
 )
 from planner.core.errors import PlanInputError
+from planner.options import load_plan_scene
 
 # ----------------------------------------------------------------------------- worker side
 # This worker process's built OCPs, reused by its later tasks; a worker may run tasks in
@@ -71,7 +71,6 @@ def run_task(task: BatchTask, settings: RunSettings | None = None) -> dict[str, 
 
 
 def _plan_task(task: BatchTask):
-    from planner.cli.plan import load_scene_arg
     from planner.core.plan_types import PlanRequest
     from planner.methods import plan
     from tendril_model import parse_robot
@@ -80,7 +79,7 @@ def _plan_task(task: BatchTask):
         raise PlanInputError(f"{task.scene}: the scene file differs from the one the batch was started with "
                              f"(sha256 {task.scene_sha256[:12]}...); keep one copy on every machine")
     robot = parse_robot(task.robot, source=f"robot {task.robot_sha256[:12]}")
-    scene = load_scene_arg(argparse.Namespace(scene=task.scene, units=task.units, base_pose=task.base_pose))
+    scene = load_plan_scene(task.scene, task.units, task.base_pose)
     req = PlanRequest(scene=scene, robot=robot, task=task.task, method=task.method, seed=task.seed, dt=task.dt,
                       feature=task.feature, heuristic=task.heuristic, optimal=task.optimal, engage_mm=task.engage_mm)
     with _PLAN_LOCK:

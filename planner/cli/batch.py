@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from planner.batch.tasks import DEFAULT_RETRIES
+from planner.cli.arguments import add_options, add_options_file, deprecation_lines, option_values, warn_line
 from planner.core.errors import PlanInputError
 
 EXIT_OK, EXIT_INCOMPLETE = 0, 1
@@ -101,12 +103,21 @@ def _check_run_options(args: argparse.Namespace) -> None:
         raise PlanInputError(f"--retries: expected 0 or more, got {args.retries}")
 
 
+def batch_from_args(args: argparse.Namespace):
+    """The Batch the command line describes (option values: command line, then --options, then defaults)."""
+    from planner.batch.tasks import build_batch
+
+    return build_batch(option_values(args), scenes=args.scenes, methods=args.methods, sweeps=args.sweep or [])
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
-    from planner.batch.driver import PLANS_NAME, RESULTS_NAME, RunSettings, batch_from_args, run_batch
+    from planner.batch.driver import PLANS_NAME, RESULTS_NAME, RunSettings, run_batch  # lazy: dask
     from planner.batch.summary import format_summary, write_summary
 
     _check_run_options(args)
     batch = batch_from_args(args)
+    for line in deprecation_lines(args):
+        warn_line(line)
     for note in batch.notes:
         sys.stderr.write(f"tendril batch: note: {note}\n")
     out = Path(args.out)
@@ -134,34 +145,37 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    """Add ``tendril batch`` to the sub-command parsers."""
-    from planner.batch.driver import DEFAULT_RETRIES
-    from planner.cli.plan import add_plan_options
-
+    """Add ``tendril batch``."""
     p = sub.add_parser("batch", help="evaluate methods over many scenes and option sweeps on Dask",
                        description="Run every (scene, method, sweep point) as a dask task; rows go to "
-                       "OUT/results.csv as they finish; rerunning resumes (docs/batch.md).",
-                       conflict_handler="resolve")
-    add_plan_options(p)  # every option of `tendril plan` is the batch's base value
+                       "OUT/results.csv as they finish; rerunning resumes (docs/batch.md). Every option of "
+                       "`tendril plan` gives the value every task uses.")
+    add_options(p, exclude=("scene", "method"))
+    add_options_file(p)
     b = p.add_argument_group("batch")
     b.add_argument("--scenes", "--scene", dest="scenes", nargs="+", action="extend", required=True,
                    metavar="SCENE", help="iss-rack:0-99 | iss-rack:0-3,7,10-12 | builtin:iss-rack?seed=N | "
                    "scene files | @LIST (one scene a line)")
     b.add_argument("--methods", default="optimal,heuristic", help="comma-separated: optimal, heuristic "
-                   "(paired ratios are first / second)")
+                   "(paired ratios are first / second) (default: optimal,heuristic)")
     b.add_argument("--sweep", action="append", metavar="NAME=V1,V2",
                    help="sweep a plan option (repeatable; cartesian product), e.g. period-s=10,20; ';' separates "
-                   "values that contain commas")
+                   "values that contain commas (default: none)")
     b.add_argument("--out", required=True, help="batch folder: results.csv, batch.json, summary.json/png")
     b.add_argument("--scheduler", default=None, help="address of a running dask scheduler (default: start a "
                    "LocalCluster on 127.0.0.1)")
     b.add_argument("--workers", type=int, default=None, help="local cluster: worker processes (default: one per "
                    "core)")
     b.add_argument("--retries", type=int, default=DEFAULT_RETRIES, help="reruns of a task whose worker died "
-                   f"(local cluster) or that failed outside the planner, before it is an error row (default "
+                   "(local cluster) or that failed outside the planner, before it is an error row (default: "
                    f"{DEFAULT_RETRIES})")
-    b.add_argument("--retry-errors", action="store_true", help="rerun the tasks whose row is 'error'")
+    b.add_argument("--retry-errors", action="store_true", help="rerun the tasks whose row is 'error' (default: "
+                   "skip them)")
     b.add_argument("--keep-plans", action="store_true", help="write each run's plan folder to OUT/plans/<task id>/ "
-                   "(with the report unless --no-report)")
-    b.add_argument("--quiet", action="store_true", help="no live progress bar: plain lines on stderr")
+                   "(with the report unless --no-report) (default: off)")
+    b.add_argument("--no-report", action="store_true", help="with --keep-plans: no report.html and plots "
+                   "(default: write them)")
+    b.add_argument("--c-header", action="store_true", help="with --keep-plans: also write schedule.h (default: off)")
+    b.add_argument("--quiet", action="store_true", help="no live progress bar: plain lines on stderr (default: a "
+                   "bar when stderr is a terminal)")
     p.set_defaults(func=cmd_batch)

@@ -1,117 +1,81 @@
-"""``tendril plan``, ``compare``, ``verify`` and ``schedule export`` (interfaces.md)."""
+"""``tendril plan``: plan a motion and write the plan folder (interfaces.md); also the steps
+``tendril compare`` shares: option values -> checked requests -> announcements -> plans.
+
+Order of output: every bad value is refused (one line, exit 2) before anything is printed;
+then the default scene (when --scene was not given), deprecated flags and scene warnings are
+announced; then the progress lines.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
+import warnings
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-from planner.core.errors import PlanInputError
-from planner.heuristic.sequence import HeuristicOptions
-from planner.output.atomic import write_text_atomic
+from planner.cli.arguments import add_options, add_options_file, deprecation_lines, option_values, warn_line
+from planner.options import BY_NAME, check_values, load_plan_scene, request_from_values
 
 EXIT_OK, EXIT_REJECTED = 0, 1
 
 
-def _scene_source(spec: str) -> str:
-    """Files are recorded by absolute path so that ``verify`` works from anywhere."""
-    return spec if spec.startswith("builtin:") else str(Path(spec).resolve())
+def add_output_options(p: argparse.ArgumentParser) -> None:
+    """--out and the plan folder's optional files (plan and compare)."""
+    p.add_argument("--out", required=True, help="folder to write (new, empty, or an earlier one of the same kind)")
+    p.add_argument("--quiet", action="store_true", help="no progress display (default: progress on stderr)")
+    p.add_argument("--no-report", action="store_true", help="skip report.html and the PNG plots (default: write "
+                   "them)")
 
 
-def load_scene_arg(args: argparse.Namespace):
-    from scenes.loaders import load_scene, parse_base_pose
-
-    base_pose = parse_base_pose(args.base_pose) if getattr(args, "base_pose", None) else None
-    scene = load_scene(_scene_source(args.scene), units=args.units, base_pose=base_pose)
-    if base_pose is not None:
-        scene.base_pose = base_pose
-    return scene
-
-
-def _orders(values: list[str] | None) -> dict[str, tuple[int, ...]]:
-    out: dict[str, tuple[int, ...]] = {}
-    for v in values or []:
-        name, _, motors = v.partition("=")
-        try:
-            out[name.strip()] = tuple(int(m) for m in motors.split(","))
-        except ValueError:
-            raise PlanInputError(f"--order {v!r}: expected SECTION=m,m,m (e.g. tip=6,7,8)") from None
-    return out
-
-
-def heuristic_options(args: argparse.Namespace) -> HeuristicOptions:
-    sections = tuple(s.strip() for s in args.sections.split(",") if s.strip())
-    return HeuristicOptions(sections=sections, step_mm=args.step_mm, cycles=args.cycles, orders=_orders(args.order),
-                            direction=args.direction, coupling_compensation=args.compensate, variant=args.variant)
+def prepare(args: argparse.Namespace, values: dict[str, Any], methods: Sequence[str],
+            expand_default: bool = False) -> dict[str, Any]:
+    """Checked PlanRequests (method -> request) for the command line's option ``values``, with
+    the scene loaded once; then the announcements on stderr. Raises the input errors before
+    printing anything."""
+    progress = progress_printer(args.quiet)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_values(values)
+        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"])
+        requests = {m: request_from_values(values, method=m, scene=scene, progress=progress,
+                                           expand_default=expand_default) for m in methods}
+    if not hasattr(args, "scene"):
+        warn_line(f"no --scene given: planning in {BY_NAME['scene'].default} (the default)")
+    for line in deprecation_lines(args):
+        warn_line(line)
+    for w in dict.fromkeys(str(w.message) for w in caught):
+        warn_line(w)
+    return requests
 
 
-def optimal_options(args: argparse.Namespace, expand_default: bool = False):
-    """The optimal method's options; one plan per process builds fastest without SX expansion."""
-    from planner.optimal.method import OptimalOptions
-
-    return OptimalOptions.from_args(args, expand_default=expand_default)
-
-
-def add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scene", default="builtin:iss-rack", help="scene file or builtin:iss-rack[?seed=N]")
-    p.add_argument("--units", default="m", help="units of a bare mesh scene: m or mm")
-    p.add_argument("--base-pose", default=None, help="x,y,z[,qx,qy,qz,qw] (m; quaternion x y z w)")
-    p.add_argument("--robot", default=None, help="robot description TOML (default: built-in)")
-
-
-def add_plan_options(p: argparse.ArgumentParser) -> None:
-    add_common(p)
-    p.add_argument("--task", required=True, help="circumnutate or attach")
-    p.add_argument("--seed", type=int, default=0, help="seed for the method's random choices")
-    p.add_argument("--dt", type=float, default=None, help="plan time step, s (heuristic 0.1; optimal from --knots)")
-    p.add_argument("--feature", default=None, help="attach: id of the attachable feature to go for")
-    p.add_argument("--engage-mm", type=float, default=10.0, help="attach: shortening of the prickle section, mm")
-    p.add_argument("--c-header", action="store_true", help="also write schedule.h for the motor controller")
-    p.add_argument("--no-report", action="store_true", help="skip report.html and the PNG plots")
-    h = p.add_argument_group("heuristic")
-    h.add_argument("--sections", default="middle,tip", help="circumnutating sections, comma-separated")
-    h.add_argument("--step-mm", type=float, default=5.1, help="step delta, mm (paper: 5.1)")
-    h.add_argument("--cycles", type=int, default=7, help="number of 3-step cycles")
-    h.add_argument("--order", action="append", help="motor order, SECTION=m,m,m (repeatable)")
-    h.add_argument("--direction", default="ccw", help="ccw or cw (reverses the motor order)")
-    h.add_argument("--compensate", action="store_true", help="apply coupling compensation (paper: off)")
-    h.add_argument("--variant", default="extensible", help="extensible, literal or clean")
-    try:
-        from planner.optimal.method import OptimalOptions
-    except ImportError:
-        return
-    OptimalOptions.add_arguments(p.add_argument_group("optimal"))
-
-
-def _progress_printer(quiet: bool):
-    from rich.console import Console
-
-    console = Console(stderr=True)
+def progress_printer(quiet: bool):
+    """``show(msg)``: one progress line on stderr with the elapsed time (nothing when quiet)."""
     start = time.perf_counter()
+    console = None
 
     def show(msg: str) -> None:
-        if not quiet:
-            console.print(f"[dim]{time.perf_counter() - start:7.2f} s[/dim]  {msg}", highlight=False)
+        nonlocal console
+        if quiet:
+            return
+        if console is None:
+            from rich.console import Console  # lazy: keeps argument parsing free of rich
+
+            console = Console(stderr=True)
+        console.print(f"[dim]{time.perf_counter() - start:7.2f} s[/dim]  {msg}", highlight=False)
 
     return show
 
 
-def _run_plan(args: argparse.Namespace, method: str, cache=None):
-    from planner.core.plan_types import NoFeature, PlanRequest
+def run_plan(req, cache=None):
+    """Plan one request; an attach task without a feature prints why and gives None (exit 1)."""
+    from planner.core.plan_types import NoFeature  # lazy: the planner is not needed to parse
     from planner.methods import plan
-    from tendril_model import load_robot
 
-    robot = load_robot(args.robot)
-    scene = load_scene_arg(args)
-    progress = _progress_printer(getattr(args, "quiet", False))
-    dt = args.dt if args.dt is not None else 0.1
-    opt = optimal_options(args) if method == "optimal" else None
-    req = PlanRequest(scene=scene, robot=robot, task=args.task, method=method, seed=args.seed, dt=dt,
-                      feature=args.feature, heuristic=heuristic_options(args), optimal=opt,
-                      engage_mm=args.engage_mm, progress=progress)
-    progress(f"planning [bold]{args.task}[/bold] with the {method} method in {scene.source}")
+    if req.progress:
+        req.progress(f"planning [bold]{req.task}[/bold] with the {req.method} method in {req.scene.source}")
     try:
         return plan(req, cache)
     except NoFeature as exc:
@@ -120,13 +84,13 @@ def _run_plan(args: argparse.Namespace, method: str, cache=None):
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from planner.output.plan_folder import write_plan_folder
+    from planner.output.plan_folder import check_out_dir, write_plan_folder  # lazy: plotting libraries
 
     out = Path(args.out)
-    from planner.output.plan_folder import _check_out_dir
-
-    _check_out_dir(out)
-    res = _run_plan(args, args.method)
+    values = option_values(args)
+    check_out_dir(out)
+    req = prepare(args, values, [values["method"]])[values["method"]]
+    res = run_plan(req)
     if res is None:
         return EXIT_REJECTED
     write_plan_folder(res, out, c_header=args.c_header, report=not args.no_report)
@@ -135,6 +99,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def summary(res, out: Path, report: bool = True) -> None:
+    """The result in three lines: status, metrics, what was written (stdout; stderr if not ok)."""
     m = res.metrics
     stream = sys.stdout if res.ok else sys.stderr
     stream.write(f"{res.request.method} {res.request.task}: {res.status}"
@@ -147,90 +112,14 @@ def summary(res, out: Path, report: bool = True) -> None:
     stream.write(f"  wrote {out}/ ({written})" + (f"; report: {out / 'report.html'}" if report else "") + "\n")
 
 
-def cmd_compare(args: argparse.Namespace) -> int:
-    from planner.output.comparison import compare_results, write_comparison
-    from planner.output.plan_folder import _check_out_dir, write_plan_folder
-
-    out = Path(args.out)
-    if out.exists() and any(out.iterdir()) and not (out / "comparison.json").exists():
-        raise PlanInputError(f"--out {out}: folder exists and is not a comparison folder; "
-                             "expected a new or empty folder")
-    _check_out_dir(out / "optimal")
-    from planner.optimal.cache import ProblemCache
-
-    results = {}
-    cache = ProblemCache()
-    for method in ("optimal", "heuristic"):
-        res = _run_plan(args, method, cache)
-        if res is None:
-            return EXIT_REJECTED
-        results[method] = res
-    out.mkdir(parents=True, exist_ok=True)
-    for method, res in results.items():
-        write_plan_folder(res, out / method, report=not args.no_report)
-    table = compare_results(results)
-    write_comparison(table, results, out)
-    print(json.dumps(table["summary"], indent=1))
-    print(f"wrote {out}/comparison.json and {out}/comparison.png")
-    return EXIT_OK if results["optimal"].ok else EXIT_REJECTED
-
-
-def cmd_verify(args: argparse.Namespace) -> int:
-    from planner.core.verify import verify_folder
-    from scenes.loaders import parse_base_pose
-
-    pose = parse_base_pose(args.base_pose) if args.base_pose else None
-    verdict = verify_folder(Path(args.dir), scene_spec=_scene_source(args.scene) if args.scene else None,
-                            base_pose=pose)
-    print(verdict.text())
-    return EXIT_OK if verdict.ok else EXIT_REJECTED
-
-
-def cmd_schedule_export(args: argparse.Namespace) -> int:
-    from planner.core.schedule import c_header_text, read_schedule_csv
-    from tendril_model import parse_robot
-
-    folder = Path(args.dir)
-    plan_path = folder / "plan.json"
-    try:
-        plan = json.loads(plan_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise PlanInputError(f"{plan_path}: expected a readable plan.json ({exc})") from None
-    sched = read_schedule_csv(folder / "schedule.csv")
-    robot = parse_robot(plan["robot"], source=f"{plan_path}:robot")
-    out = Path(args.out) if args.out else folder / "schedule.h"
-    if not out.parent.is_dir():
-        raise PlanInputError(f"--out {out}: folder {out.parent} does not exist")
-    write_text_atomic(out, c_header_text(sched, robot, name=args.name))
-    print(f"wrote {out} ({len(sched.t_s)} steps x 9 motors)")
-    return EXIT_OK
-
-
 def register(sub) -> None:
-    p = sub.add_parser("plan", help="plan a motion and write the plan folder")
-    add_plan_options(p)
-    p.add_argument("--method", default="optimal", help="optimal (default) or heuristic")
-    p.add_argument("--out", required=True, help="plan folder to write")
-    p.add_argument("--quiet", action="store_true", help="no progress display")
+    """Add ``tendril plan``."""
+    p = sub.add_parser("plan", help="plan a motion and write the plan folder",
+                       description="Plan a motion in a scene and write the plan folder (plan.json, schedule, "
+                       "report). Lengths in mm and times in s as the option names say.")
+    add_options(p)
+    add_options_file(p)
+    add_output_options(p)
+    p.add_argument("--c-header", action="store_true", help="also write schedule.h for the motor controller "
+                   "(default: off)")
     p.set_defaults(func=cmd_plan)
-
-    c = sub.add_parser("compare", help="run both methods on the same scene and task")
-    add_plan_options(c)
-    c.add_argument("--out", required=True, help="comparison folder")
-    c.add_argument("--quiet", action="store_true")
-    c.set_defaults(func=cmd_compare)
-
-    v = sub.add_parser("verify", help="re-check a plan folder from its schedule.csv alone")
-    v.add_argument("dir")
-    v.add_argument("--scene", default=None, help="scene to check against (default: the plan's)")
-    v.add_argument("--base-pose", default=None)
-    v.set_defaults(func=cmd_verify)
-
-    s = sub.add_parser("schedule", help="schedule tools")
-    ss = s.add_subparsers(dest="schedule_command", required=True)
-    e = ss.add_parser("export", help="write a plan folder's schedule as a C header")
-    e.add_argument("dir")
-    e.add_argument("--format", default="c-header", choices=["c-header"])
-    e.add_argument("--out", default=None, help="header file (default DIR/schedule.h)")
-    e.add_argument("--name", default="tendril_schedule", help="C identifier prefix")
-    e.set_defaults(func=cmd_schedule_export)

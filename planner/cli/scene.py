@@ -10,12 +10,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from scenes import SceneInputError, build_iss_rack, export_scene, format_scene_info, load_scene, parse_base_pose
-from scenes.export import EXPORT_EXTENSIONS
+from planner.options import BY_NAME, parse_value
 
 
 def cmd_build(args: argparse.Namespace) -> int:
     """Write a procedural scene to ``args.out`` (.toml/.glb/.stl/.obj), atomically."""
+    from scenes import SceneInputError, build_iss_rack, export_scene  # lazy: meshes and collision
+    from scenes.export import EXPORT_EXTENSIONS
+
     if args.preset != "iss-rack":
         raise SceneInputError("--preset", "preset", f"expected iss-rack, got {args.preset!r}")
     out = Path(args.out)
@@ -29,7 +31,10 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 def cmd_info(args: argparse.Namespace) -> int:
     """Print the scene summary (objects, bounds, triangle count, attachable features)."""
-    bp = parse_base_pose(args.base_pose) if getattr(args, "base_pose", None) else None
+    from scenes import format_scene_info, load_scene, parse_base_pose  # lazy: meshes and collision
+
+    text = parse_value(BY_NAME["base_pose"], getattr(args, "base_pose", None))
+    bp = parse_base_pose(text) if text is not None else None
     scene = load_scene(args.scene, units=args.units, base_pose=bp)
     print(format_scene_info(scene))
     return 0
@@ -37,15 +42,16 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``scene build`` and ``scene info`` to the main CLI's subparsers."""
-    p = subparsers.add_parser("scene", help="build or inspect scenes")
+    p = subparsers.add_parser("scene", help="build or inspect scenes", description="Build or inspect scenes.")
     sub = p.add_subparsers(dest="scene_command", required=True)
     b = sub.add_parser("build", help="write a procedural scene (.toml, .glb, .stl, .obj)")
-    b.add_argument("--preset", default="iss-rack", choices=["iss-rack"])
-    b.add_argument("--seed", type=int, default=0)
-    b.add_argument("--out", required=True)
+    b.add_argument("--preset", default="iss-rack", choices=["iss-rack"], help="procedural scene (default: iss-rack)")
+    b.add_argument("--seed", type=int, default=0, help="seed of the procedural scene (default: 0)")
+    b.add_argument("--out", required=True, metavar="FILE", help="scene file to write: .toml, .glb, .stl or .obj")
     b.set_defaults(func=cmd_build)
     i = sub.add_parser("info", help="print objects, bounds, triangle count, attachable features")
     i.add_argument("scene", help="scene: .toml, mesh, MoveIt .yaml, .urdf or builtin:iss-rack[?seed=N]")
-    i.add_argument("--units", default="m", choices=["m", "mm"], help="units of a bare mesh file")
-    i.add_argument("--base-pose", default=None, help="x,y,z[,qx,qy,qz,qw] in metres, quaternion [x,y,z,w]")
+    i.add_argument("--units", default="m", choices=["m", "mm"], help="units of a bare mesh file (default: m)")
+    i.add_argument("--base-pose", default=None, metavar="X,Y,Z[,QX,QY,QZ,QW]",
+                   help="robot base in m, quaternion x y z w (default: the scene's own, else the world origin)")
     i.set_defaults(func=cmd_info)

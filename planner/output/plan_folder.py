@@ -100,7 +100,9 @@ def plan_identity(plan: dict) -> bytes:
     return plan_bytes(_without_wall_clock(plan))
 
 
-def _check_out_dir(out: Path) -> None:
+def check_out_dir(out: Path) -> None:
+    """Refuse (PlanInputError naming --out) a plan folder that cannot be written: a file, a
+    folder holding anything but a previous plan, or one under an unwritable folder. Creates nothing."""
     if out.exists() and not out.is_dir():
         raise PlanInputError(f"--out {out}: expected a folder, found a file")
     if out.is_dir():
@@ -120,10 +122,13 @@ def _check_out_dir(out: Path) -> None:
         raise PlanInputError(f"--out {out}: folder {anc} is not writable")
 
 
+_check_out_dir = check_out_dir  # old private name, kept until its last caller is gone
+
+
 def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, report: bool = True) -> Path:
     """Write the plan folder atomically; returns the folder path."""
     out = Path(out)
-    _check_out_dir(out)
+    check_out_dir(out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

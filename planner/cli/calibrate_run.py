@@ -1,0 +1,179 @@
+"""``tendril calibrate``, the run (imported when the command runs; the flags are in
+:mod:`planner.cli.calibrate`): fit the calibration layer to measured tip positions (interfaces.md).
+
+Units: the printed parameters are in their display units (mm, deg, s, dimensionless gains,
+1/mm gain slopes); RMS values are mm per axis in the measurement frame. The fit itself is
+:mod:`tendril_model.calibration.problem`; docs/calibration.md describes the model and the options.
+
+Nothing is written until the fit, the fitted robot's validation, the report and the plot
+are all done; each file is then written atomically (temporary file, rename), so a failed
+run leaves an existing ``--out`` untouched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from tendril_model.calibration.data import CalibrationDataError
+
+if TYPE_CHECKING:
+    from tendril_model import RobotDescription
+    from tendril_model.calibration.problem import CalibrationResult
+
+EXIT_OK, EXIT_REJECTED = 0, 1
+
+
+def write_files_atomic(files: list[tuple[Path, bytes]]) -> None:
+    """Write every file to a temporary sibling first, then rename them all into place; if any
+    write fails, no target is touched (the temporaries are removed)."""
+    temps: list[tuple[str, Path]] = []
+    try:
+        for path, blob in files:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            temps.append((tmp, path))
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(blob)
+            os.chmod(tmp, 0o644)
+    except BaseException:
+        for tmp, _ in temps:
+            Path(tmp).unlink(missing_ok=True)
+        raise
+    for tmp, path in temps:
+        os.replace(tmp, path)
+
+
+def _output_paths(args: argparse.Namespace) -> tuple[Path, Path | None, Path | None]:
+    out = Path(args.out)
+    if out.is_dir():
+        raise CalibrationDataError(f"--out {out}: is a folder; expected a robot description file (.toml)")
+    report = Path(args.report) if args.report else None
+    if report is not None and report.is_dir():
+        raise CalibrationDataError(f"--report {report}: is a folder; expected a JSON file")
+    plot = None if args.no_plot else (report if report is not None else out).with_suffix(".png")
+    paths = [p.resolve() for p in (out, report, plot) if p is not None]
+    if len(set(paths)) != len(paths):
+        raise CalibrationDataError(f"--out {out} and --report {report}: expected different files (the plot goes "
+                                   f"to {plot})")
+    inputs = {Path(args.data).resolve(): "--data"}
+    if args.robot is not None:
+        inputs.setdefault(Path(args.robot).resolve(), "--robot")
+    for option, path in (("--out", out), ("--report", report), ("plot", plot)):
+        if path is None:
+            continue
+        source = inputs.get(path.resolve())
+        if source is not None and not (source == "--robot" and option == "--out"):
+            raise CalibrationDataError(f"{option} {path}: is the {source} file; expected a different file")
+    return out, report, plot
+
+
+def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotDescription, tuple[Path, str],
+                                                      tuple[Path | None, dict[str, Any]],
+                                                      tuple[Path | None, bytes | None]]:
+    """Load, fit and build every output in memory: (result, fitted robot, texts and PNG bytes)."""
+    from tendril_model.calibration.data import load_measurements, parse_holdout
+    from tendril_model.calibration.output import fitted_robot_text, load_base, report_dict, validate_fitted
+    from tendril_model.calibration.problem import CalibrationProblem, apply_options, calibrate, default_parameters
+
+    out, report_path, plot_path = _output_paths(args)
+    robot, base_text = load_base(args.robot)
+    data = load_measurements(args.data, counts=args.counts)
+    holdout = parse_holdout(args.holdout, data.n)
+    params, notes = default_parameters(robot, data)
+    params = apply_options(params, args.free, args.fix, args.start)
+    problem = CalibrationProblem(robot, data, params, args.handedness, notes)
+    result = calibrate(problem, holdout, n_starts=args.starts, seed=args.seed)
+    toml_text = fitted_robot_text(result, base_text, data_label=str(Path(args.data)))
+    fitted = validate_fitted(toml_text, str(out))
+    report = report_dict(result)
+    report["robot_out"] = {"path": str(out), "sha256": fitted.sha256()}
+    report["plot"] = None if plot_path is None else str(plot_path)
+    report["options"] = {"holdout": args.holdout, "seed": args.seed, "starts": args.starts,
+                         "handedness": args.handedness, "counts": args.counts,
+                         "free": args.free or [], "fix": args.fix or [], "start": args.start or []}
+    png = None
+    if plot_path is not None:
+        from tendril_model.calibration.plot import calibration_png
+
+        png = calibration_png(data.t_s, data.tip_mm, result.predicted_mm, result.fit_mask, result.holdout_mask,
+                              result.holdout_predicted_mm, cross_validated=holdout.kind == "kfold",
+                              title=f"tendril calibrate: {Path(args.data).name} ({holdout.describe()})")
+    return result, fitted, (out, toml_text), (report_path, report), (plot_path, png)
+
+
+def _fmt(v: float, unit: str) -> str:
+    if not math.isfinite(v):
+        return "inf"
+    if unit == "1/mm":
+        return f"{v:.4g}"
+    return f"{v:.4f}" if unit in ("", "s") else f"{v:.3f}"
+
+
+def print_summary(result: CalibrationResult, fitted: RobotDescription, out: Path, report_path: Path | None,
+                  plot_path: Path | None, seconds: float, stream: Any = None) -> None:
+    """The parameter table, RMS per axis (mm) on fit and held-out rows, notes and warnings."""
+    pr = result.problem
+    data = pr.data
+    w = (stream or sys.stdout).write
+    w(f"tendril calibrate: {data.n} rows from {data.source} (sha256 {data.sha256[:12]}), base robot "
+      f"{pr.robot.source}\n")
+    n_free = int(pr.free.sum())
+    w(f"  {result.holdout.describe()}; {int(result.fit_mask.sum())} fit rows, {n_free} free parameters\n")
+    hands = pr.handednesses()
+    n_starts = len(result.starts) // len(hands)
+    other = result.other_handedness_cost
+    mirror = "" if other is None else f"; mirror image: RMS {math.sqrt(2 * other / (3 * result.fit_mask.sum())):.2f} mm"
+    w(f"  {n_starts} starts x {len(hands)} handedness: {result.n_at_best} of {len(result.starts)} reached the best "
+      f"cost; measurement frame {result.handedness}-handed{mirror}\n\n")
+    name_w = max(len(p.name) for p in pr.parameters)
+    w(f"  {'parameter':<{name_w}}  {'value':>12}  {'+- s.e.':>10}  {'unit':<5} status\n")
+    for p, v, se in zip(pr.parameters, result.values, result.standard_errors, strict=True):
+        err = _fmt(se, p.unit) if p.free else "-"
+        w(f"  {p.name:<{name_w}}  {_fmt(v, p.unit):>12}  {err:>10}  {p.unit:<5} {p.status}\n")
+    w("\n  RMS per axis (mm)                x        y        z\n")
+    w(_rms_line(f"fit ({int(result.fit_mask.sum())} rows)", result.rms_fit_mm))
+    if result.rms_holdout_mm is not None:
+        label = "cross-validated" if result.holdout.kind == "kfold" else "held out"
+        w(_rms_line(f"{label} ({int(result.holdout_mask.sum())} rows)", result.rms_holdout_mm))
+    else:
+        w("  held out                   (none: give --holdout rows:A-B or kfold:K)\n")
+    for title, items in (("notes", result.notes), ("warnings", result.warnings)):
+        if items:
+            w(f"\n  {title}:\n")
+            for item in items:
+                w(f"  - {item}\n")
+    written = [str(out)] + [str(p) for p in (report_path, plot_path) if p is not None]
+    w(f"\n  wrote {', '.join(written)} (robot sha256 {fitted.sha256()[:12]}) in {seconds:.1f} s\n")
+
+
+def _rms_line(label: str, v: np.ndarray) -> str:
+    return f"  {label:<28} {v[0]:8.3f} {v[1]:8.3f} {v[2]:8.3f}\n"
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from tendril_model.calibration.problem import CalibrationResultError
+
+    start = time.perf_counter()
+    try:
+        result, fitted, (out, toml_text), (report_path, report), (plot_path, png) = run_calibration(args)
+    except CalibrationResultError as exc:
+        sys.stderr.write(f"tendril: calibrate: {exc}\n")
+        return EXIT_REJECTED
+    files = [(out, toml_text.encode())]
+    if report_path is not None:
+        files.append((report_path, (json.dumps(report, indent=1, allow_nan=False) + "\n").encode()))
+    if plot_path is not None and png is not None:
+        files.append((plot_path, png))
+    write_files_atomic(files)
+    print_summary(result, fitted, out, report_path, plot_path, time.perf_counter() - start)
+    return EXIT_OK

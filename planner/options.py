@@ -1,0 +1,485 @@
+"""The plan options: one schema (names, types, units, defaults, checks) for the command line,
+batch sweeps, options files and the Python API, and the builders from option values to a
+:class:`~planner.core.plan_types.PlanRequest`.
+
+One name per thing: :attr:`Option.name` is the Python keyword and the key of a values dict
+(``amplitude_mm``); its flag is the same with dashes (``--amplitude-mm``); a sweep or an
+options file may use either spelling. Values carry the unit their name says (mm, s) as the
+user types them; the builders convert to SI. Where a setting comes from is decided in one
+place, :func:`resolve`: the command line, then an options file, then the defaults.
+
+From Python, as ``tendril plan`` does it::
+
+    from planner.methods import plan
+    from planner.options import plan_request
+    res = plan(plan_request(scene="builtin:iss-rack", task="attach", method="optimal", knots=100))
+
+Imports: the standard library only at module level, so that the command line builds its
+parser without numpy, CasADi or the mesh libraries (``tendril --help`` stays fast); the
+builders import the planner when they are called.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from planner.core.errors import PlanInputError
+
+if TYPE_CHECKING:
+    from planner.core.plan_types import PlanRequest
+    from planner.heuristic.sequence import HeuristicOptions
+    from planner.optimal.params import OptimalOptions
+
+METHOD_NAMES = ("optimal", "heuristic")
+TASK_NAMES = ("circumnutate", "attach")
+BOTH = METHOD_NAMES
+#: The time step when none is given, s (the heuristic's replay; the optimal plan's engage motion).
+DEFAULT_DT_S = 0.1
+
+
+class DefaultBasePoseWarning(UserWarning):
+    """The scene has no base pose of its own and none was given: the robot stands at the default."""
+
+
+@dataclass(frozen=True)
+class Option:
+    """One plan option.
+
+    ``parse(value)`` turns text (command line, sweep) or a Python value into the option's
+    value and raises ValueError("expected ...") otherwise. ``methods``: which methods read
+    it (empty: the request itself). ``kind``: "value", "flag" (``--x``), "switch"
+    (``--x/--no-x``) or "append" (repeatable). ``aliases``: deprecated flags, still accepted.
+    """
+
+    name: str
+    parse: Callable[[Any], Any]
+    default: Any
+    help: str
+    unit: str = ""
+    group: str = "plan"
+    methods: tuple[str, ...] = BOTH
+    kind: str = "value"
+    aliases: tuple[str, ...] = ()
+    sweepable: bool = True
+    default_text: str | None = None
+
+    @property
+    def flag(self) -> str:
+        return "--" + self.name.replace("_", "-")
+
+    def default_help(self) -> str:
+        """How ``--help`` shows the default, with its unit: ``default: 30 mm``."""
+        if self.default_text is not None:
+            return f"default: {self.default_text}"
+        if self.kind == "flag":
+            return "default: off"
+        value = self.default
+        shown = ",".join(value) if isinstance(value, tuple) else f"{value:g}" if isinstance(value, float) else value
+        return f"default: {shown}" + (f" {self.unit}" if self.unit else "")
+
+
+# ----------------------------------------------------------------------------- converters
+def _integer(lo: int, hi: int | None = None, what: str = "") -> Callable[[Any], int]:
+    span = f"{lo} to {hi}" if hi is not None else f"at least {lo}"
+
+    def parse(v: Any) -> int:
+        try:
+            n = int(v) if isinstance(v, str) or (isinstance(v, int) and not isinstance(v, bool)) else None
+        except ValueError:
+            n = None
+        if n is None or n < lo or (hi is not None and n > hi):
+            raise ValueError(f"expected an integer, {span}{what}")
+        return n
+
+    return parse
+
+
+def _number(unit: str = "", positive: bool = True, allow_none: bool = False) -> Callable[[Any], float | None]:
+    sign = "positive" if positive else "non-negative"
+    what = f"a {sign} number" + (f" in {unit}" if unit else "")
+
+    def parse(v: Any) -> float | None:
+        if v is None and allow_none:
+            return None
+        try:
+            x = float(v) if isinstance(v, (str, int, float)) and not isinstance(v, bool) else math.nan
+        except ValueError:
+            x = math.nan
+        if not math.isfinite(x) or x < 0 or (positive and x == 0):
+            raise ValueError(f"expected {what}")
+        return x
+
+    return parse
+
+
+def _choice(*choices: str) -> Callable[[Any], str]:
+    def parse(v: Any) -> str:
+        if v not in choices:
+            raise ValueError(f"expected one of {', '.join(choices)}")
+        return v
+
+    return parse
+
+
+def _names(allowed: tuple[str, ...]) -> Callable[[Any], tuple[str, ...]]:
+    """Comma-separated names (or a sequence of them) among ``allowed``, at least one."""
+    def parse(v: Any) -> tuple[str, ...]:
+        items = v.split(",") if isinstance(v, str) else v
+        if not isinstance(items, Iterable):
+            raise ValueError(f"expected comma-separated sections among {', '.join(allowed)}")
+        names = tuple(s.strip() for s in items if isinstance(s, str) and s.strip())
+        bad = [s for s in names if s not in allowed]
+        if bad or not names:
+            raise ValueError(f"expected comma-separated sections among {', '.join(allowed)}"
+                             + (f" ({bad[0]!r} is not one)" if bad else ""))
+        return names
+
+    return parse
+
+
+def _flag(v: Any) -> bool:
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, str) and v.lower() in ("true", "yes", "on", "1", "false", "no", "off", "0"):
+        return v.lower() in ("true", "yes", "on", "1")
+    raise ValueError("expected true or false")
+
+
+def _switch(v: Any) -> bool | None:
+    return None if v is None else _flag(v)
+
+
+def _text(v: Any) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise ValueError("expected a non-empty text")
+    return v.strip()
+
+
+def _optional_text(v: Any) -> str | None:
+    return None if v is None else _text(v)
+
+
+def _optional_path(v: Any) -> str | None:
+    return None if v is None else _text(str(v) if isinstance(v, Path) else v)
+
+
+def _base_pose(v: Any) -> str | None:
+    """``x,y,z[,qx,qy,qz,qw]`` (m; quaternion x y z w), text or numbers -> the text form."""
+    if v is None:
+        return None
+    parts = [p.strip() for p in v.split(",")] if isinstance(v, str) else list(v)
+    try:
+        nums = [float(p) for p in parts]
+    except (TypeError, ValueError):
+        nums = []
+    if len(nums) not in (3, 7) or not all(math.isfinite(x) for x in nums):
+        raise ValueError("expected 3 or 7 finite numbers x,y,z[,qx,qy,qz,qw] (m; quaternion x, y, z, w)")
+    return v.strip() if isinstance(v, str) else ",".join(repr(float(x)) for x in nums)
+
+
+def _orders(v: Any) -> dict[str, tuple[int, ...]]:
+    """Repeatable ``SECTION=m,m,m`` (or a dict of them) -> {section: motors}."""
+    if isinstance(v, Mapping):
+        items = [(str(k), m) for k, m in v.items()]
+    else:
+        texts = [v] if isinstance(v, str) else list(v or [])
+        items = [tuple(t.partition("=")[::2]) for t in texts if isinstance(t, str)]
+        if len(items) != len(texts) or any(not m for _, m in items):
+            raise ValueError("expected SECTION=m,m,m (e.g. tip=6,7,8)")
+    out: dict[str, tuple[int, ...]] = {}
+    for name, motors in items:
+        try:
+            out[name.strip()] = tuple(int(m) for m in (motors.split(",") if isinstance(motors, str) else motors))
+        except (TypeError, ValueError):
+            raise ValueError("expected SECTION=m,m,m (e.g. tip=6,7,8)") from None
+    return out
+
+
+# ----------------------------------------------------------------------------- the schema
+_HEURISTIC, _OPTIMAL, _NONE = ("heuristic",), ("optimal",), ()
+_SECTIONS_ALL, _SECTIONS_MOVING = ("base", "middle", "tip"), ("middle", "tip")
+
+OPTIONS: tuple[Option, ...] = (
+    # where: the scene and the robot (not swept)
+    Option("scene", _text, "builtin:iss-rack", "scene file or builtin:iss-rack[?seed=N]", group="scene",
+           methods=_NONE, sweepable=False),
+    Option("units", _choice("m", "mm"), "m", "units of a bare mesh scene: m or mm", group="scene", methods=_NONE,
+           sweepable=False),
+    Option("base_pose", _base_pose, None, "robot base x,y,z[,qx,qy,qz,qw] in m, quaternion x y z w; a first "
+           "number may be negative", group="scene", methods=_NONE, sweepable=False,
+           default_text="the scene's own, else the world origin with entry direction +z"),
+    Option("robot", _optional_path, None, "robot description TOML", group="scene", methods=_NONE,
+           sweepable=False, default_text="the built-in robot"),
+    # what: the request
+    Option("task", _choice(*TASK_NAMES), None, "circumnutate or attach", methods=_NONE, sweepable=False,
+           default_text="none, required"),
+    Option("method", _choice(*METHOD_NAMES), "optimal", "optimal or heuristic", methods=_NONE, sweepable=False),
+    Option("seed", _integer(0), 0, "seed for the method's random choices"),
+    Option("dt", _number("s", allow_none=True), None, "plan time step", unit="s",
+           default_text=f"{DEFAULT_DT_S} s for the heuristic; the optimal plan's follows from --knots"),
+    Option("feature", _optional_text, None, "attach: id of the attachable feature to go for",
+           default_text="the nearest reachable one"),
+    Option("engage_mm", _number("mm"), 10.0, "attach: shortening of the prickle section", unit="mm"),
+    # the heuristic method (the paper's staircase)
+    Option("heuristic_sections", _names(_SECTIONS_ALL), ("middle", "tip"), "circumnutating sections, "
+           "comma-separated", group="heuristic", methods=_HEURISTIC, aliases=("--sections",)),
+    Option("step_mm", _number("mm"), 5.1, "step delta (paper: 5.1 mm)", unit="mm", group="heuristic",
+           methods=_HEURISTIC),
+    Option("heuristic_cycles", _integer(1), 7, "number of 3-step cycles", group="heuristic", methods=_HEURISTIC,
+           aliases=("--cycles",)),
+    Option("order", _orders, None, "motor order, SECTION=m,m,m (repeatable)", group="heuristic",
+           methods=_HEURISTIC, kind="append", sweepable=False, default_text="each section's motors in order"),
+    Option("heuristic_direction", _choice("ccw", "cw"), "ccw", "ccw or cw (cw reverses the motor order)",
+           group="heuristic", methods=_HEURISTIC, aliases=("--direction",)),
+    Option("compensate", _flag, False, "apply coupling compensation (paper: off)", group="heuristic",
+           methods=_HEURISTIC, kind="flag"),
+    Option("variant", _choice("extensible", "literal", "clean"), "extensible", "extensible, literal or clean",
+           group="heuristic", methods=_HEURISTIC),
+    # the optimal method (the OCP tracking a circumnutation loop)
+    Option("knots", _integer(10, 5000, " knots"), 200, "number of knots", group="optimal", methods=_OPTIMAL),
+    Option("bend_sections", _names(_SECTIONS_MOVING), ("tip",), "sections that bend to make the loop",
+           group="optimal", methods=_OPTIMAL),
+    Option("grow_sections", _names(_SECTIONS_MOVING), ("middle", "tip"), "sections that extend", group="optimal",
+           methods=_OPTIMAL),
+    Option("period_s", _number("s"), 20.0, "circumnutation period", unit="s", group="optimal", methods=_OPTIMAL),
+    Option("amplitude_mm", _number("mm"), 30.0, "tip loop radius", unit="mm", group="optimal", methods=_OPTIMAL),
+    Option("growth_per_cycle_mm", _number("mm", positive=False), 30.0, "growth per loop", unit="mm",
+           group="optimal", methods=_OPTIMAL),
+    Option("loop_cycles", _number(), 2.0, "number of loops the tip sweeps", group="optimal", methods=_OPTIMAL,
+           aliases=("--opt-cycles",)),
+    Option("loop_direction", _choice("ccw", "cw"), "ccw", "loop sense, ccw or cw", group="optimal",
+           methods=_OPTIMAL, aliases=("--opt-direction",)),
+    Option("initial_guess", _choice("reference", "straight", "heuristic"), "reference",
+           "reference, straight or heuristic (the heuristic's options then shape it)", group="optimal",
+           methods=_OPTIMAL),
+    Option("d_safe_mm", _number("mm", positive=False), 8.0, "safety distance", unit="mm", group="optimal",
+           methods=_OPTIMAL),
+    Option("max_scp_iterations", _integer(1), 12, "collision (SCP) iterations", group="optimal", methods=_OPTIMAL),
+    Option("expand", _switch, None, "expand the NLP to CasADi SX (about 5 s to build at 200 knots, then each "
+           "solve about 1.7x faster) or keep it an MX graph (builds in about 0.3 s)", group="optimal",
+           methods=_OPTIMAL, kind="switch",
+           default_text="--no-expand for plan and compare (one plan per process), --expand for batch (many "
+           "plans per worker)"),
+)
+
+BY_NAME: dict[str, Option] = {o.name: o for o in OPTIONS}
+_ALIASES: dict[str, Option] = {a[2:].replace("-", "_"): o for o in OPTIONS for a in o.aliases}
+
+
+def find_option(name: str) -> tuple[Option, str | None]:
+    """The option a name means (``amplitude_mm``, ``amplitude-mm`` or ``--amplitude-mm``, or a
+    deprecated spelling) and, for a deprecated spelling, the line saying so. KeyError otherwise."""
+    key = name.strip().lstrip("-").replace("-", "_")
+    if key in BY_NAME:
+        return BY_NAME[key], None
+    if key in _ALIASES:
+        opt = _ALIASES[key]
+        return opt, deprecation_note("--" + key.replace("_", "-"), opt)
+    raise KeyError(name)
+
+
+def deprecation_note(spelling: str, opt: Option) -> str:
+    """The stderr line for a deprecated spelling (kept for one release)."""
+    return f"{spelling} is deprecated and will be removed in the next release; use {opt.flag}"
+
+
+# ----------------------------------------------------------------------------- values
+def _shown(value: Any) -> str:
+    return repr(value) if isinstance(value, str) else repr(list(value) if isinstance(value, tuple) else value)
+
+
+def parse_value(opt: Option, value: Any, label: str | None = None) -> Any:
+    """``opt.parse(value)``; bad input -> PlanInputError naming ``label`` (default the flag)."""
+    try:
+        return opt.parse(value)
+    except ValueError as exc:
+        raise PlanInputError(f"{label or opt.flag}: {exc}, got {_shown(value)}") from None
+
+
+def parse_values(given: Mapping[str, Any], labels: Mapping[str, str] | None = None,
+                 where: str = "") -> dict[str, Any]:
+    """Values by any spelling -> {option name: parsed value}. ``labels`` (name -> text) say how
+    an error names an option (default its flag); ``where`` prefixes unknown-name errors."""
+    out: dict[str, Any] = {}
+    for key, value in given.items():
+        try:
+            opt, _ = find_option(key)
+        except KeyError:
+            raise PlanInputError(f"{where}{key!r}: not a plan option; expected one of "
+                                 f"{', '.join(o.name for o in OPTIONS)}") from None
+        out[opt.name] = parse_value(opt, value, (labels or {}).get(key))
+    return out
+
+
+def deprecated_names(names: Iterable[str]) -> list[str]:
+    """The deprecation line of each old spelling among ``names`` (see :func:`find_option`)."""
+    notes = []
+    for name in names:
+        try:
+            note = find_option(name)[1]
+        except KeyError:
+            continue
+        if note:
+            notes.append(note)
+    return list(dict.fromkeys(notes))
+
+
+def read_options_file(path: str | Path) -> dict[str, Any]:
+    """A TOML file of plan options (``knots = 100``, ``bend-sections = "middle,tip"``): the
+    parsed values by option name. Errors name the file and the key."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise PlanInputError(f"--options {path}: cannot read the file ({exc.strerror}); expected a TOML "
+                             "file of plan options") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise PlanInputError(f"{path}: not TOML ({exc}); expected `name = value` lines of plan options") from None
+    labels = {k: f"{path}: key {k!r}" for k in doc}
+    return parse_values(doc, labels, where=f"{path}: key ")
+
+
+def resolve(command_line: Mapping[str, Any], file: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Every option's value: the command line's, else the options file's, else the default.
+    Both layers hold parsed values by option name (:func:`parse_values`, :func:`read_options_file`)."""
+    file = file or {}
+    return {o.name: command_line.get(o.name, file.get(o.name, o.default)) for o in OPTIONS}
+
+
+def option_values(**given: Any) -> dict[str, Any]:
+    """Every option's value from keyword arguments (any spelling), parsed, defaults filled in."""
+    return resolve(parse_values(given))
+
+
+def check_values(values: Mapping[str, Any]) -> None:
+    """Checks across options that need no robot or scene (PlanInputError)."""
+    if values["task"] is None:
+        raise PlanInputError(f"--task: required; expected one of {', '.join(TASK_NAMES)}")
+    if values["feature"] is not None and values["task"] != "attach":
+        raise PlanInputError("--feature: only meaningful with --task attach")
+
+
+# ----------------------------------------------------------------------------- builders
+# The builders import the planner inside (numpy, CasADi, meshes): the schema above must stay
+# importable by the command line's parser without them.
+def heuristic_options(values: Mapping[str, Any]) -> HeuristicOptions:
+    """The heuristic method's options from option values (mm, as the paper)."""
+    from planner.heuristic.sequence import HeuristicOptions  # lazy: see the comment above
+
+    return HeuristicOptions(sections=tuple(values["heuristic_sections"]), step_mm=values["step_mm"],
+                            cycles=values["heuristic_cycles"], orders=dict(values["order"] or {}),
+                            direction=values["heuristic_direction"], coupling_compensation=values["compensate"],
+                            variant=values["variant"])
+
+
+def optimal_options(values: Mapping[str, Any], expand_default: bool = True) -> OptimalOptions:
+    """The optimal method's options from option values; ``expand_default`` applies when
+    ``expand`` is None (neither --expand nor --no-expand)."""
+    flat = {"knots": values["knots"], "bend_sections": tuple(values["bend_sections"]),
+            "grow_sections": tuple(values["grow_sections"]), "period_s": values["period_s"],
+            "amplitude_mm": values["amplitude_mm"], "growth_per_cycle_mm": values["growth_per_cycle_mm"],
+            "cycles": values["loop_cycles"], "direction": values["loop_direction"],
+            "initial_guess": values["initial_guess"], "d_safe_mm": values["d_safe_mm"],
+            "max_scp_iterations": values["max_scp_iterations"],
+            "expand": expand_default if values["expand"] is None else bool(values["expand"])}
+    return _optimal_from_values(flat)
+
+
+def _optimal_from_values(v: Mapping[str, Any]) -> OptimalOptions:
+    """Today's OptimalOptions from the flat names of ``planner.optimal.params.optimal_options``
+    (which replaces this adapter when it lands). mm -> m."""
+    from planner.optimal.params import OptimalOptions, SCPParameters  # lazy: see the comment above
+
+    scp = SCPParameters(max_iterations=v["max_scp_iterations"], d_safe_m=v["d_safe_mm"] * 1e-3)
+    return OptimalOptions(knots=v["knots"], sections=v["bend_sections"], grow_sections=v["grow_sections"],
+                          period_s=v["period_s"], amplitude_m=v["amplitude_mm"] * 1e-3,
+                          growth_per_cycle_m=v["growth_per_cycle_mm"] * 1e-3, cycles=v["cycles"],
+                          direction=v["direction"], initial_guess=v["initial_guess"], scp=scp, expand=v["expand"])
+
+
+def scene_source(spec: str) -> str:
+    """A scene spec as plans record it: files by absolute path (so ``verify`` works from anywhere)."""
+    return spec if spec.startswith("builtin:") else str(Path(spec).resolve())
+
+
+def load_plan_scene(scene: str, units: str = "m", base_pose: str | Sequence[float] | None = None):
+    """The scene to plan in. Base pose: ``base_pose`` (m, quaternion x y z w), else the
+    scene's own, else the default at the world origin, with a DefaultBasePoseWarning saying so."""
+    from scenes.loaders import load_scene, parse_base_pose  # lazy: see the comment above
+    from scenes.model import DEFAULT_BASE_POSE
+
+    text = parse_value(BY_NAME["base_pose"], base_pose)
+    pose = parse_base_pose(text) if text is not None else None
+    loaded = load_scene(scene_source(scene), units=units, base_pose=pose)
+    if pose is not None:
+        loaded.base_pose = pose
+    elif not loaded.base_pose_given:
+        p, q = DEFAULT_BASE_POSE.position_m, DEFAULT_BASE_POSE.quaternion_xyzw
+        warnings.warn(f"{loaded.source}: the scene has no base pose of its own and no --base-pose was given; the "
+                      f"robot base is at {','.join(f'{x:g}' for x in p)} m (the world origin), quaternion "
+                      f"{','.join(f'{x:g}' for x in q)}, entry direction +z", DefaultBasePoseWarning, stacklevel=2)
+    return loaded
+
+
+def request_fields(values: Mapping[str, Any], method: str, expand_default: bool = True) -> dict[str, Any]:
+    """The PlanRequest fields other than scene, robot and progress, for ``method``."""
+    dt = values["dt"] if values["dt"] is not None else DEFAULT_DT_S
+    optimal = optimal_options(values, expand_default) if method == "optimal" else None
+    return {"task": values["task"], "method": method, "seed": values["seed"], "dt": dt,
+            "feature": values["feature"], "engage_mm": values["engage_mm"],
+            "heuristic": heuristic_options(values), "optimal": optimal}
+
+
+def check_request(req: PlanRequest, model: Any = None) -> None:
+    """Everything about a request that can be refused before planning: the task, the time
+    step, the heuristic's sections and motor orders (against the robot; ``model``: a
+    TendrilModel of ``req.robot`` to reuse), and the feature id (when the scene is loaded)."""
+    from planner.core.plan_types import validate_request  # lazy: see the comment above
+    from planner.heuristic.sequence import heuristic_rows
+    from tendril_model import TendrilModel
+
+    validate_request(req)
+    if req.method == "heuristic" or (req.optimal is not None and req.optimal.initial_guess == "heuristic"):
+        heuristic_rows(model or TendrilModel(req.robot), req.heuristic)
+    if req.feature is not None and req.scene is not None:
+        ids = [f.id for f in req.scene.attachable_features()]
+        if ids and req.feature not in ids:  # the same words as planner.core.targets.choose_feature
+            raise PlanInputError(f"--feature: no attachable feature {req.feature!r} in {req.scene.source}; "
+                                 f"expected one of {', '.join(ids)}")
+
+
+def request_from_values(values: Mapping[str, Any], *, method: str | None = None, scene: Any = None,
+                        robot: Any = None, progress: Callable[[str], None] | None = None,
+                        expand_default: bool = True) -> PlanRequest:
+    """A checked PlanRequest from resolved option values (:func:`resolve`). ``method``
+    overrides ``values["method"]``; ``scene``/``robot``: loaded objects that replace the
+    ``scene``/``robot`` options."""
+    from planner.core.plan_types import PlanRequest  # lazy: see the comment above
+    from tendril_model import load_robot
+
+    check_values(values)
+    robot = robot if robot is not None else load_robot(values["robot"])
+    if scene is None:
+        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"])
+    req = PlanRequest(scene=scene, robot=robot, progress=progress,
+                      **request_fields(values, method or values["method"], expand_default))
+    check_request(req)
+    return req
+
+
+def plan_request(*, progress: Callable[[str], None] | None = None, expand_default: bool = True,
+                 **given: Any) -> PlanRequest:
+    """What ``tendril plan`` plans, from Python, with the same option names::
+
+        plan_request(scene="builtin:iss-rack", task="attach", method="optimal", amplitude_mm=25)
+
+    ``scene`` and ``robot`` may also be a loaded Scene / RobotDescription. Raises
+    PlanInputError (or the scene's / robot's input error) for bad values."""
+    objects = {k: given.pop(k) for k in ("scene", "robot") if k in given and not isinstance(given[k], (str, Path))}
+    return request_from_values(option_values(**given), progress=progress, expand_default=expand_default, **objects)
