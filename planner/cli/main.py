@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 import warnings
 from collections.abc import Callable, Sequence
 
@@ -23,8 +24,19 @@ EXIT_OK, EXIT_REJECTED, EXIT_BAD_INPUT = 0, 1, 2
 COMMANDS = (robot, scene, plan, compare, verify, schedule, calibrate, batch)
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Help lines wrapped between words only: a flag such as --no-expand stays whole."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        return textwrap.wrap(text, width, break_on_hyphens=False)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line with exit code 2."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         sys.stderr.write(f"tendril: {message}\n")
