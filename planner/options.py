@@ -68,6 +68,12 @@ class Option:
     aliases: tuple[str, ...] = ()
     sweepable: bool = True
     default_text: str | None = None
+    metavar: str | None = None
+
+    @property
+    def shown_as(self) -> str:
+        """The value's placeholder in ``--help``: the metavar, else the unit (``MM``), else ``VALUE``."""
+        return self.metavar or (self.unit.upper() if self.unit else "VALUE")
 
     @property
     def flag(self) -> str:
@@ -208,59 +214,64 @@ _SECTIONS_ALL, _SECTIONS_MOVING = ("base", "middle", "tip"), ("middle", "tip")
 OPTIONS: tuple[Option, ...] = (
     # where: the scene and the robot (not swept)
     Option("scene", _text, "builtin:iss-rack", "scene file or builtin:iss-rack[?seed=N]", group="scene",
-           methods=_NONE, sweepable=False),
+           methods=_NONE, sweepable=False, metavar="SCENE"),
     Option("units", _choice("m", "mm"), "m", "units of a bare mesh scene: m or mm", group="scene", methods=_NONE,
-           sweepable=False),
+           sweepable=False, metavar="m|mm"),
     Option("base_pose", _base_pose, None, "robot base x,y,z[,qx,qy,qz,qw] in m, quaternion x y z w; a first "
            "number may be negative", group="scene", methods=_NONE, sweepable=False,
-           default_text="the scene's own, else the world origin with entry direction +z"),
+           default_text="the scene's own, else the world origin with entry direction +z",
+           metavar="X,Y,Z[,QX,QY,QZ,QW]"),
     Option("robot", _optional_path, None, "robot description TOML", group="scene", methods=_NONE,
-           sweepable=False, default_text="the built-in robot"),
+           sweepable=False, default_text="the built-in robot", metavar="FILE.toml"),
     # what: the request
     Option("task", _choice(*TASK_NAMES), None, "circumnutate or attach", methods=_NONE, sweepable=False,
-           default_text="none, required"),
-    Option("method", _choice(*METHOD_NAMES), "optimal", "optimal or heuristic", methods=_NONE, sweepable=False),
-    Option("seed", _integer(0), 0, "seed for the method's random choices"),
+           default_text="none, required", metavar="TASK"),
+    Option("method", _choice(*METHOD_NAMES), "optimal", "optimal or heuristic", methods=_NONE, sweepable=False,
+           metavar="METHOD"),
+    Option("seed", _integer(0), 0, "seed for the method's random choices", metavar="N"),
     Option("dt", _number("s", allow_none=True), None, "plan time step", unit="s",
            default_text=f"{DEFAULT_DT_S} s for the heuristic; the optimal plan's follows from --knots"),
     Option("feature", _optional_text, None, "attach: id of the attachable feature to go for",
-           default_text="the nearest reachable one"),
+           default_text="the nearest reachable one", metavar="ID"),
     Option("engage_mm", _number("mm"), 10.0, "attach: shortening of the prickle section", unit="mm"),
     # the heuristic method (the paper's staircase)
     Option("heuristic_sections", _names(_SECTIONS_ALL), ("middle", "tip"), "circumnutating sections, "
-           "comma-separated", group="heuristic", methods=_HEURISTIC, aliases=("--sections",)),
+           "comma-separated", group="heuristic", methods=_HEURISTIC, aliases=("--sections",), metavar="SECTIONS"),
     Option("step_mm", _number("mm"), 5.1, "step delta (paper: 5.1 mm)", unit="mm", group="heuristic",
            methods=_HEURISTIC),
     Option("heuristic_cycles", _integer(1), 7, "number of 3-step cycles", group="heuristic", methods=_HEURISTIC,
-           aliases=("--cycles",)),
+           aliases=("--cycles",), metavar="N"),
     Option("order", _orders, None, "motor order, SECTION=m,m,m (repeatable)", group="heuristic",
-           methods=_HEURISTIC, kind="append", sweepable=False, default_text="each section's motors in order"),
+           methods=_HEURISTIC, kind="append", sweepable=False, default_text="each section's motors in order",
+           metavar="SECTION=M,M,M"),
     Option("heuristic_direction", _choice("ccw", "cw"), "ccw", "ccw or cw (cw reverses the motor order)",
-           group="heuristic", methods=_HEURISTIC, aliases=("--direction",)),
+           group="heuristic", methods=_HEURISTIC, aliases=("--direction",), metavar="ccw|cw"),
     Option("compensate", _flag, False, "apply coupling compensation (paper: off)", group="heuristic",
            methods=_HEURISTIC, kind="flag"),
     Option("variant", _choice("extensible", "literal", "clean"), "extensible", "extensible, literal or clean",
-           group="heuristic", methods=_HEURISTIC),
+           group="heuristic", methods=_HEURISTIC, metavar="VARIANT"),
     # the optimal method (the OCP tracking a circumnutation loop)
-    Option("knots", _integer(10, 5000, " knots"), 200, "number of knots", group="optimal", methods=_OPTIMAL),
+    Option("knots", _integer(10, 5000, " knots"), 200, "number of knots", group="optimal", methods=_OPTIMAL,
+           metavar="N"),
     Option("bend_sections", _names(_SECTIONS_MOVING), ("tip",), "sections that bend to make the loop",
-           group="optimal", methods=_OPTIMAL),
+           group="optimal", methods=_OPTIMAL, metavar="SECTIONS"),
     Option("grow_sections", _names(_SECTIONS_MOVING), ("middle", "tip"), "sections that extend", group="optimal",
-           methods=_OPTIMAL),
+           methods=_OPTIMAL, metavar="SECTIONS"),
     Option("period_s", _number("s"), 20.0, "circumnutation period", unit="s", group="optimal", methods=_OPTIMAL),
     Option("amplitude_mm", _number("mm"), 30.0, "tip loop radius", unit="mm", group="optimal", methods=_OPTIMAL),
     Option("growth_per_cycle_mm", _number("mm", positive=False), 30.0, "growth per loop", unit="mm",
            group="optimal", methods=_OPTIMAL),
     Option("loop_cycles", _number(), 2.0, "number of loops the tip sweeps", group="optimal", methods=_OPTIMAL,
-           aliases=("--opt-cycles",)),
+           aliases=("--opt-cycles",), metavar="CYCLES"),
     Option("loop_direction", _choice("ccw", "cw"), "ccw", "loop sense, ccw or cw", group="optimal",
-           methods=_OPTIMAL, aliases=("--opt-direction",)),
+           methods=_OPTIMAL, aliases=("--opt-direction",), metavar="ccw|cw"),
     Option("initial_guess", _choice("reference", "straight", "heuristic"), "reference",
            "reference, straight or heuristic (the heuristic's options then shape it)", group="optimal",
-           methods=_OPTIMAL),
+           methods=_OPTIMAL, metavar="GUESS"),
     Option("d_safe_mm", _number("mm", positive=False), 8.0, "safety distance", unit="mm", group="optimal",
            methods=_OPTIMAL),
-    Option("max_scp_iterations", _integer(1), 12, "collision (SCP) iterations", group="optimal", methods=_OPTIMAL),
+    Option("max_scp_iterations", _integer(1), 12, "collision (SCP) iterations", group="optimal", methods=_OPTIMAL,
+           metavar="N"),
     Option("expand", _switch, None, "expand the NLP to CasADi SX (about 5 s to build at 200 knots, then each "
            "solve about 1.7x faster) or keep it an MX graph (builds in about 0.3 s)", group="optimal",
            methods=_OPTIMAL, kind="switch",

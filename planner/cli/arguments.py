@@ -59,7 +59,8 @@ def add_options(parser: argparse.ArgumentParser, names: Iterable[str] | None = N
         group = groups.get(opt.group) or groups.setdefault(opt.group,
                                                            parser.add_argument_group(GROUP_TITLES[opt.group]))
         was = f"; was {', '.join(opt.aliases)}" if opt.aliases else ""
-        group.add_argument(*_flags(opt), dest=opt.name, action=_SchemaAction, schema=opt,
+        metavar = {} if opt.kind in ("flag", "switch") else {"metavar": opt.shown_as}
+        group.add_argument(*_flags(opt), dest=opt.name, action=_SchemaAction, schema=opt, **metavar,
                            help=f"{opt.help} ({opt.default_help()}{was})".replace("%", "%%"))
         for alias in opt.aliases:
             group.add_argument(alias, dest=opt.name, action=_SchemaAction, schema=opt, help=argparse.SUPPRESS)
