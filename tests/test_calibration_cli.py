@@ -115,8 +115,8 @@ def test_plan_and_verify_use_the_fitted_bend(run, tmp_path):
     """The heuristic plan on the fitted robot shows the fitted tip gain times the geometric bend
     of the same tendon lengths; ``verify`` passes on the plan folder."""
     plan_dir = tmp_path / "plan"
-    code, stdout = _main(["plan", "--method", "heuristic", "--task", "circumnutate", "--sections", "tip",
-                          "--scene", "builtin:iss-rack", "--cycles", "3", "--quiet", "--no-report",
+    code, stdout = _main(["plan", "--method", "heuristic", "--task", "circumnutate", "--heuristic-sections", "tip",
+                          "--scene", "builtin:iss-rack", "--heuristic-cycles", "3", "--quiet", "--no-report",
                           "--robot", str(run.out), "--out", str(plan_dir)])
     assert code == 0, stdout
     plan = json.loads((plan_dir / "plan.json").read_text())

@@ -10,7 +10,7 @@ import pytest
 
 from planner.cli.main import main
 
-BASE = ["plan", "--method", "heuristic", "--task", "circumnutate", "--sections", "tip",
+BASE = ["plan", "--method", "heuristic", "--task", "circumnutate", "--heuristic-sections", "tip",
         "--scene", "builtin:iss-rack", "--quiet", "--no-report"]
 
 

@@ -50,18 +50,19 @@ def _validate(model: TendrilModel, opt: HeuristicOptions) -> dict[str, list[int]
     if opt.variant not in ("extensible", "literal", "clean"):
         raise PlanInputError(f"--variant: expected extensible, literal or clean, got {opt.variant!r}")
     if opt.direction not in ("ccw", "cw"):
-        raise PlanInputError(f"--direction: expected ccw or cw, got {opt.direction!r}")
+        raise PlanInputError(f"--heuristic-direction: expected ccw or cw, got {opt.direction!r}")
     if not opt.sections:
-        raise PlanInputError("--sections: expected at least one section")
+        raise PlanInputError("--heuristic-sections: expected at least one section")
     if opt.step_mm <= 0 or opt.cycles < 1:
-        raise PlanInputError("--step-mm/--cycles: expected a positive step and at least one cycle")
+        raise PlanInputError("--step-mm/--heuristic-cycles: expected a positive step and at least one cycle")
     orders: dict[str, list[int]] = {}
     for name in opt.sections:
         if name not in SECTION_INDEX:
-            raise PlanInputError(f"--sections: expected base, middle or tip, got {name!r}")
+            raise PlanInputError(f"--heuristic-sections: expected base, middle or tip, got {name!r}")
         sec = robot.sections[SECTION_INDEX[name]]
         if opt.variant == "extensible" and not sec.extensible:
-            raise PlanInputError(f"--sections: section {name} is not extensible; use --variant clean or literal")
+            raise PlanInputError(f"--heuristic-sections: section {name} is not extensible; "
+                                 "use --variant clean or literal")
         order = list(opt.orders.get(name, sec.motors))
         if sorted(order) != sorted(sec.motors):
             raise PlanInputError(f"--order: section {name} expects a permutation of motors {list(sec.motors)}, "
