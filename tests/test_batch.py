@@ -77,9 +77,9 @@ def test_scene_ranges_and_sweeps_expand_and_ids_are_stable(tmp_path):
     swept = tasks("--sweep", "period-s=10,20", "--sweep", "sections=tip;middle,tip")
     assert len(swept) == 2 * 2 * 2 * 2
     opt = [t for t in swept if t.method == "optimal"]
-    assert sorted({(t.optimal.period_s, t.heuristic.sections) for t in opt}) == [
+    assert sorted({(t.optimal.task.period_s, t.heuristic.sections) for t in opt}) == [
         (10.0, ("middle", "tip")), (10.0, ("tip",)), (20.0, ("middle", "tip")), (20.0, ("tip",))]
-    assert json.loads(opt[0].options) == {"period-s": opt[0].optimal.period_s,
+    assert json.loads(opt[0].options) == {"period-s": opt[0].optimal.task.period_s,
                                           "sections": ",".join(opt[0].heuristic.sections)}
     assert len({t.task_id for t in swept}) == len(swept)
     assert [t.task_id for t in tasks()] == [t.task_id for t in tasks()]  # stable across runs

@@ -66,13 +66,36 @@ def test_bad_feature_id_exits_2(tmp_path, capsys):
 def test_option_accepted_at_the_minimum_knot_count():
     """--knots 10 is the documented minimum: it parses (the bound is inclusive)."""
     from planner.cli.main import build_parser
-    from planner.optimal.params import OptimalOptions
+    from planner.cli.plan import optimal_options
 
     args = build_parser().parse_args(_plan(Path("unused"), "--knots", "10", "--opt-direction", "cw",
                                            "--amplitude-mm", "25", "--d-safe-mm", "6"))
-    opt = OptimalOptions.from_args(args)
-    assert opt.knots == 10 and opt.direction == "cw"
-    assert opt.amplitude_m == pytest.approx(0.025) and opt.scp.d_safe_m == pytest.approx(0.006)
+    opt = optimal_options(args)
+    assert opt.problem.knots == 10 and opt.task.direction == "cw"
+    assert opt.task.amplitude_m == pytest.approx(0.025) and opt.solver.d_safe_m == pytest.approx(0.006)
+
+
+def test_factory_defaults_names_and_errors() -> None:
+    """The factory takes the flat user-facing names (SI or as named), fills the rest from the
+    settings' defaults, and names the flag of a value out of range."""
+    from planner.core.errors import PlanInputError
+    from planner.optimal.params import OptimalOptions, optimal_options
+
+    assert optimal_options({}) == OptimalOptions()
+    opt = optimal_options({"knots": 31, "bend_sections": ["middle", "tip"], "grow_sections": "tip",
+                           "period_s": 12.5, "amplitude_mm": 20, "growth_per_cycle_mm": 0, "cycles": 3,
+                           "direction": "cw", "initial_guess": "straight", "d_safe_mm": 5,
+                           "max_scp_iterations": 4, "expand": False})
+    assert (opt.problem.knots, opt.problem.expand, opt.solver.max_iterations) == (31, False, 4)
+    assert opt.task.bend_sections == ("middle", "tip") and opt.task.grow_sections == ("tip",)
+    assert opt.task.amplitude_m == pytest.approx(0.02) and opt.solver.d_safe_m == pytest.approx(0.005)
+    assert (opt.task.period_s, opt.task.cycles, opt.task.growth_per_cycle_m) == (12.5, 3.0, 0.0)
+    for values, flag in [({"cycles": 0}, "--opt-cycles"), ({"direction": "up"}, "--opt-direction"),
+                         ({"knots": 10.5}, "--knots"), ({"amplitude_mm": float("inf")}, "--amplitude-mm")]:
+        with pytest.raises(PlanInputError, match=flag):
+            optimal_options(values)
+    with pytest.raises(ValueError, match="unknown"):
+        optimal_options({"amplitude_m": 0.03})
 
 
 def test_expand_defaults_per_command_and_the_flags_override_them() -> None:
@@ -84,13 +107,16 @@ def test_expand_defaults_per_command_and_the_flags_override_them() -> None:
 
     parser = build_parser()
     base = ["plan", "--scene", SCENE, "--task", "circumnutate", "--out", "unused"]
-    assert optimal_options(parser.parse_args(base)).expand is False
-    assert optimal_options(parser.parse_args([*base, "--expand"])).expand is True
+    assert optimal_options(parser.parse_args(base)).problem.expand is False
+    assert optimal_options(parser.parse_args([*base, "--expand"])).problem.expand is True
     cmp_args = ["compare", "--scene", SCENE, "--task", "circumnutate", "--out", "unused"]
-    assert optimal_options(parser.parse_args(cmp_args)).expand is False
+    assert optimal_options(parser.parse_args(cmp_args)).problem.expand is False
     batch = ["batch", "--scenes", "iss-rack:0", "--task", "circumnutate", "--methods", "optimal", "--out", "unused"]
-    assert [t.optimal.expand for t in batch_from_args(parser.parse_args(batch)).tasks] == [True]
-    assert [t.optimal.expand for t in batch_from_args(parser.parse_args([*batch, "--no-expand"])).tasks] == [False]
+    def expands(*extra: str) -> list[bool]:
+        return [t.optimal.problem.expand for t in batch_from_args(parser.parse_args([*batch, *extra])).tasks]
+
+    assert expands() == [True]
+    assert expands("--no-expand") == [False]
     (sweep,) = parse_sweeps(["expand=true,false"])
     assert sweep.dest == "expand" and sweep.values == (True, False)
     from planner.core.errors import PlanInputError

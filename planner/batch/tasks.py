@@ -295,7 +295,7 @@ def _method_setup(ns: argparse.Namespace, method: str, robot, model) -> dict[str
     opt = optimal_options(ns, expand_default=True) if method == "optimal" else None
     validate_request(PlanRequest(scene=None, robot=robot, task=ns.task, method=method, seed=ns.seed, dt=dt,
                                  feature=ns.feature, heuristic=heur, optimal=opt, engage_mm=ns.engage_mm))
-    if method == "heuristic" or opt.initial_guess == "heuristic":
+    if method == "heuristic" or opt.task.initial_guess == "heuristic":
         heuristic_rows(model, heur)  # validates sections, orders, variant, direction, cycles
     return {"seed": int(ns.seed), "dt": float(dt), "feature": ns.feature, "engage_mm": float(ns.engage_mm),
             "heuristic": heur, "optimal": opt}
@@ -304,7 +304,7 @@ def _method_setup(ns: argparse.Namespace, method: str, robot, model) -> dict[str
 def _identity_options(setup: dict[str, Any]) -> dict[str, Any]:
     out = {k: setup[k] for k in ("seed", "dt", "feature", "engage_mm")}
     opt = setup["optimal"]
-    reads_heuristic = opt is None or opt.initial_guess == "heuristic"  # the optimal method's initial guess
+    reads_heuristic = opt is None or opt.task.initial_guess == "heuristic"  # the optimal method's initial guess
     out["heuristic"] = dataclasses.asdict(setup["heuristic"]) if reads_heuristic else None
     out["optimal"] = None if opt is None else opt.to_json()
     return out

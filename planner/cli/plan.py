@@ -49,9 +49,33 @@ def heuristic_options(args: argparse.Namespace) -> HeuristicOptions:
 
 def optimal_options(args: argparse.Namespace, expand_default: bool = False):
     """The optimal method's options; one plan per process builds fastest without SX expansion."""
-    from planner.optimal.method import OptimalOptions
+    from planner.optimal.params import optimal_options as build
 
-    return OptimalOptions.from_args(args, expand_default=expand_default)
+    expand = expand_default if getattr(args, "expand", None) is None else bool(args.expand)
+    return build({"knots": args.knots, "bend_sections": args.bend_sections, "grow_sections": args.grow_sections,
+                  "period_s": args.period_s, "amplitude_mm": args.amplitude_mm,
+                  "growth_per_cycle_mm": args.growth_per_cycle_mm, "cycles": args.opt_cycles,
+                  "direction": args.opt_direction, "initial_guess": args.initial_guess, "d_safe_mm": args.d_safe_mm,
+                  "max_scp_iterations": args.max_scp_iterations, "expand": expand})
+
+
+def add_optimal_arguments(group: argparse._ArgumentGroup) -> None:
+    group.add_argument("--knots", type=int, default=200, help="optimal: number of knots")
+    group.add_argument("--bend-sections", default="tip", help="optimal: sections that bend to make the loop")
+    group.add_argument("--grow-sections", default="middle,tip", help="optimal: sections that extend")
+    group.add_argument("--period-s", type=float, default=20.0, help="optimal: circumnutation period, s")
+    group.add_argument("--amplitude-mm", type=float, default=30.0, help="optimal: tip loop radius, mm")
+    group.add_argument("--growth-per-cycle-mm", type=float, default=30.0, help="optimal: growth per cycle, mm")
+    group.add_argument("--opt-cycles", type=float, default=2.0, help="optimal: number of cycles")
+    group.add_argument("--opt-direction", default="ccw", help="optimal: loop sense, ccw or cw")
+    group.add_argument("--initial-guess", default="reference", help="reference, straight or heuristic")
+    group.add_argument("--d-safe-mm", type=float, default=8.0, help="optimal: safety distance, mm")
+    group.add_argument("--max-scp-iterations", type=int, default=12, help="optimal: collision iterations")
+    group.add_argument("--expand", action=argparse.BooleanOptionalAction, default=None,
+                       help="optimal: expand the NLP to CasADi SX (about 5 s to build at 200 knots, then "
+                            "each solve about 1.7x faster) or keep it an MX graph (builds in about 0.3 s). "
+                            "Default: --no-expand for plan and compare (one plan per process), --expand "
+                            "for batch (many plans per worker)")
 
 
 def add_common(p: argparse.ArgumentParser) -> None:
@@ -78,11 +102,7 @@ def add_plan_options(p: argparse.ArgumentParser) -> None:
     h.add_argument("--direction", default="ccw", help="ccw or cw (reverses the motor order)")
     h.add_argument("--compensate", action="store_true", help="apply coupling compensation (paper: off)")
     h.add_argument("--variant", default="extensible", help="extensible, literal or clean")
-    try:
-        from planner.optimal.method import OptimalOptions
-    except ImportError:
-        return
-    OptimalOptions.add_arguments(p.add_argument_group("optimal"))
+    add_optimal_arguments(p.add_argument_group("optimal"))
 
 
 def _progress_printer(quiet: bool):

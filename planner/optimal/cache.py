@@ -8,12 +8,12 @@ from collections import OrderedDict
 
 import numpy as np
 
-from planner.optimal.params import OptimalOptions
-from planner.optimal.problem import OCProblem, problem_key
+from planner.optimal.params import ProblemSettings
+from planner.optimal.problem import OCProblem
 
 
 class ProblemCache:
-    """Built OCPs, reused by later plans with the same robot, problem options and moving set.
+    """Built OCPs, reused by later plans with the same robot, problem settings and moving set.
 
     Everything that changes between plans of one such problem (initial state, reference,
     collision slots, penalty, trust region, terminal target, knot step) is a parameter or a
@@ -28,14 +28,19 @@ class ProblemCache:
         self.hits = 0
         self.builds = 0
 
-    def get(self, model, opt: OptimalOptions, moving: np.ndarray) -> tuple[OCProblem, bool]:
+    @staticmethod
+    def key(model, settings: ProblemSettings, moving: np.ndarray) -> tuple:
+        """The robot description's SHA-256, the problem settings themselves and the moving set."""
+        return model.robot.sha256(), settings, np.asarray(moving, bool).tobytes()
+
+    def get(self, model, settings: ProblemSettings, moving: np.ndarray) -> tuple[OCProblem, bool]:
         """(problem, built now?)."""
-        key = (model.robot.sha256(), problem_key(opt), np.asarray(moving, bool).tobytes())
+        key = self.key(model, settings, moving)
         if key in self._items:
             self._items.move_to_end(key)
             self.hits += 1
             return self._items[key], False
-        problem = OCProblem(model, opt, moving)
+        problem = OCProblem(model, settings, moving)
         self.builds += 1
         self._items[key] = problem
         while len(self._items) > self.size:

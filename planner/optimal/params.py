@@ -1,36 +1,82 @@
-"""Every parameter of the optimal planner in one documented place (tesseract types.h style).
+"""Every setting of the optimal planner in one documented place (TrajOpt's types.h style).
 
-Units: SI (m, rad, s); weights are dimensionless because every cost residual is divided
-by its stated scale first, and each term is averaged over the knots, so the objective is
-O(1) whatever the knot count.
+Three frozen dataclasses, apart because they act at different times:
+
+* ``TaskSettings``: what to plan (the references and the terminal target). They only change
+  parameter values of a built NLP.
+* ``ProblemSettings``: what shapes the NLP and the IPOPT instances built from it. This is
+  the problem cache key itself: two plans with equal problem settings share one build.
+* ``SolverSettings``: the sequential convex collision loop around the NLP (trust region,
+  penalties, tolerances, safety distances). They act between solves.
+
+``OptimalOptions`` holds one of each; ``optimal_options`` builds it from the user-facing
+flat option names. ``SCPStatus`` and ``SCPResult`` describe how the loop ended.
+
+Units: SI (m, rad, s) unless a field name says otherwise; weights are dimensionless because
+every cost residual is divided by its stated scale first, and each term is averaged over
+the knots, so the objective is O(1) whatever the knot count (docs/ocp.md).
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-from dataclasses import dataclass, field, fields
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, is_dataclass
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
+
+from planner.core.errors import PlanInputError
 
 # Scale of each configuration component (per section: length, b_x, b_y) for the shape cost,
 # the trust region and the IK: 50 mm of length, 0.5 rad of bend count as one unit.
 Q_SCALE = np.tile([0.05, 0.5, 0.5], 3)
 
 
+# ----------------------------------------------------------------------------- task
+@dataclass(frozen=True)
+class TaskSettings:
+    """What to plan: the circumnutation loop and the attach approach.
+
+    The tip sweeps a loop of radius ``amplitude_m`` with period ``period_s`` (sense
+    ``direction`` about the entry direction) for ``cycles`` cycles, while the
+    ``grow_sections`` extend by ``growth_per_cycle_m`` per cycle in total (shared in
+    proportion to their ranges). The loop is made by bending the ``bend_sections``.
+    """
+
+    bend_sections: tuple[str, ...] = ("tip",)      # sections that bend to make the loop
+    grow_sections: tuple[str, ...] = ("middle", "tip")  # sections that extend
+    move_base: bool = False                        # the base section may bend too
+    period_s: float = 20.0                         # one loop of the tip, s
+    amplitude_m: float = 0.03                      # tip loop radius, m
+    growth_per_cycle_m: float = 0.03               # extension per loop, m (total over the grow sections)
+    cycles: float = 2.0                            # loops in a circumnutation
+    direction: str = "ccw"                         # loop sense about the entry direction: ccw or cw
+    # "reference" (the reference shapes), "straight" (straight growth) or "heuristic" (the
+    # paper's staircase, replayed and resampled)
+    initial_guess: str = "reference"
+    # attach: the growth's peak speed, m/s; sets the approach time when longer than a period
+    approach_speed_m_per_s: float = 0.004
+    # attach: the engaging hook ends within this distance of its standoff point, m (a hard
+    # constraint; the cost pulls it closer)
+    terminal_tolerance_m: float = 1e-3
+
+
+# ----------------------------------------------------------------------------- problem
 @dataclass(frozen=True)
 class CostWeights:
     """Named cost terms (all least-squares residuals, each divided by its scale).
 
     * ``tracking``: tip position vs the task's reference, scale ``tracking_scale_m``.
     * ``shape``: configuration vs the reference configuration (keeps the 8-DOF robot from
-      wandering when only the 3-D tip is tracked), components scaled by ``q_scale``.
+      wandering when only the 3-D tip is tracked), components scaled by ``Q_SCALE``.
     * ``jerk``: second differences of the strain rates over dt^2 (a motor-jerk proxy),
       scale ``jerk_scale_per_s3``.
     * ``effort``: strain rates, scale ``effort_scale_per_s``.
     * ``clearance``: reward for clearance beyond the safety distance, up to the buffer
-      (hinge-squared slack, scale ``clearance_buffer_m``).
+      (hinge-squared slack, scale ``ProblemSettings.clearance_buffer_m``).
     * ``terminal``: attach: the prickle hook vs its standoff point, scale ``tracking_scale_m``.
     """
 
@@ -46,39 +92,98 @@ class CostWeights:
 
 
 @dataclass(frozen=True)
-class SCPParameters:
-    """The sequential convex collision loop (TrajOpt SQPParameters, rescaled to our q).
+class IpoptSettings:
+    """IPOPT options baked into the two built solvers (a cold start and a warm start)."""
 
-    The trust region is a box |q_k - q_bar_k| <= size * q_scale, so ``initial_trust_box_size``
-    is dimensionless (1.0 = one q_scale unit: 50 mm of length, 0.5 rad of bend).
-    """
-
-    max_iterations: int = 12
-    improve_ratio_threshold: float = 0.25
-    min_trust_box_size: float = 1e-4
-    min_approx_improve: float = 1e-4
-    min_approx_improve_frac: float = 1e-2
-    initial_trust_box_size: float = 2.0
-    trust_shrink_ratio: float = 0.1
-    trust_expand_ratio: float = 1.5
-    initial_merit_coeff: float = 10.0
-    merit_coeff_increase_ratio: float = 10.0
-    max_merit_coeff_increases: int = 5
-    contacts_per_knot: int = 2
-    d_safe_m: float = 0.008
-    d_safe_target_m: float = 0.002
-    clearance_buffer_m: float = 0.01
-    cnt_tolerance_m: float = 1e-4
-    ipopt_max_iter: int = 150
-    ipopt_tol: float = 1e-5
-    # IPOPT sees the objective times this times the knot count (see OCProblem._build)
-    objective_scaling_per_knot: float = 0.01
+    max_iter: int = 150                  # per NLP solve; the SCP loop shrinks the trust box on a failure
+    tol: float = 1e-5                    # on the knot-scaled objective (see objective_scaling_per_knot)
+    acceptable_tol: float = 1e-4         # a solve this close, acceptable_iter times in a row, counts as solved
+    acceptable_iter: int = 5
+    linear_solver: str = "mumps"
     # MUMPS inside IPOPT: AMD ordering and no (permuting) scaling. Measured on the standard
     # attach (bench_ocp, 2 cores): loop 0.249 -> 0.193 s at 100 knots, 3.32 -> 2.84 s at 800,
     # same iterations and results; the KKT matrices here are well scaled by construction.
     mumps_pivot_order: int = 0
     mumps_scaling: int = 0
     mumps_permuting_scaling: int = 0
+    # IPOPT relaxes bounds by 1e-8 and (3.14) returns the relaxed point; the limit checks are
+    # exact, so the result is projected onto the stated bounds
+    honor_original_bounds: bool = True
+    # the initial guess is consistent (dynamics exact, slacks at their violations), so both
+    # solvers start with a small barrier and keep the many slacks near their bounds
+    mu_init: float = 1e-5
+    cold_bound_push: float = 1e-6        # ipopt.bound_push and bound_frac of the cold solver
+    cold_bound_frac: float = 1e-6
+    warm_start_push: float = 1e-6        # warm_start_{bound,mult_bound,slack_bound}_push of the warm solver
+    # IPOPT's console output (0: none); TENDRIL_IPOPT_PRINT sets it for debugging
+    print_level: int = field(default_factory=lambda: int(os.environ.get("TENDRIL_IPOPT_PRINT", "0")))
+
+
+@dataclass(frozen=True)
+class ProblemSettings:
+    """Everything that shapes the NLP: the problem cache key (with the robot and the moving set).
+
+    Whatever is not here is a parameter value or a bound of the built NLP, so a field added
+    here rebuilds, and one added to the task or the loop never does.
+    """
+
+    knots: int = 200                     # knots N + 1 of the horizon (the knot step dt is a parameter)
+    # "gauss-newton": the stage-wise Gauss-Newton + cheap-curvature Hessian (planner.optimal.hessian);
+    # anything else: CasADi's exact Hessian of the Lagrangian
+    hessian: str = "gauss-newton"
+    # expand the NLP to CasADi SX: about 5 s to build at 200 knots, then each solve about 1.7x
+    # faster; the MX graph builds in about 0.3 s
+    expand: bool = True
+    weights: CostWeights = field(default_factory=CostWeights)
+    contacts_per_knot: int = 2           # collision slots per knot and moving section
+    # the clearance reward acts on margins up to this far beyond the safety distance, m; the
+    # collision query looks this far past it too
+    clearance_buffer_m: float = 0.01
+    # IPOPT sees the objective times this times the knot count: the cost terms are averaged
+    # over the knots, so each variable's gradient shrinks as 1/N while IPOPT's tolerances and
+    # barrier are absolute (measured: IPOPT iterations 16/17/21/20 at 100/200/400/800 knots
+    # instead of 16/20/22/25)
+    objective_scaling_per_knot: float = 0.01
+    slack_scale_m: float = 1.0           # the L1 penalty mu multiplies metres of violation, as in TrajOpt
+    # the terminal residual compares the engaging hook's facing direction (unit vector) too,
+    # weighted as if it sat this far out along the hook: 0.1 rad off counts like 2 mm
+    terminal_direction_lever_m: float = 0.02
+    # the OCP keeps bends this far inside the limit the checks apply exactly, rad (IPOPT's
+    # bound relaxation could otherwise end a hair outside)
+    bend_margin_rad: float = 1e-6
+    ipopt: IpoptSettings = field(default_factory=IpoptSettings)
+
+
+# ----------------------------------------------------------------------------- loop
+@dataclass(frozen=True)
+class SolverSettings:
+    """The sequential convex collision loop (TrajOpt's SQPParameters, rescaled to our q).
+
+    The trust region is a box |q_k - q_bar_k| <= size * Q_SCALE, so the trust box sizes are
+    dimensionless (1.0 = one Q_SCALE unit: 50 mm of length, 0.5 rad of bend).
+    """
+
+    max_iterations: int = 12             # collision iterations (NLP solves, counting rejected steps)
+    improve_ratio_threshold: float = 0.25  # accept a step when actual / predicted merit improvement exceeds this
+    min_trust_box_size: float = 1e-4     # below this the loop stops (or raises the penalty)
+    min_approx_improve: float = 1e-4     # a predicted improvement below this is convergence
+    min_approx_improve_frac: float = 1e-2  # ... or below this fraction of the merit
+    initial_trust_box_size: float = 2.0
+    max_trust_box_size: float = 4.0      # accepted steps grow the box up to this
+    trust_shrink_ratio: float = 0.1      # on a rejected step or a failed solve
+    trust_expand_ratio: float = 1.5      # on an accepted step
+    # after a penalty increase the box is at least this fraction of the initial one, so the
+    # stiffer problem can move again
+    trust_reset_fraction: float = 0.1
+    initial_merit_coeff: float = 10.0    # L1 penalty mu on the slacks (per metre of violation)
+    merit_coeff_increase_ratio: float = 10.0
+    max_merit_coeff_increases: int = 5
+    # merit changes smaller than this are round-off: a step that predicts and loses no more
+    # is accepted (dimensionless, the merit's scale is O(1))
+    merit_noise_floor: float = 1e-12
+    d_safe_m: float = 0.008              # safety distance to the scene, m
+    d_safe_target_m: float = 0.002       # attach: safety distance to the target bar, m (the hook must reach it)
+    cnt_tolerance_m: float = 1e-4        # a violation of the safety distance below this is satisfied, m
 
 
 class SCPStatus(StrEnum):
@@ -91,95 +196,142 @@ class SCPStatus(StrEnum):
     SOLVER_FAILED = "solver_failed"
 
 
+@dataclass
+class SCPResult:
+    """The loop's best accepted iterate and how it got there (times in s, distances in m)."""
+
+    status: SCPStatus
+    z: np.ndarray                        # decision vector (planner.optimal.problem.Layout order)
+    iterations: int
+    solves: int
+    merit: float
+    max_violation_m: float
+    min_distance_m: float
+    time_query_s: float
+    time_solve_s: float
+    history: list[dict] = field(default_factory=list)
+
+
+# ----------------------------------------------------------------------------- together
 @dataclass(frozen=True)
 class OptimalOptions:
-    """Task and problem options of the optimal planner.
+    """The optimal planner's settings: the task, the problem (cache key) and the loop."""
 
-    Circumnutation: the tip sweeps a loop of radius ``amplitude_m`` with period
-    ``period_s`` (sense ``direction`` about the entry direction) for ``cycles`` cycles,
-    while the growing sections extend by ``growth_per_cycle_m`` per cycle in total. The
-    loop is made by bending the ``sections``; ``grow_sections`` extend (shared in
-    proportion to their ranges). ``knots`` is the number of knots N + 1.
-    ``initial_guess`` is "reference" (the reference shapes), "straight" (straight growth)
-    or "heuristic" (the paper's staircase, replayed and resampled).
-    """
-
-    knots: int = 200
-    sections: tuple[str, ...] = ("tip",)
-    grow_sections: tuple[str, ...] = ("middle", "tip")
-    move_base: bool = False
-    period_s: float = 20.0
-    amplitude_m: float = 0.03
-    growth_per_cycle_m: float = 0.03
-    cycles: float = 2.0
-    direction: str = "ccw"
-    initial_guess: str = "reference"
-    approach_speed_m_per_s: float = 0.004
-    hessian: str = "gauss-newton"
-    expand: bool = True
-    weights: CostWeights = field(default_factory=CostWeights)
-    scp: SCPParameters = field(default_factory=SCPParameters)
-
-    @staticmethod
-    def add_arguments(group: argparse._ArgumentGroup) -> None:
-        group.add_argument("--knots", type=int, default=200, help="optimal: number of knots")
-        group.add_argument("--bend-sections", default="tip", help="optimal: sections that bend to make the loop")
-        group.add_argument("--grow-sections", default="middle,tip", help="optimal: sections that extend")
-        group.add_argument("--period-s", type=float, default=20.0, help="optimal: circumnutation period, s")
-        group.add_argument("--amplitude-mm", type=float, default=30.0, help="optimal: tip loop radius, mm")
-        group.add_argument("--growth-per-cycle-mm", type=float, default=30.0, help="optimal: growth per cycle, mm")
-        group.add_argument("--opt-cycles", type=float, default=2.0, help="optimal: number of cycles")
-        group.add_argument("--opt-direction", default="ccw", help="optimal: loop sense, ccw or cw")
-        group.add_argument("--initial-guess", default="reference", help="reference, straight or heuristic")
-        group.add_argument("--d-safe-mm", type=float, default=8.0, help="optimal: safety distance, mm")
-        group.add_argument("--max-scp-iterations", type=int, default=12, help="optimal: collision iterations")
-        group.add_argument("--expand", action=argparse.BooleanOptionalAction, default=None,
-                           help="optimal: expand the NLP to CasADi SX (about 5 s to build at 200 knots, then "
-                                "each solve about 1.7x faster) or keep it an MX graph (builds in about 0.3 s). "
-                                "Default: --no-expand for plan and compare (one plan per process), --expand "
-                                "for batch (many plans per worker)")
-
-    @classmethod
-    def from_args(cls, args: argparse.Namespace, expand_default: bool = True) -> OptimalOptions:
-        """Options from the command line; ``expand_default`` applies when neither --expand
-        nor --no-expand was given."""
-        from planner.core.errors import PlanInputError
-
-        if not 10 <= args.knots <= 5000:
-            raise PlanInputError(f"--knots: expected 10 to 5000 knots, got {args.knots}")
-        for name in ("period_s", "amplitude_mm", "opt_cycles"):
-            v = getattr(args, name)
-            if not (math.isfinite(v) and v > 0):
-                raise PlanInputError(f"--{name.replace('_', '-')}: expected a positive number, got {v}")
-        for name in ("growth_per_cycle_mm", "d_safe_mm"):
-            v = getattr(args, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise PlanInputError(f"--{name.replace('_', '-')}: expected a non-negative number, got {v}")
-        if args.max_scp_iterations < 1:
-            raise PlanInputError(f"--max-scp-iterations: expected at least 1, got {args.max_scp_iterations}")
-        if args.opt_direction not in ("ccw", "cw"):
-            raise PlanInputError(f"--opt-direction: expected ccw or cw, got {args.opt_direction!r}")
-        if args.initial_guess not in ("reference", "straight", "heuristic"):
-            raise PlanInputError("--initial-guess: expected reference, straight or heuristic, "
-                                 f"got {args.initial_guess!r}")
-        bend = tuple(s for s in args.bend_sections.split(",") if s)
-        grow = tuple(s for s in args.grow_sections.split(",") if s)
-        for s in bend + grow:
-            if s not in ("middle", "tip"):
-                raise PlanInputError(f"--bend-sections/--grow-sections: expected middle and/or tip, got {s!r}")
-        scp = SCPParameters(max_iterations=args.max_scp_iterations, d_safe_m=args.d_safe_mm * 1e-3)
-        return cls(knots=args.knots, sections=bend, grow_sections=grow, period_s=args.period_s,
-                   amplitude_m=args.amplitude_mm * 1e-3, growth_per_cycle_m=args.growth_per_cycle_mm * 1e-3,
-                   cycles=args.opt_cycles, direction=args.opt_direction, initial_guess=args.initial_guess, scp=scp,
-                   expand=expand_default if getattr(args, "expand", None) is None else bool(args.expand))
+    task: TaskSettings = field(default_factory=TaskSettings)
+    problem: ProblemSettings = field(default_factory=ProblemSettings)
+    solver: SolverSettings = field(default_factory=SolverSettings)
 
     def to_json(self) -> dict:
-        out = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, (CostWeights, SCPParameters)):
-                v = {g.name: getattr(v, g.name) for g in fields(v)}
-            elif isinstance(v, tuple):
-                v = list(v)
-            out[f.name] = v
-        return out
+        """plan.json ``options``: {"task": {...}, "problem": {..., "weights", "ipopt"}, "solver": {...}}."""
+        return _as_json(self)
+
+
+def _as_json(obj: Any) -> Any:
+    if is_dataclass(obj):
+        return {f.name: _as_json(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, tuple):
+        return list(obj)
+    return obj
+
+
+# ----------------------------------------------------------------------------- from user options
+# The command-line flag of each user-facing option, for error messages ("--" + the name with
+# dashes unless listed: the heuristic method already owns --cycles and --direction).
+_FLAGS = {"cycles": "--opt-cycles", "direction": "--opt-direction"}
+_SECTIONS = ("middle", "tip")
+
+
+def _flag(name: str) -> str:
+    return _FLAGS.get(name, "--" + name.replace("_", "-"))
+
+
+def _number(values: Mapping[str, Any], name: str, default: float, positive: bool, scale: float = 1.0) -> float:
+    """values[name] * scale, checked; ``default`` (already in SI) when absent."""
+    v = values.get(name)
+    if v is None:
+        return default
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise PlanInputError(f"{_flag(name)}: expected a number, got {v!r}") from None
+    if not (math.isfinite(x) and (x > 0 if positive else x >= 0)):
+        kind = "a positive" if positive else "a non-negative"
+        raise PlanInputError(f"{_flag(name)}: expected {kind} number, got {v}")
+    return x * scale
+
+
+def _integer(values: Mapping[str, Any], name: str, default: int, lo: int, hi: int | None, expected: str) -> int:
+    v = values.get(name)
+    if v is None:
+        return default
+    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+        raise PlanInputError(f"{_flag(name)}: expected {expected}, got {v!r}")
+    try:
+        n = int(v)
+    except ValueError:
+        raise PlanInputError(f"{_flag(name)}: expected {expected}, got {v!r}") from None
+    if n != float(v) or n < lo or (hi is not None and n > hi):
+        raise PlanInputError(f"{_flag(name)}: expected {expected}, got {v}")
+    return n
+
+
+def _choice(values: Mapping[str, Any], name: str, default: str, allowed: tuple[str, ...]) -> str:
+    v = values.get(name)
+    if v is None:
+        return default
+    if v not in allowed:
+        raise PlanInputError(f"{_flag(name)}: expected {' or '.join(allowed)}, got {v!r}")
+    return str(v)
+
+
+def _sections(values: Mapping[str, Any], name: str, default: tuple[str, ...]) -> tuple[str, ...]:
+    v = values.get(name)
+    if v is None:
+        return default
+    items = v.split(",") if isinstance(v, str) else list(v)
+    out = tuple(str(s).strip() for s in items if str(s).strip())
+    for s in out:
+        if s not in _SECTIONS:
+            raise PlanInputError(f"--bend-sections/--grow-sections: expected middle and/or tip, got {s!r}")
+    return out
+
+
+OPTION_NAMES = ("knots", "bend_sections", "grow_sections", "period_s", "amplitude_mm", "growth_per_cycle_mm",
+                "cycles", "direction", "initial_guess", "d_safe_mm", "max_scp_iterations", "expand")
+
+
+def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
+    """The optimal planner's options from the user-facing flat names (``OPTION_NAMES``).
+
+    * ``knots``: number of knots, 10 to 5000.
+    * ``bend_sections``, ``grow_sections``: "middle" and/or "tip" (a comma-separated string or
+      a sequence); the sections that bend to make the loop / that extend.
+    * ``period_s`` (> 0), ``amplitude_mm`` (> 0): loop period and tip loop radius.
+    * ``growth_per_cycle_mm`` (>= 0), ``cycles`` (> 0): growth per loop, number of loops.
+    * ``direction``: "ccw" or "cw"; ``initial_guess``: "reference", "straight" or "heuristic".
+    * ``d_safe_mm`` (>= 0): safety distance; ``max_scp_iterations`` (>= 1): collision iterations.
+    * ``expand``: build the NLP as CasADi SX (True) or keep it MX (False).
+
+    A missing name or None takes the default. Raises PlanInputError naming the option's
+    command-line flag for a value out of range, ValueError for an unknown name.
+    """
+    unknown = sorted(set(values) - set(OPTION_NAMES))
+    if unknown:
+        raise ValueError(f"unknown optimal-planner options {unknown}; known: {', '.join(OPTION_NAMES)}")
+    t, p, s = TaskSettings(), ProblemSettings(), SolverSettings()
+    task = TaskSettings(
+        bend_sections=_sections(values, "bend_sections", t.bend_sections),
+        grow_sections=_sections(values, "grow_sections", t.grow_sections),
+        period_s=_number(values, "period_s", t.period_s, positive=True),
+        amplitude_m=_number(values, "amplitude_mm", t.amplitude_m, positive=True, scale=1e-3),
+        growth_per_cycle_m=_number(values, "growth_per_cycle_mm", t.growth_per_cycle_m, positive=False, scale=1e-3),
+        cycles=_number(values, "cycles", t.cycles, positive=True),
+        direction=_choice(values, "direction", t.direction, ("ccw", "cw")),
+        initial_guess=_choice(values, "initial_guess", t.initial_guess, ("reference", "straight", "heuristic")))
+    expand = values.get("expand")
+    problem = ProblemSettings(knots=_integer(values, "knots", p.knots, 10, 5000, "10 to 5000 knots"),
+                              expand=p.expand if expand is None else bool(expand))
+    solver = SolverSettings(
+        max_iterations=_integer(values, "max_scp_iterations", s.max_iterations, 1, None, "at least 1"),
+        d_safe_m=_number(values, "d_safe_mm", s.d_safe_m, positive=False, scale=1e-3))
+    return OptimalOptions(task=task, problem=problem, solver=solver)

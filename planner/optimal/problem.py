@@ -1,4 +1,4 @@
-"""The optimal-control problem, built once as a parametric CasADi NLP (ocp.md sections 1-4).
+"""The optimal-control problem, built once as a parametric CasADi NLP (docs/ocp.md sections 1-4).
 
 Knots k = 0..N with a step dt (a parameter: one built problem serves every horizon). State
 x_k = q_k (9: per section s, b_x, b_y; SI); control u_k = the nine tendon path strain
@@ -15,147 +15,129 @@ Collision slots: M per knot, each bound to one moving section (``slot_sections``
 holding the linearised signed distance
 ``n . (p(q_k, sigma, section) - w) >= rhs - t`` with t >= 0 penalised (L1, weight mu),
 and a hinge-squared clearance reward on the same linearised margin up to ``rhs + buffer``.
+
+The file reads in the order of CasADi's race_car.py: layout (variables, parameters and
+constraint blocks, named once), stage kinematics, objective terms, dynamics, path
+constraints, collision slots, boundary conditions, solver; then the numeric helpers.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import os
-from dataclasses import dataclass
+import functools
+import operator
+from dataclasses import dataclass, fields
 
 import casadi as ca
 import numpy as np
 
-from planner.optimal.params import Q_SCALE, OptimalOptions
+from planner.optimal.hessian import reference_hessian, stagewise_hessian
+from planner.optimal.layout import Block, Stack
+from planner.optimal.params import Q_SCALE, ProblemSettings
 from tendril_model import TendrilModel
 
-SLOT_WIDTH = 8  # n (3), w (3), rhs, sigma
-SLACK_SCALE_M = 1.0  # mu multiplies metres of violation, as in TrajOpt
-# The terminal residual compares the engaging hook's facing direction (unit vector) too,
-# weighted as if it sat this far out along the hook: 0.1 rad off counts like 2 mm.
-TERMINAL_DIRECTION_LEVER_M = 0.02
-BEND_MARGIN_RAD = 1e-6  # the OCP keeps bends this far inside the limit the checks apply exactly
+SLOT_WIDTH = 8  # one collision slot's parameters: n (3), w (3), rhs, sigma
 
 
+# ----------------------------------------------------------------------------- layout
 @dataclass
+class Parameters:
+    """Numeric values of every NLP parameter (robot frame, SI); ``Layout.parameters`` names
+    the same fields, in this order, with their sizes."""
+
+    q0: np.ndarray            # (9,) initial state; also the value of the fixed components
+    ref: np.ndarray           # (3, N+1) tip reference, m
+    ref_weight: np.ndarray    # (N+1,) tracking weight per knot
+    qref: np.ndarray          # (9, N+1) shape reference
+    slots: np.ndarray         # (SLOT_WIDTH, M (N+1)) collision slots, knot after knot
+    mu: float                 # L1 penalty per metre of slack
+    hook_select: np.ndarray   # (H,) one-hot: the engaging hook
+    target: np.ndarray        # (6,) hook point (m) and lever * hook direction (ProblemSettings)
+    target_tol: float         # terminal distance tolerance, m
+    terminal_active: float    # 1 for attach, 0 for circumnutation
+    dt: float                 # knot step, s
+
+
 class Layout:
-    """Offsets of the decision-vector blocks [X (9, N+1), U (9, N), S (M, N+1)]."""
+    """Every parameter, decision variable and constraint block of the NLP, named once.
 
-    N: int
-    M: int
+    ``order`` ("blocks" or "stages", planner.optimal.layout) places the decision variables
+    and the constraints; parameters are always block after block.
+    """
 
-    @property
-    def nx(self) -> int:
-        return 9 * (self.N + 1)
-
-    @property
-    def nu(self) -> int:
-        return 9 * self.N
-
-    @property
-    def ns(self) -> int:
-        return self.M * (self.N + 1)
+    def __init__(self, N: int, M: int, H: int, bend_blocks: tuple[tuple[int, str], ...],
+                 order: str = "blocks") -> None:
+        self.N, self.M, self.H = N, M, H
+        self.bend_blocks = bend_blocks  # (section index, constraint block name) of each bending section
+        self.parameters = Stack([
+            Block("q0", 9), Block("ref", 3, N + 1), Block("ref_weight", 1, N + 1), Block("qref", 9, N + 1),
+            Block("slots", SLOT_WIDTH * M, N + 1), Block("mu", 1), Block("hook_select", H), Block("target", 6),
+            Block("target_tol", 1), Block("terminal_active", 1), Block("dt", 1)])
+        if list(self.parameters.blocks) != [f.name for f in fields(Parameters)]:
+            raise AssertionError("Layout.parameters and Parameters must name the same fields in the same order")
+        self.variables = Stack([Block("x", 9, N + 1), Block("u", 9, N), Block("slack", M, N + 1)], order)
+        self.constraints = Stack([
+            Block("gap", 9, N), *(Block(name, 1, N + 1) for _, name in bend_blocks), Block("rate", 9, N),
+            Block("terminal", 1, 1, first_knot=N), Block("collision", M, N + 1)], order)
+        # rows whose curvature enters the Gauss-Newton Hessian: all but the collision slots
+        self.curved_rows = np.sort(np.concatenate([self.constraints.flat(b) for b in self.constraints.blocks
+                                                   if b != "collision"]))
 
     @property
     def n(self) -> int:
-        return self.nx + self.nu + self.ns
+        return self.variables.n
+
+    def parameter_vector(self, p: Parameters) -> np.ndarray:
+        return self.parameters.join({name: getattr(p, name) for name in self.parameters.blocks})
 
     def split(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        z = np.asarray(z).ravel()
-        X = z[:self.nx].reshape(self.N + 1, 9).T
-        U = z[self.nx:self.nx + self.nu].reshape(self.N, 9).T
-        o = self.nx + self.nu
-        S = z[o:o + self.ns].reshape(self.N + 1, self.M).T
-        return X, U, S
+        """(X (9, N+1), U (9, N), S (M, N+1)) of a decision vector."""
+        v = self.variables.split(z)
+        return v["x"], v["u"], v["slack"]
 
     def join(self, X: np.ndarray, U: np.ndarray, S: np.ndarray) -> np.ndarray:
-        return np.concatenate([X.T.ravel(), U.T.ravel(), S.T.ravel()])
-
-
-@dataclass
-class Parameters:
-    """Numeric values of every NLP parameter (robot frame, SI)."""
-
-    q0: np.ndarray            # (9,)
-    ref: np.ndarray           # (3, N+1) tip reference
-    ref_weight: np.ndarray    # (N+1,)
-    qref: np.ndarray          # (9, N+1) shape reference
-    slots: np.ndarray         # (SLOT_WIDTH, M (N+1))
-    mu: float
-    hook_select: np.ndarray   # (H,)
-    target: np.ndarray        # (6,): hook point (m) and lever * hook direction (see TERMINAL_DIRECTION_LEVER_M)
-    target_tol: float
-    terminal_active: float
-    dt: float                 # knot step, s
-
-    def vector(self) -> np.ndarray:
-        return np.concatenate([self.q0, self.ref.T.ravel(), self.ref_weight, self.qref.T.ravel(),
-                               self.slots.T.ravel(), [self.mu], self.hook_select, self.target,
-                               [self.target_tol, self.terminal_active, self.dt]])
-
-
-# Options that never reach the NLP: the collision loop's own settings (they act between
-# solves) and the task's (the reference, target and knot step are parameters; the moving
-# sections are keyed separately). Every other option, including any added later, shapes it.
-LOOP_ONLY_SCP_FIELDS = ("max_iterations", "improve_ratio_threshold", "min_trust_box_size", "min_approx_improve",
-                        "min_approx_improve_frac", "initial_trust_box_size", "trust_shrink_ratio",
-                        "trust_expand_ratio", "initial_merit_coeff", "merit_coeff_increase_ratio",
-                        "max_merit_coeff_increases", "d_safe_m", "d_safe_target_m", "cnt_tolerance_m")
-TASK_ONLY_FIELDS = ("sections", "grow_sections", "move_base", "period_s", "amplitude_m", "growth_per_cycle_m",
-                    "cycles", "direction", "initial_guess", "approach_speed_m_per_s")
-
-
-def problem_key(options: OptimalOptions) -> OptimalOptions:
-    """``options`` with the fields that do not shape the NLP set to their defaults: two
-    options with the same key are served by one built problem."""
-    plain, plain_scp = type(options)(), type(options.scp)()
-    scp = dataclasses.replace(options.scp, **{f: getattr(plain_scp, f) for f in LOOP_ONLY_SCP_FIELDS})
-    return dataclasses.replace(options, scp=scp, **{f: getattr(plain, f) for f in TASK_ONLY_FIELDS})
+        return self.variables.join({"x": X, "u": U, "slack": S})
 
 
 class OCProblem:
     """The NLP, its solvers (a cold IPOPT and a warm-started IPOPT), bounds and helpers."""
 
-    def __init__(self, model: TendrilModel, options: OptimalOptions, moving: np.ndarray) -> None:
+    def __init__(self, model: TendrilModel, settings: ProblemSettings, moving: np.ndarray,
+                 order: str = "blocks") -> None:
         self.model = model
-        self.opt = options
-        N = options.knots - 1
+        self.settings = settings
         self.moving = np.asarray(moving, bool)  # (9,) which q components may change
-        per = options.scp.contacts_per_knot
+        N = settings.knots - 1
+        per = settings.contacts_per_knot
         # each slot belongs to one section; a fixed section gets none (nothing can move it)
         self.slot_sections = np.array([j for j in range(3) if self.moving[3 * j:3 * j + 3].any()
                                        for _ in range(per)], dtype=int)
-        M = len(self.slot_sections)
-        self.lay = Layout(N, M)
         self.H = len(model.prickle_names)
-        self._build()
+        bends = tuple((j, f"bend_{model.robot.sections[j].name}") for j in range(3) if self.moving[3 * j + 1])
+        self.lay = Layout(N, len(self.slot_sections), self.H, bends, order)
+        self.z = ca.MX.sym("z", self.lay.n)
+        self.p = ca.MX.sym("p", self.lay.parameters.n)
+        v, par = self.lay.variables.symbolic(self.z), self.lay.parameters.symbolic(self.p)
+        self._stage_functions()
+        tip, margins = self.stage_fn.map(N + 1)(v["x"], par["q0"], self._slots(par))
+        residuals, r_clear = self._objective_terms(v, par, tip, margins)
+        g = {"gap": self._dynamics(v, par), **self._path_constraints(v, par),
+             "collision": self._collision_rows(v, margins), "terminal": self._terminal_row(v, par)}
+        self._solvers(residuals, r_clear, v, par, g, margins)
 
-    # ---------------------------------------------------------------------------- build
-    def _build(self) -> None:
-        m, opt, w = self.model, self.opt, self.opt.weights
-        N, M, H = self.lay.N, self.lay.M, self.H
-        # Matrix decision variables with stage Functions mapped over the knots (MX graph,
-        # ocp.md section 6): building is fast and derivatives are maps of stage derivatives.
-        lay = self.lay
-        z = ca.MX.sym("z", lay.n)
-        X = ca.reshape(z[:lay.nx], 9, N + 1)
-        U = ca.reshape(z[lay.nx:lay.nx + lay.nu], 9, N)
-        o = lay.nx + lay.nu
-        S = ca.reshape(z[o:o + lay.ns], M, N + 1)
-        sizes = [("q0", 9, 1), ("ref", 3, N + 1), ("wref", 1, N + 1), ("qref", 9, N + 1),
-                 ("slots", SLOT_WIDTH, M * (N + 1)), ("mu", 1, 1), ("hook", H, 1), ("target", 6, 1),
-                 ("tol", 1, 1), ("term_active", 1, 1), ("dt", 1, 1)]
-        pvec = ca.MX.sym("p", sum(r * c for _, r, c in sizes))
-        pieces, off = {}, 0
-        for name, r, c in sizes:
-            pieces[name] = ca.reshape(pvec[off:off + r * c], r, c)
-            off += r * c
-        p_q0, p_ref, p_wref, p_qref = pieces["q0"], pieces["ref"], pieces["wref"], pieces["qref"]
-        p_slot, p_mu, p_hook, p_target = pieces["slots"], pieces["mu"], pieces["hook"], pieces["target"]
-        p_tol, p_term, dt = pieces["tol"], pieces["term_active"], pieces["dt"]
+    # ---------------------------------------------------------------- stage kinematics
+    def _slots(self, par: dict[str, ca.MX]) -> ca.MX:
+        """The slot parameters as (SLOT_WIDTH, M (N+1)): one column per slot, knot after knot."""
+        return ca.reshape(par["slots"], SLOT_WIDTH, self.lay.M * (self.lay.N + 1))
 
-        # Stage functions see the fixed components of q as the parameter q0, so their
-        # derivatives (and Hessian blocks) with respect to those components vanish.
+    def _stage_functions(self) -> None:
+        """``stage_fn(q, q_fixed, slots) -> (tip (3), linearised margins (M))`` and
+        ``hook_fn(q, q_fixed) -> (6, H)`` (hook points and lever * directions), per knot.
+
+        They see the fixed components of q as the parameter q_fixed (= q0), so their
+        derivatives (and Hessian blocks) with respect to those components vanish. One stage
+        function per knot, so the tip and the slot points share the chain frames.
+        """
+        m, M = self.model, self.lay.M
         q = ca.SX.sym("q", 9)
         q_fix = ca.SX.sym("q_fixed", 9)
         mov = ca.DM(self.moving.astype(float))
@@ -166,262 +148,125 @@ class OCProblem:
             n_i, w_i, sig = slot[0:3, i], slot[3:6, i], slot[7, i]
             p = m.section_frame[int(self.slot_sections[i])](q_eff, sig)[0]
             lin.append(ca.dot(n_i, p - w_i) - slot[6, i])
-        # one stage function per knot, so the tip and the slot points share the chain frames
-        stage_fn = ca.Function("stage", [q, q_fix, slot], [m.tip_pose(q_eff)[0], ca.vertcat(*lin)])
-        tip, margins = stage_fn.map(N + 1)(X, p_q0, p_slot)  # (3, N+1), (M, N+1): lin - rhs
+        self.stage_fn = ca.Function("stage", [q, q_fix, slot], [m.tip_pose(q_eff)[0], ca.vertcat(*lin)])
         P_hooks, D_hooks = m.prickles(q_eff)
-        hook_fn = ca.Function("hook_stage", [q, q_fix], [ca.vertcat(P_hooks, TERMINAL_DIRECTION_LEVER_M * D_hooks)])
+        lever = self.settings.terminal_direction_lever_m
+        self.hook_fn = ca.Function("hook_stage", [q, q_fix], [ca.vertcat(P_hooks, lever * D_hooks)])
 
-        L = m.tendon_lengths.map(N)(X[:, :N])                # (9, N)
-        X_next = m.step.map(N)(X[:, :N], U, dt)
-
-        # costs (each residual / its scale, averaged over knots)
+    # ---------------------------------------------------------------- objective
+    def _objective_terms(self, v: dict, par: dict, tip: ca.MX, margins: ca.MX) -> tuple[dict[str, ca.MX], ca.MX]:
+        """The named least-squares residuals r_i, each scaled by sqrt(weight / count) so that
+        J_i = |r_i|^2 and a Gauss-Newton Hessian 2 J_r^T J_r is available (docs/ocp.md
+        section 3), and the clearance reward's residual (a hinge on the linearised margin
+        beyond the safety distance, up to the buffer)."""
+        w, N, M = self.settings.weights, self.lay.N, self.lay.M
+        X, U, dt = v["x"], v["u"], par["dt"]
         qs = ca.DM(Q_SCALE)
-        track = (tip - p_ref) / w.tracking_scale_m
-        shape = (X - p_qref) / ca.repmat(qs, 1, N + 1)
+        track = (tip - par["ref"]) / w.tracking_scale_m
+        shape = (X - par["qref"]) / ca.repmat(qs, 1, N + 1)
         d2u = (U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]) / dt**2 / w.jerk_scale_per_s3
-        # Every cost term is a least-squares residual r_i scaled by sqrt(weight / count), so
-        # J_i = |r_i|^2 and a Gauss-Newton Hessian 2 J_r^T J_r is available (ocp.md section 3).
-        hook = hook_fn(X[:, N], p_q0) @ p_hook
-        term_err = hook - p_target  # (6,): the point must meet the target (constraint), the direction should
+        # the hook point must meet the target (a constraint, _terminal_row), the direction should
+        self.term_err = self.hook_fn(X[:, N], par["q0"]) @ par["hook_select"] - par["target"]
         residuals = {
-            "tracking": np.sqrt(w.tracking / (N + 1)) * ca.vec(ca.repmat(ca.sqrt(p_wref), 3, 1) * track),
+            "tracking": np.sqrt(w.tracking / (N + 1)) * ca.vec(ca.repmat(ca.sqrt(par["ref_weight"]), 3, 1) * track),
             "shape": np.sqrt(w.shape / (N + 1)) * ca.vec(shape),
             "jerk": np.sqrt(w.jerk / max(N - 2, 1)) * ca.vec(d2u),
             "effort": np.sqrt(w.effort / N) * ca.vec(U / w.effort_scale_per_s),
-            "terminal": np.sqrt(w.terminal) * p_term * term_err / w.tracking_scale_m,  # p_term is 0 or 1
+            # terminal_active is 0 or 1
+            "terminal": np.sqrt(w.terminal) * par["terminal_active"] * self.term_err / w.tracking_scale_m,
         }
-        # clearance reward: a hinge on the linearised margin beyond the safety distance
-        buf = opt.scp.clearance_buffer_m
+        buf = self.settings.clearance_buffer_m
         r_clear = np.sqrt(w.clearance / (M * (N + 1))) * ca.vec(ca.fmax(0, buf - margins) / buf)
-        J_track, J_shape, J_jerk, J_effort, J_term = (ca.sumsqr(residuals[k]) for k in
-                                                      ("tracking", "shape", "jerk", "effort", "terminal"))
-        J_clear = ca.sumsqr(r_clear)
-        J_slack = p_mu * ca.sum1(ca.sum2(S)) / SLACK_SCALE_M
-        J_cost = J_track + J_shape + J_jerk + J_effort + J_term
+        return residuals, r_clear
 
-        # constraints
-        g, lbg, ubg = [], [], []
-        gap = X[:, 1:] - X_next
-        g.append(ca.vec(gap))
-        lbg.append(np.zeros(9 * N))
-        ubg.append(np.zeros(9 * N))
-        bend_sections = [j for j in range(3) if self.moving[3 * j + 1]]
-        for j in bend_sections:
-            g.append(ca.vec(X[3 * j + 1, :] ** 2 + X[3 * j + 2, :] ** 2))
-            lbg.append(np.full(N + 1, -np.inf))
+    # ---------------------------------------------------------------- dynamics
+    def _dynamics(self, v: dict, par: dict) -> ca.MX:
+        """Multiple-shooting gaps x_{k+1} - step(x_k, u_k, dt), (9, N); = 0."""
+        N = self.lay.N
+        X = v["x"]
+        return X[:, 1:] - self.model.step.map(N)(X[:, :N], v["u"], par["dt"])
+
+    # ---------------------------------------------------------------- path constraints
+    def _path_constraints(self, v: dict, par: dict) -> dict[str, ca.MX]:
+        """Bend magnitudes squared per bending section (1, N+1), and the motor rate: the exact
+        tendon length change over each step (9, N), bounded per solve (constraint_bounds)."""
+        X, N = v["x"], self.lay.N
+        out = {name: X[3 * j + 1, :] ** 2 + X[3 * j + 2, :] ** 2 for j, name in self.lay.bend_blocks}
+        L = self.model.tendon_lengths.map(N)(X[:, :N])
+        out["rate"] = L * (ca.exp(v["u"] * par["dt"]) - 1)
+        return out
+
+    # ---------------------------------------------------------------- collision slots
+    def _collision_rows(self, v: dict, margins: ca.MX) -> ca.MX:
+        """Linearised margin plus slack, (M, N+1); >= 0."""
+        return margins + v["slack"]
+
+    # ---------------------------------------------------------------- boundary conditions
+    def _terminal_row(self, v: dict, par: dict) -> ca.MX:
+        """Attach: the hook point within target_tol of its target; <= 0. (The initial state is
+        a bound: ``bounds``.)"""
+        return par["terminal_active"] * ca.sumsqr(self.term_err[0:3]) - par["target_tol"] ** 2
+
+    def _constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """lbg, ubg of every block; the motor-rate rows are set per solve (constraint_bounds)."""
+        m, lay, inf = self.model, self.lay, np.inf
+        margin = self.settings.bend_margin_rad
+        lower = {"gap": 0.0, "rate": -inf, "terminal": -inf, "collision": 0.0}
+        upper = {"gap": 0.0, "rate": inf, "terminal": 0.0, "collision": inf}
+        for j, name in lay.bend_blocks:
             # IPOPT relaxes inequality bounds by ~1e-8 (relative); keep clear of the exact limit
-            ubg.append(np.full(N + 1, (m.robot.sections[j].bend_max_rad - BEND_MARGIN_RAD) ** 2))
-        # motor rate: the exact length change over a step, within the schedule's limit (the
-        # bounds depend on dt and are set per solve: constraint_bounds)
-        dL = L * (ca.exp(U * dt) - 1)
-        o_rate = sum(int(gi.shape[0]) for gi in g)
-        self._rate_rows = slice(o_rate, o_rate + 9 * N)
-        g.append(ca.vec(dL))
-        lbg.append(np.full(9 * N, -np.inf))
-        ubg.append(np.full(9 * N, np.inf))
-        g.append(p_term * ca.sumsqr(term_err[0:3]) - p_tol**2)
-        lbg.append([-np.inf])
-        ubg.append([0.0])
-        n_curved = sum(int(gi.shape[0]) for gi in g)  # rows whose curvature enters the Hessian
-        g.append(ca.vec(margins + S))
-        lbg.append(np.zeros(M * (N + 1)))
-        ubg.append(np.full(M * (N + 1), np.inf))
-        self.n_gap = 9 * N
+            lower[name], upper[name] = -inf, (m.robot.sections[j].bend_max_rad - margin) ** 2
+        return lay.constraints.join(lower), lay.constraints.join(upper)
 
-        f = J_cost + J_clear + J_slack
-        nlp = {"x": z, "p": pvec, "f": f, "g": ca.vertcat(*g)}
-        self.lbg = np.concatenate([np.asarray(b, float) for b in lbg])
-        self.ubg = np.concatenate([np.asarray(b, float) for b in ubg])
-        base_opts = {"print_time": False, "ipopt.print_level": int(os.environ.get("TENDRIL_IPOPT_PRINT", "0")),
-                     "ipopt.sb": "yes", "calc_lam_p": False,
-                     "ipopt.max_iter": self.opt.scp.ipopt_max_iter, "ipopt.tol": self.opt.scp.ipopt_tol,
-                     "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 5,
-                     "ipopt.linear_solver": "mumps", "expand": self.opt.expand,
-                     "ipopt.mumps_pivot_order": self.opt.scp.mumps_pivot_order,
-                     "ipopt.mumps_scaling": self.opt.scp.mumps_scaling,
-                     "ipopt.mumps_permuting_scaling": self.opt.scp.mumps_permuting_scaling,
-                     # IPOPT relaxes bounds by 1e-8 and (3.14) returns the relaxed point; the
-                     # limit checks are exact, so project the result onto the stated bounds
-                     "ipopt.honor_original_bounds": "yes"}
-        # The cost terms are averaged over the knots, so each variable's gradient shrinks as
-        # 1/N while IPOPT's tolerances and barrier are absolute; scaling the objective with the
-        # knot count keeps their meaning per knot (measured: IPOPT iterations 16/17/21/20 at
-        # 100/200/400/800 knots instead of 16/20/22/25).
-        base_opts["ipopt.obj_scaling_factor"] = self.opt.scp.objective_scaling_per_knot * (N + 1)
+    # ---------------------------------------------------------------- solver
+    def _ipopt_options(self) -> tuple[dict, dict]:
+        """The cold and the warm solver's options (ProblemSettings.ipopt)."""
+        s, ip = self.settings, self.settings.ipopt
+        base = {"print_time": False, "ipopt.print_level": ip.print_level, "ipopt.sb": "yes", "calc_lam_p": False,
+                "ipopt.max_iter": ip.max_iter, "ipopt.tol": ip.tol,
+                "ipopt.acceptable_tol": ip.acceptable_tol, "ipopt.acceptable_iter": ip.acceptable_iter,
+                "ipopt.linear_solver": ip.linear_solver, "expand": s.expand,
+                "ipopt.mumps_pivot_order": ip.mumps_pivot_order, "ipopt.mumps_scaling": ip.mumps_scaling,
+                "ipopt.mumps_permuting_scaling": ip.mumps_permuting_scaling,
+                "ipopt.honor_original_bounds": "yes" if ip.honor_original_bounds else "no",
+                "ipopt.obj_scaling_factor": s.objective_scaling_per_knot * (self.lay.N + 1)}
+        cold = {**base, "ipopt.bound_push": ip.cold_bound_push, "ipopt.bound_frac": ip.cold_bound_frac,
+                "ipopt.mu_init": ip.mu_init}
+        warm = {**base, "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": ip.mu_init,
+                "ipopt.warm_start_bound_push": ip.warm_start_push,
+                "ipopt.warm_start_mult_bound_push": ip.warm_start_push,
+                "ipopt.warm_start_slack_bound_push": ip.warm_start_push}
+        return cold, warm
 
-        if self.opt.hessian == "gauss-newton":
+    def _solvers(self, residuals: dict, r_clear: ca.MX, v: dict, par: dict, g: dict, margins: ca.MX) -> None:
+        """The objective, the two IPOPT solvers and the evaluation functions (``margins``: the
+        linearised collision margins (M, N+1), m)."""
+        z, p, lay = self.z, self.p, self.lay
+        terms = {name: ca.sumsqr(r) for name, r in residuals.items()}
+        J_cost = functools.reduce(operator.add, terms.values())
+        J_clear = ca.sumsqr(r_clear)
+        J_slack = par["mu"] * ca.sum1(ca.sum2(v["slack"])) / self.settings.slack_scale_m
+        g_all = lay.constraints.stack(g)
+        nlp = {"x": z, "p": p, "f": J_cost + J_clear + J_slack, "g": g_all}
+        self.lbg, self.ubg = self._constraint_bounds()
+        cold, warm = self._ipopt_options()
+        if self.settings.hessian == "gauss-newton":
             # Gauss-Newton for the costs (Jacobian products, positive semi-definite) plus the
             # exact curvature of the cheap constraints (dynamics, bends, rates, terminal); the
             # collision slots' curvature, the expensive part, is left out, as in TrajOpt's
             # convexification.
-            r_all = ca.vertcat(*residuals.values(), r_clear)
-            lam_f = ca.MX.sym("lam_f")
-            lam_g = ca.MX.sym("lam_g", nlp["g"].shape[0])
-            g_curved = ca.vertcat(*g[:-1])
-            # the same Hessian written as a whole-NLP expression, kept for checking the
-            # stage-wise assembly below (tests compare the two)
-            Jr = ca.jacobian(r_all, z)
-            H_ref = 2 * lam_f * ca.mtimes(Jr.T, Jr) + ca.hessian(ca.dot(lam_g[:n_curved], g_curved), z)[0]
-            self.hessian_reference = ca.Function("hess_reference", [z, pvec, lam_f, lam_g], [H_ref])
-            H_triu = self._stage_hessian(z, X, U, pieces, lam_f, lam_g, q, q_fix, q_eff, slot, lin, stage_fn,
-                                         hook_fn, len(bend_sections))
-            hess = ca.Function("nlp_hess_l", [z, pvec, lam_f, lam_g], [H_triu],
-                               ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-            self.hessian_stagewise = hess
-            base_opts["hess_lag"] = hess
-        cold = dict(base_opts)
-        # the initial guess is consistent (dynamics exact, slacks at their violations): keep
-        # IPOPT from pushing the many slacks far into the interior
-        cold.update({"ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6, "ipopt.mu_init": 1e-5})
+            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", lay.constraints.n)
+            self.hessian_reference = reference_hessian(z, p, lam_f, lam_g, ca.vertcat(*residuals.values(), r_clear),
+                                                       g_all, lay.curved_rows)
+            self.hessian_stagewise = stagewise_hessian(self, lam_f, lam_g)
+            cold["hess_lag"] = warm["hess_lag"] = self.hessian_stagewise
         self.solver_cold = ca.nlpsol("ocp_cold", "ipopt", nlp, cold)
-        warm = dict(base_opts)
-        warm.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
-                     "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
-                     "ipopt.warm_start_slack_bound_push": 1e-6})
         self.solver_warm = ca.nlpsol("ocp_warm", "ipopt", nlp, warm)
-        self.objective = ca.Function("objective", [z, pvec], [J_cost, J_clear, J_slack])
-        self.cost_terms = ca.Function("cost_terms", [z, pvec], [J_track, J_shape, J_jerk, J_effort, J_term],
-                                      ["z", "p"], ["tracking", "shape", "jerk", "effort", "terminal"])
-        self.margins_fn = ca.Function("margins", [z, pvec], [margins])
-        self.tip_fn = ca.Function("tip", [z, pvec], [tip])
+        self.objective = ca.Function("objective", [z, p], [J_cost, J_clear, J_slack])
+        self.cost_terms = ca.Function("cost_terms", [z, p], list(terms.values()), ["z", "p"], list(terms))
+        self.margins_fn = ca.Function("margins", [z, p], [margins])
 
-    def _stage_hessian(self, z, X, U, pieces, lam_f, lam_g, q, q_fix, q_eff, slot, lin, stage_fn, hook_fn,
-                       n_bend: int):
-        """The Gauss-Newton + cheap-curvature Hessian, assembled from per-knot SX blocks.
-
-        Knot k < N contributes an 18 x 18 block over (x_k, u_k): the Gauss-Newton terms of
-        tracking and clearance reward, and the exact curvature of the dynamics gap, the
-        motor-rate rows and the bend rows. Knot N adds a 9 x 9 block (tracking, clearance,
-        bends, terminal residual and terminal constraint). The linear residuals (shape,
-        effort, jerk) give constant matrices. Mapped SX stage functions do the work; the
-        upper triangle IPOPT takes is gathered from the blocks' nonzeros (one indexing node,
-        linear in the knot count). Returns that upper triangle over z.
-        """
-        m, opt, w = self.model, self.opt, self.opt.weights
-        N, M = self.lay.N, self.lay.M
-        buf = opt.scp.clearance_buffer_m
-        dt = ca.SX.sym("dt")
-        u = ca.SX.sym("u", 9)
-        lf = ca.SX.sym("lam_f")
-        wref = ca.SX.sym("wref")
-        l_gap = ca.SX.sym("lam_gap", 9)
-        l_rate = ca.SX.sym("lam_rate", 9)
-        l_bend = ca.SX.sym("lam_bend", n_bend)
-        bend_sections = [j for j in range(3) if self.moving[3 * j + 1]]
-        tip_q, margins_q = stage_fn(q, q_fix, slot)
-        J_tip = ca.jacobian(tip_q, q)
-        J_m = ca.jacobian(margins_q, q)
-        active = ca.if_else(buf - margins_q > 0, 1.0, 0.0)
-        c_track = w.tracking / (N + 1) / w.tracking_scale_m**2
-        c_clear = w.clearance / (M * (N + 1)) / buf**2
-        H_x = 2 * lf * (c_track * wref * (J_tip.T @ J_tip) + c_clear * (J_m.T @ ca.diag(active) @ J_m))
-        for i, j in enumerate(bend_sections):
-            H_x += 2 * l_bend[i] * ca.diag(ca.DM([1.0 if r in (3 * j + 1, 3 * j + 2) else 0.0 for r in range(9)]))
-        xu = ca.vertcat(q, u)
-        L_q = m.tendon_lengths(q)
-        lag = -ca.dot(l_gap, m.step(q, u, dt)) + ca.dot(l_rate, L_q * (ca.exp(u * dt) - 1))
-        H_xu = ca.hessian(lag, xu)[0] + ca.diagcat(H_x, ca.SX.zeros(9, 9))
-        H_xu = ca.densify(H_xu)
-        blk = ca.Function("hess_stage", [q, u, q_fix, slot, wref, lf, l_gap, l_rate, l_bend, dt], [H_xu])
-        # terminal knot
-        l_term = ca.SX.sym("lam_term")
-        hook_sel = ca.SX.sym("hook", self.H)
-        target = ca.SX.sym("target", 6)
-        p_term = ca.SX.sym("p_term")
-        h = hook_fn(q, q_fix) @ hook_sel
-        err = h - target
-        J_h = ca.jacobian(h, q)
-        c_term = w.terminal / w.tracking_scale_m**2
-        H_N = (H_x + 2 * lf * c_term * p_term**2 * (J_h.T @ J_h)
-               + ca.hessian(l_term * p_term * ca.sumsqr(err[0:3]), q)[0])
-        blkN = ca.Function("hess_terminal", [q, q_fix, slot, wref, lf, l_bend, l_term, hook_sel, target, p_term],
-                           [ca.densify(H_N)])
-
-        # multipliers, in the constraint order of _build: gap, bends, rate, terminal, slots
-        o = 0
-        lam_gap = ca.reshape(lam_g[o:o + 9 * N], 9, N)
-        o += 9 * N
-        lam_bend = ca.reshape(lam_g[o:o + n_bend * (N + 1)], N + 1, n_bend).T if n_bend else ca.MX(0, N + 1)
-        o += n_bend * (N + 1)
-        lam_rate = ca.reshape(lam_g[o:o + 9 * N], 9, N)
-        o += 9 * N
-        lam_term = lam_g[o]
-        slots = pieces["slots"]
-        wref_all = pieces["wref"]
-        blocks = blk.map(N)(X[:, :N], U, pieces["q0"], slots[:, :M * N], wref_all[:, :N], lam_f, lam_gap, lam_rate,
-                            lam_bend[:, :N], pieces["dt"])
-        last = blkN(X[:, N], pieces["q0"], slots[:, M * N:], wref_all[:, N], lam_f, lam_bend[:, N], lam_term,
-                    pieces["hook"], pieces["target"], pieces["term_active"])
-        # The blocks cover disjoint variables (x_k, u_k) and x_N, so each nonzero of the upper
-        # triangle over z is one block entry or none: a gather of the blocks' nonzeros plus
-        # the constant Gauss-Newton terms of the linear residuals (shape, effort, jerk).
-        values = ca.vertcat(ca.vec(blocks), ca.vec(last), 0)
-        rows, cols, gather, fixed, jerk = self._hessian_pattern()
-        sp = ca.Sparsity.triplet(self.lay.n, self.lay.n, rows.tolist(), cols.tolist())
-        # triplet() orders nonzeros column-major; rows/cols/gather/... are already in that order
-        linear = ca.DM(fixed) + ca.DM(jerk) / pieces["dt"] ** 4
-        return ca.sparsity_cast(values[gather.tolist()] + 2 * lam_f * linear, sp)
-
-    def _hessian_pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Upper-triangle nonzeros over z (column-major order): rows, cols, the index of each in
-        the stacked block nonzeros (the last index is a zero), and the linear residuals' values:
-        shape and effort, and jerk at dt = 1 s (it scales as dt^-4)."""
-        N, lay = self.lay.N, self.lay
-        n = lay.n
-        # each decision variable's block and its place in it (-1: in no block, e.g. the slacks)
-        blk = np.full(n, -1)
-        loc = np.zeros(n, dtype=int)
-        for k in range(N):
-            blk[9 * k:9 * k + 9] = k
-            loc[9 * k:9 * k + 9] = np.arange(9)
-            blk[lay.nx + 9 * k:lay.nx + 9 * k + 9] = k
-            loc[lay.nx + 9 * k:lay.nx + 9 * k + 9] = 9 + np.arange(9)
-        blk[9 * N:9 * N + 9] = N
-        loc[9 * N:9 * N + 9] = np.arange(9)
-        in_block = np.flatnonzero(blk >= 0)
-        # pairs inside each block (upper triangle over z)
-        r_b, c_b = [], []
-        for k in range(N + 1):
-            idx = in_block[blk[in_block] == k]
-            rr, cc = np.meshgrid(idx, idx, indexing="ij")
-            keep = rr <= cc
-            r_b.append(rr[keep])
-            c_b.append(cc[keep])
-        r_b, c_b = np.concatenate(r_b), np.concatenate(c_b)
-        import scipy.sparse as sp
-
-        fixed_gn, jerk_gn = (sp.triu(a).tocsr() for a in self._linear_gn_scipy())
-        lin = (abs(fixed_gn) + abs(jerk_gn)).tocoo()
-        rows = np.concatenate([r_b, lin.row])
-        cols = np.concatenate([c_b, lin.col])
-        key = np.unique(cols.astype(np.int64) * n + rows)  # column-major order, duplicates merged
-        rows, cols = key % n, key // n
-        zero = 18 * 18 * N + 81
-        size = np.where(blk[rows] == N, 9, 18)
-        same = (blk[rows] >= 0) & (blk[rows] == blk[cols])
-        offset = np.where(blk[rows] == N, 18 * 18 * N, 18 * 18 * np.maximum(blk[rows], 0))
-        gather = np.where(same, offset + loc[cols] * size + loc[rows], zero)
-        fixed = np.asarray(fixed_gn[rows, cols]).ravel()
-        jerk = np.asarray(jerk_gn[rows, cols]).ravel()
-        return rows, cols, gather, fixed, jerk
-
-    def _linear_gn_scipy(self):
-        """J^T J of the linear residuals over z as scipy CSC matrices: (shape + effort, jerk at
-        dt = 1 s)."""
-        import scipy.sparse as sp
-
-        w, N, lay, dt = self.opt.weights, self.lay.N, self.lay, 1.0
-        d = np.zeros(lay.n)
-        d[:lay.nx] = w.shape / (N + 1) / np.tile(Q_SCALE, N + 1) ** 2
-        d[lay.nx:lay.nx + lay.nu] = w.effort / N / w.effort_scale_per_s**2
-        Dk = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(N - 2, N))  # second differences over knots
-        D = sp.kron(Dk, sp.eye(9)) / dt**2 / w.jerk_scale_per_s3       # u stacked knot-major
-        JtJ = (w.jerk / max(N - 2, 1)) * (D.T @ D)
-        place_u = sp.csc_matrix((np.ones(lay.nu), (lay.nx + np.arange(lay.nu), np.arange(lay.nu))),
-                                shape=(lay.n, lay.nu))
-        return sp.diags(d).tocsc(), (place_u @ JtJ @ place_u.T).tocsc()
-
+    # ---------------------------------------------------------------- numbers
     def motor_speed_limit(self, dt: float) -> np.ndarray:
         """Per tendon (tendon order) pay-out speed limit in m/s with one count of margin per step."""
         from planner.heuristic.replay import replay_speed_m_per_s
@@ -433,12 +278,12 @@ class OCProblem:
     def constraint_bounds(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """lbg, ubg for knot step ``dt`` (s): the motor-rate rows allow v_max dt per step."""
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        rows = self.lay.constraints.flat("rate")
         lim = np.tile(self.motor_speed_limit(dt) * dt, self.lay.N)
-        lbg[self._rate_rows] = -lim
-        ubg[self._rate_rows] = lim
+        lbg[rows] = -lim
+        ubg[rows] = lim
         return lbg, ubg
 
-    # ---------------------------------------------------------------------------- numbers
     def bounds(self, qbar: np.ndarray, trust: float, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx: shape limits intersected with the trust box |q - qbar| <= trust * Q_SCALE."""
         m, lay = self.model, self.lay
@@ -468,7 +313,7 @@ class OCProblem:
     def solve(self, z0: np.ndarray, params: Parameters, lbx: np.ndarray, ubx: np.ndarray, warm: dict | None):
         """One NLP solve; returns (z, f, stats, multipliers)."""
         lbg, ubg = self.constraint_bounds(params.dt)
-        args = {"x0": z0, "p": params.vector(), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        args = {"x0": z0, "p": self.lay.parameter_vector(params), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         solver = self.solver_cold
         if warm is not None:
             args["lam_x0"] = warm["lam_x"]
@@ -481,10 +326,9 @@ class OCProblem:
 
     def with_feasible_slacks(self, z: np.ndarray, params: Parameters) -> np.ndarray:
         """z with each slack set to the violation of its linearised collision constraint."""
-        lay = self.lay
-        margins = np.asarray(self.margins_fn(z, params.vector()))
-        out = z.copy()
-        out[lay.nx + lay.nu:] = np.maximum(0.0, -margins).T.ravel()
+        margins = np.asarray(self.margins_fn(z, self.lay.parameter_vector(params)))
+        out = np.array(z, dtype=float, copy=True)
+        out[self.lay.variables.flat("slack")] = np.maximum(0.0, -margins).ravel(order="F")
         return out
 
     def controls_from_states(self, X: np.ndarray, dt: float) -> np.ndarray:

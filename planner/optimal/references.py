@@ -1,6 +1,6 @@
 """Task references for the optimal planner (robot base frame, SI).
 
-The reference is the generalised baseline of model.md section 7.3 written in q: per
+The reference is the generalised baseline of docs/model.md section 7.3 written in q: per
 section s(t) (growth), and for the bending sections a bend vector of magnitude gamma(t)
 whose direction phi(t) turns once per period, so that the tip sweeps a loop of the set
 radius. The tip reference is the forward kinematics of that configuration reference.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.optimal.params import OptimalOptions
+from planner.optimal.params import TaskSettings
 from tendril_model import SECTION_INDEX, TendrilModel
 
 
@@ -51,7 +51,7 @@ def bend_for_amplitude(model: TendrilModel, Q: np.ndarray, bend_sections: list[i
     return gamma
 
 
-def circumnutation_q(model: TendrilModel, opt: OptimalOptions, t: np.ndarray, q_start: np.ndarray,
+def circumnutation_q(model: TendrilModel, task: TaskSettings, t: np.ndarray, q_start: np.ndarray,
                      q_end: np.ndarray | None = None, envelope: str = "ramp") -> np.ndarray:
     """Configuration reference (K, 9): growth from q_start (or a blend to q_end), plus a loop.
 
@@ -62,21 +62,21 @@ def circumnutation_q(model: TendrilModel, opt: OptimalOptions, t: np.ndarray, q_
     K = len(t)
     Q = np.repeat(q_start[None, :], K, axis=0)
     if q_end is None:
-        growth = growth_split(model, opt.grow_sections, opt.growth_per_cycle_m * opt.cycles)
+        growth = growth_split(model, task.grow_sections, task.growth_per_cycle_m * task.cycles)
         for j, g in growth.items():
             Q[:, 3 * j] = np.minimum(q_start[3 * j] + g * t / T, model.robot.sections[j].length_max_m)
     else:
         w = smoothstep(t / T)[:, None]
         Q = (1 - w) * q_start[None, :] + w * q_end[None, :]
     if envelope == "ramp":
-        env = smoothstep(t / (0.5 * opt.period_s))
+        env = smoothstep(t / (0.5 * task.period_s))
     else:
         env = np.sin(np.pi * t / T) ** 2
-    bend_sections = [SECTION_INDEX[s] for s in opt.sections]
-    if bend_sections and opt.amplitude_m > 0:
-        gamma = bend_for_amplitude(model, Q, bend_sections, opt.amplitude_m * env)
-        sense = 1.0 if opt.direction == "ccw" else -1.0
-        phi = sense * 2 * np.pi * t / opt.period_s
+    bend_sections = [SECTION_INDEX[s] for s in task.bend_sections]
+    if bend_sections and task.amplitude_m > 0:
+        gamma = bend_for_amplitude(model, Q, bend_sections, task.amplitude_m * env)
+        sense = 1.0 if task.direction == "ccw" else -1.0
+        phi = sense * 2 * np.pi * t / task.period_s
         for j in bend_sections:
             Q[:, 3 * j + 1] += gamma * np.cos(phi)
             Q[:, 3 * j + 2] += gamma * np.sin(phi)
