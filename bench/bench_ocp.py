@@ -82,13 +82,13 @@ def build_once(size: int = 1):
 # ----------------------------------------------------------------------------- one plan
 def make_request(knots: int, scene=None, robot=None):
     from planner.core.plan_types import PlanRequest
-    from planner.optimal.params import OptimalOptions
+    from planner.optimal.params import OptimalOptions, ProblemSettings
     from scenes.loaders import load_scene
     from tendril_model import load_default_robot
 
     return PlanRequest(scene=scene if scene is not None else load_scene(SCENE),
                        robot=robot if robot is not None else load_default_robot(),
-                       task=TASK, method="optimal", optimal=OptimalOptions(knots=knots))
+                       task=TASK, method="optimal", optimal=OptimalOptions(problem=ProblemSettings(knots=knots)))
 
 
 def run_plan(knots: int, scene=None, robot=None) -> tuple[dict, Any]:

@@ -119,9 +119,11 @@ class OCProblem:
         v, par = self.lay.variables.symbolic(self.z), self.lay.parameters.symbolic(self.p)
         self._stage_functions()
         tip, margins = self.stage_fn.map(N + 1)(v["x"], par["q0"], self._slots(par))
-        residuals, r_clear = self._objective_terms(v, par, tip, margins)
+        # the engaging hook at the last knot vs its target: (6,) point (m), lever * direction
+        hook_err = self.hook_fn(v["x"][:, N], par["q0"]) @ par["hook_select"] - par["target"]
+        residuals, r_clear = self._objective_terms(v, par, tip, margins, hook_err)
         g = {"gap": self._dynamics(v, par), **self._path_constraints(v, par),
-             "collision": self._collision_rows(v, margins), "terminal": self._terminal_row(v, par)}
+             "collision": self._collision_rows(v, margins), "terminal": self._terminal_row(par, hook_err)}
         self._solvers(residuals, r_clear, v, par, g, margins)
 
     # ---------------------------------------------------------------- stage kinematics
@@ -154,7 +156,8 @@ class OCProblem:
         self.hook_fn = ca.Function("hook_stage", [q, q_fix], [ca.vertcat(P_hooks, lever * D_hooks)])
 
     # ---------------------------------------------------------------- objective
-    def _objective_terms(self, v: dict, par: dict, tip: ca.MX, margins: ca.MX) -> tuple[dict[str, ca.MX], ca.MX]:
+    def _objective_terms(self, v: dict, par: dict, tip: ca.MX, margins: ca.MX, hook_err: ca.MX
+                         ) -> tuple[dict[str, ca.MX], ca.MX]:
         """The named least-squares residuals r_i, each scaled by sqrt(weight / count) so that
         J_i = |r_i|^2 and a Gauss-Newton Hessian 2 J_r^T J_r is available (docs/ocp.md
         section 3), and the clearance reward's residual (a hinge on the linearised margin
@@ -165,15 +168,14 @@ class OCProblem:
         track = (tip - par["ref"]) / w.tracking_scale_m
         shape = (X - par["qref"]) / ca.repmat(qs, 1, N + 1)
         d2u = (U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]) / dt**2 / w.jerk_scale_per_s3
-        # the hook point must meet the target (a constraint, _terminal_row), the direction should
-        self.term_err = self.hook_fn(X[:, N], par["q0"]) @ par["hook_select"] - par["target"]
         residuals = {
             "tracking": np.sqrt(w.tracking / (N + 1)) * ca.vec(ca.repmat(ca.sqrt(par["ref_weight"]), 3, 1) * track),
             "shape": np.sqrt(w.shape / (N + 1)) * ca.vec(shape),
             "jerk": np.sqrt(w.jerk / max(N - 2, 1)) * ca.vec(d2u),
             "effort": np.sqrt(w.effort / N) * ca.vec(U / w.effort_scale_per_s),
+            # the hook point must meet the target (_terminal_row), the direction should;
             # terminal_active is 0 or 1
-            "terminal": np.sqrt(w.terminal) * par["terminal_active"] * self.term_err / w.tracking_scale_m,
+            "terminal": np.sqrt(w.terminal) * par["terminal_active"] * hook_err / w.tracking_scale_m,
         }
         buf = self.settings.clearance_buffer_m
         r_clear = np.sqrt(w.clearance / (M * (N + 1))) * ca.vec(ca.fmax(0, buf - margins) / buf)
@@ -202,10 +204,10 @@ class OCProblem:
         return margins + v["slack"]
 
     # ---------------------------------------------------------------- boundary conditions
-    def _terminal_row(self, v: dict, par: dict) -> ca.MX:
+    def _terminal_row(self, par: dict, hook_err: ca.MX) -> ca.MX:
         """Attach: the hook point within target_tol of its target; <= 0. (The initial state is
         a bound: ``bounds``.)"""
-        return par["terminal_active"] * ca.sumsqr(self.term_err[0:3]) - par["target_tol"] ** 2
+        return par["terminal_active"] * ca.sumsqr(hook_err[0:3]) - par["target_tol"] ** 2
 
     def _constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """lbg, ubg of every block; the motor-rate rows are set per solve (constraint_bounds)."""
