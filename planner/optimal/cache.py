@@ -1,5 +1,6 @@
 """Built OCPs kept for reuse (build once, re-solve many times: rockit's repeated_solve). The
 caller owns the cache: the CLI one per process, a batch worker one per worker process.
+It holds no quantities of its own (the problems are SI throughout).
 """
 
 from __future__ import annotations
