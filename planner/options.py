@@ -402,19 +402,9 @@ def optimal_options(values: Mapping[str, Any], expand_default: bool = True) -> O
             "initial_guess": values["initial_guess"], "d_safe_mm": values["d_safe_mm"],
             "max_scp_iterations": values["max_scp_iterations"],
             "expand": expand_default if values["expand"] is None else bool(values["expand"])}
-    return _optimal_from_values(flat)
+    from planner.optimal.params import optimal_options as build  # lazy: see the comment above
 
-
-def _optimal_from_values(v: Mapping[str, Any]) -> OptimalOptions:
-    """Today's OptimalOptions from the flat names of ``planner.optimal.params.optimal_options``
-    (which replaces this adapter when it lands). mm -> m."""
-    from planner.optimal.params import OptimalOptions, SCPParameters  # lazy: see the comment above
-
-    scp = SCPParameters(max_iterations=v["max_scp_iterations"], d_safe_m=v["d_safe_mm"] * 1e-3)
-    return OptimalOptions(knots=v["knots"], sections=v["bend_sections"], grow_sections=v["grow_sections"],
-                          period_s=v["period_s"], amplitude_m=v["amplitude_mm"] * 1e-3,
-                          growth_per_cycle_m=v["growth_per_cycle_mm"] * 1e-3, cycles=v["cycles"],
-                          direction=v["direction"], initial_guess=v["initial_guess"], scp=scp, expand=v["expand"])
+    return build(flat)
 
 
 def scene_source(spec: str) -> str:
@@ -459,7 +449,7 @@ def check_request(req: PlanRequest, model: Any = None) -> None:
     from tendril_model import TendrilModel
 
     validate_request(req)
-    if req.method == "heuristic" or (req.optimal is not None and req.optimal.initial_guess == "heuristic"):
+    if req.method == "heuristic" or (req.optimal is not None and req.optimal.task.initial_guess == "heuristic"):
         heuristic_rows(model or TendrilModel(req.robot), req.heuristic)
     if req.feature is not None and req.scene is not None:
         ids = [f.id for f in req.scene.attachable_features()]

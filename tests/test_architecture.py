@@ -149,10 +149,11 @@ def rule_method_rooms_apart(modules: set[str], imports: list[Import]) -> list[st
                  "planner.optimal": ("planner.heuristic",)}
     out = [str(i) for i in imports for room, rooms in forbidden.items()
            if in_room(i.module, room) and any(in_room(i.target, r) for r in rooms)]
-    for m in sorted(modules - {"planner.methods"}):
+    # the registry, and the option schema that builds both methods' option objects
+    for m in sorted(modules - {"planner.methods", "planner.options"}):
         if all(not in_room(m, r) and any(i.module == m and in_room(i.target, r) for i in imports)
                for r in METHOD_ROOMS):
-            out.append(f"{m}: imports both {' and '.join(METHOD_ROOMS)} (only planner.methods may)")
+            out.append(f"{m}: imports both {' and '.join(METHOD_ROOMS)} (only planner.methods and planner.options may)")
     return out
 
 
@@ -171,12 +172,7 @@ RULES: dict[str, Rule] = {
 }
 # Rules that code in flight elsewhere still breaks (see the issue 15 report); strict, so the
 # mark fails the suite once the code is fixed and must then be removed.
-IN_FLIGHT: dict[str, str] = {
-    "b_cli_only_in_cli": "in flight: planner.batch.tasks/worker import argparse and planner.cli.plan; "
-                         "planner.optimal.params imports argparse",
-    "d_method_rooms_apart": "in flight: planner.optimal.problem imports planner.heuristic.replay; "
-                            "planner.cli.plan imports both method rooms instead of planner.methods",
-}
+IN_FLIGHT: dict[str, str] = {}  # rule name -> why it is known to be broken for now (strict xfail)
 
 
 @pytest.mark.parametrize("name", [

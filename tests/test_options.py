@@ -80,10 +80,11 @@ def test_builders_convert_to_si():
     v = option_values(task="circumnutate", amplitude_mm=25, d_safe_mm=6, growth_per_cycle_mm=0, loop_cycles=1.5,
                       loop_direction="cw", heuristic_cycles=2, step_mm=4.0, order=["tip=6,8,7"])
     opt = optimal_options(v)
-    assert opt.amplitude_m == pytest.approx(0.025) and opt.scp.d_safe_m == pytest.approx(0.006)
-    assert (opt.cycles, opt.direction, opt.growth_per_cycle_m, opt.expand) == (1.5, "cw", 0.0, True)
-    assert optimal_options(v, expand_default=False).expand is False
-    assert optimal_options({**v, "expand": True}, expand_default=False).expand is True
+    assert opt.task.amplitude_m == pytest.approx(0.025) and opt.solver.d_safe_m == pytest.approx(0.006)
+    assert (opt.task.cycles, opt.task.direction, opt.task.growth_per_cycle_m, opt.problem.expand) == (1.5, "cw", 0.0,
+                                                                                                        True)
+    assert optimal_options(v, expand_default=False).problem.expand is False
+    assert optimal_options({**v, "expand": True}, expand_default=False).problem.expand is True
     heur = heuristic_options(v)
     assert (heur.cycles, heur.step_mm, heur.orders, heur.sections) == (2, 4.0, {"tip": (6, 8, 7)}, ("middle", "tip"))
 

@@ -287,7 +287,7 @@ def _identity_options(setup: dict[str, Any]) -> dict[str, Any]:
     if setup["release"]:  # only when set, so the ids of tasks without it stay what they were
         out["release"] = True
     opt = setup["optimal"]
-    reads_heuristic = opt is None or opt.initial_guess == "heuristic"  # the optimal method's initial guess
+    reads_heuristic = opt is None or opt.task.initial_guess == "heuristic"  # the optimal method's initial guess
     out["heuristic"] = dataclasses.asdict(setup["heuristic"]) if reads_heuristic else None
     out["optimal"] = None if opt is None else opt.to_json()
     return out

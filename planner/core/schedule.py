@@ -42,6 +42,17 @@ def discretise(act: Actuation, t: np.ndarray, lengths_m: np.ndarray) -> Schedule
     return Schedule(t_s=t_txt, counts=act.counts_from_lengths(lengths_m))
 
 
+def motor_speed_m_per_s(act: Actuation, dt: float) -> np.ndarray:
+    """Per-motor pay-out speed (m/s, motor order) that a schedule with row step ``dt`` (s) may
+    use: the count-rate limit less one count per step (the margin that keeps the rounded
+    schedule inside the limit). Raises PlanInputError when ``dt`` leaves no count per step."""
+    counts_per_step = np.floor(act.rate_limit * dt) - 1.0
+    if np.any(counts_per_step <= 0):
+        raise PlanInputError(f"time step {dt:.4g} s is too short for the motor rate limits (at least "
+                             f"{float(np.max(2.0 / act.rate_limit)):.4g} s, two counts per step at the slowest motor)")
+    return counts_per_step / dt / np.abs(act.counts_per_m)
+
+
 def violations(act: Actuation, sched: Schedule) -> list[str]:
     """Human-readable limit violations (empty when the schedule is within every limit)."""
     out: list[str] = []

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.core.schedule import motor_speed_m_per_s
 from tendril_model import Actuation
 
 
@@ -28,10 +29,7 @@ class TimedTrajectory:
 
 def replay_speed_m_per_s(act: Actuation, dt: float) -> np.ndarray:
     """Per-motor pay-out speed (m/s): the count-rate limit less one count per step."""
-    counts_per_step = np.floor(act.rate_limit * dt) - 1.0
-    if np.any(counts_per_step <= 0):
-        raise ValueError(f"dt = {dt} s is too short for the motor rate limits")
-    return counts_per_step / dt / np.abs(act.counts_per_m)
+    return motor_speed_m_per_s(act, dt)
 
 
 def replay_rows(act: Actuation, rows_mm: np.ndarray, dt: float, dwell_s: float = 0.0) -> TimedTrajectory:
