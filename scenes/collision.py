@@ -6,10 +6,16 @@ surface, ``witness_scene`` on the obstacle, and ``witness_robot - witness_scene 
 
 Backend: boxes, spheres, capsules and cylinders use the exact vectorised kernels of
 :mod:`scenes.kernels` (python-fcl's GJK over-estimates capsule-box distance, collision.md
-§2); convex mesh pieces and cones use python-fcl (``fcl.Convex``) through
-:mod:`scenes.fcl_adapter`, non-solid meshes a surface BVH with the documented workarounds.
-A numpy AABB broad phase (per knot, then per capsule, inflated by the margin) discards far
-objects before any narrow-phase work.
+§2) behind a numpy AABB broad phase (:mod:`scenes.aabb`: per knot, then per capsule, in
+bounded blocks).  Convex mesh pieces, surface BVHs (non-solid meshes) and cones live in one
+python-fcl ``DynamicAABBTreeCollisionManager`` built once per world
+(:mod:`scenes.fcl_world`); a batch of robot capsules is queried against it in one
+manager-vs-manager call, and only the pairs FCL's tree hands to the callback get the narrow
+phase and the workarounds of :mod:`scenes.fcl_adapter`.  Primitives and meshes may be mixed.
+
+``min_distance`` is exact and its cost does not grow with the distance to the obstacles: the
+primitive search radius starts at each knot's AABB lower bound and grows from there, and the
+fcl search of a knot is pruned by the best distance found so far (the primitives' minimum).
 """
 
 from __future__ import annotations
@@ -21,10 +27,16 @@ import fcl
 import numpy as np
 
 from . import kernels as K
-from .fcl_adapter import capsule_vs_fcl, mesh_to_bvh, mesh_to_convex, sanitize
+from .aabb import AabbTable, capsule_boxes
+from .fcl_adapter import mesh_to_bvh, mesh_to_convex, sanitize
+from .fcl_world import FclPairs, FclScene
 from .model import Scene
 
-_TYPES = ("box", "sphere", "capsule", "cylinder", "fcl")
+_PRIM = ("box", "sphere", "capsule", "cylinder")
+#: Narrow-phase block size for the numpy kernels (pairs); bounds their temporary memory.
+NARROW_BLOCK = 1 << 14
+#: First search distance beyond a knot's AABB lower bound in ``min_distance`` (m); grown x4.
+MIN_DISTANCE_START_M = 0.05
 
 
 @dataclass
@@ -52,13 +64,6 @@ class ContactBatch:
         return [self.object_ids[i] for i in self.object_index]
 
 
-@dataclass
-class _Entries:
-    obj: np.ndarray
-    lo: np.ndarray
-    hi: np.ndarray
-    data: dict
-
 
 class CollisionWorld:
     """Collision queries of robot capsule chains against a scene (world frame, metres)."""
@@ -68,82 +73,89 @@ class CollisionWorld:
         self.object_ids = [o.id for o in scene.objects]
         self.attachable = np.array([bool(o.attachable) for o in scene.objects], dtype=bool)
         self._id_index = {oid: i for i, oid in enumerate(self.object_ids)}
-        ent: dict[str, dict[str, list]] = {t: {"obj": [], "lo": [], "hi": []} for t in _TYPES}
+        prim: dict[str, dict[str, list]] = {t: {"obj": [], "lo": [], "hi": []} for t in _PRIM}
+        f_objs, f_geoms, f_surf, f_verts, f_obj, f_lo, f_hi = [], [], [], [], [], [], []
         for i, o in enumerate(scene.objects):
             R = o.pose.rotation
             c = o.pose.position_m
-            lo, hi = o.bounds() if o.shape != "mesh" else (None, None)
+            if o.shape in _PRIM:
+                e = prim[o.shape]
+                lo, hi = o.bounds()
+                e["obj"].append(i)
+                e["lo"].append(lo)
+                e["hi"].append(hi)
             if o.shape == "box":
-                e = ent["box"]
                 e.setdefault("c", []).append(c)
                 e.setdefault("R", []).append(R)
                 e.setdefault("h", []).append(0.5 * o.size)
             elif o.shape == "sphere":
-                e = ent["sphere"]
                 e.setdefault("c", []).append(c)
                 e.setdefault("rad", []).append(float(o.radius))
             elif o.shape == "capsule":
-                e = ent["capsule"]
                 hl = 0.5 * float(o.length)
                 e.setdefault("q0", []).append(c - hl * R[:, 2])
                 e.setdefault("q1", []).append(c + hl * R[:, 2])
                 e.setdefault("rad", []).append(float(o.radius))
             elif o.shape == "cylinder":
-                e = ent["cylinder"]
                 e.setdefault("c", []).append(c)
                 e.setdefault("R", []).append(R)
                 e.setdefault("rad", []).append(float(o.radius))
                 e.setdefault("hl", []).append(0.5 * float(o.length))
             elif o.shape == "cone":
-                e = ent["fcl"]
                 # fcl.Cone is centred on its local origin, axis z
-                e.setdefault("o", []).append(
-                    fcl.CollisionObject(fcl.Cone(float(o.radius), float(o.length)), fcl.Transform(R, c))
-                )
-                e.setdefault("surface", []).append(False)
-                e.setdefault("verts", []).append(None)
+                g = fcl.Cone(float(o.radius), float(o.length))
+                f_geoms.append(g)
+                f_objs.append(fcl.CollisionObject(g, fcl.Transform(R, c)))
+                f_surf.append(False)
+                f_verts.append(None)
+                lo, hi = o.bounds()
+                f_obj.append(i)
+                f_lo.append(lo)
+                f_hi.append(hi)
             elif o.shape == "mesh":
-                e = ent["fcl"]
-                pieces = o.convex_pieces if (o.solid and o.convex_pieces) else [o.mesh]
+                surf = not (o.solid and o.convex_pieces)
+                pieces = [o.mesh] if surf else o.convex_pieces
                 for pc in pieces:
-                    surf = not (o.solid and o.convex_pieces)
-                    geom = mesh_to_bvh(pc) if surf else mesh_to_convex(pc)
-                    e.setdefault("o", []).append(fcl.CollisionObject(geom, fcl.Transform()))
-                    e.setdefault("surface", []).append(surf)
-                    e.setdefault("verts", []).append(None if surf else np.asarray(pc.vertices, float))
-                    e["obj"].append(i)
-                    e["lo"].append(pc.bounds[0])
-                    e["hi"].append(pc.bounds[1])
-                continue
-            else:
+                    # geometry relative to its AABB centre, placed there: the translation
+                    # names the object in the broad-phase callbacks (scenes.fcl_world)
+                    centre = 0.5 * (pc.bounds[0] + pc.bounds[1])
+                    local = pc.copy()
+                    local.apply_translation(-centre)
+                    g = mesh_to_bvh(local) if surf else mesh_to_convex(local)
+                    f_geoms.append(g)
+                    f_objs.append(fcl.CollisionObject(g, fcl.Transform(centre)))
+                    f_surf.append(surf)
+                    f_verts.append(None if surf else np.asarray(pc.vertices, float))
+                    f_obj.append(i)
+                    f_lo.append(pc.bounds[0])
+                    f_hi.append(pc.bounds[1])
+            elif o.shape not in _PRIM:
                 raise ValueError(f"unsupported shape {o.shape}")
-            e["obj"].append(i)
-            e["lo"].append(lo)
-            e["hi"].append(hi)
-        self._ent: dict[str, _Entries] = {}
-        for t, e in ent.items():
+        self._prim: dict[str, tuple[np.ndarray, dict]] = {}
+        lo_all, hi_all, type_all, local_all, obj_all = [], [], [], [], []
+        for t, e in prim.items():
             if not e["obj"]:
                 continue
-            data = {
-                k: (np.asarray(v, float) if k not in ("o", "surface", "verts") else v)
-                for k, v in e.items()
-                if k not in ("obj", "lo", "hi")
-            }
-            self._ent[t] = _Entries(
-                np.asarray(e["obj"], int), np.asarray(e["lo"], float), np.asarray(e["hi"], float), data
-            )
-        # all-entry AABB table for the broad phase
-        self._all_lo = np.concatenate([x.lo for x in self._ent.values()]) if self._ent else np.zeros((0, 3))
-        self._all_hi = np.concatenate([x.hi for x in self._ent.values()]) if self._ent else np.zeros((0, 3))
-        self._all_type = (
-            np.concatenate([np.full(len(x.obj), j) for j, x in enumerate(self._ent.values())])
-            if self._ent
-            else np.zeros(0, int)
-        )
-        self._all_local = (
-            np.concatenate([np.arange(len(x.obj)) for x in self._ent.values()]) if self._ent else np.zeros(0, int)
-        )
-        self._type_names = list(self._ent.keys())
+            data = {k: np.asarray(v, float) for k, v in e.items() if k not in ("obj", "lo", "hi")}
+            j = len(self._prim)
+            self._prim[t] = (np.asarray(e["obj"], int), data)
+            lo_all.append(np.asarray(e["lo"], float))
+            hi_all.append(np.asarray(e["hi"], float))
+            type_all.append(np.full(len(e["obj"]), j))
+            local_all.append(np.arange(len(e["obj"])))
+            obj_all.append(np.asarray(e["obj"], int))
+        self._type_names = list(self._prim.keys())
+        cat = (lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape))  # noqa: E731
+        self._ptab = AabbTable(cat(lo_all, (0, 3)), cat(hi_all, (0, 3)))
+        self._p_type = cat(type_all, 0).astype(int)
+        self._p_local = cat(local_all, 0).astype(int)
+        self._p_obj = cat(obj_all, 0).astype(int)
+        self._ftab = AabbTable(np.asarray(f_lo, float).reshape(-1, 3), np.asarray(f_hi, float).reshape(-1, 3))
+        self._fcl = FclScene(f_objs, f_geoms, f_surf, f_verts, self._ftab.lo, self._ftab.hi) if f_objs else None
+        self._f_obj = np.asarray(f_obj, int)
+        # all-entry AABB table (primitives then fcl entries), kept for diagnostics (_broad)
+        self._all_lo = np.concatenate([self._ptab.lo, self._ftab.lo])
+        self._all_hi = np.concatenate([self._ptab.hi, self._ftab.hi])
         if len(self._all_lo):
             self._diag = float(np.linalg.norm(self._all_hi.max(0) - self._all_lo.min(0)))
         else:
@@ -163,68 +175,58 @@ class CollisionWorld:
         return a.reshape(-1, 3), b.reshape(-1, 3), r, Kn, C
 
     def _broad(self, P0, P1, r, Kn, C, margin, seg_mask=None):
-        """(seg, entry) candidate pairs whose AABBs (capsule inflated by r + margin) overlap."""
-        if len(self._all_lo) == 0 or len(P0) == 0:
+        """(seg, entry) candidate pairs of the primitive entries whose AABBs (capsule inflated
+        by r + margin) overlap (diagnostics and benchmarks; the queries stream blocks)."""
+        lo, hi = capsule_boxes(P0, P1, r)
+        knots = np.arange(Kn) if seg_mask is None else np.nonzero(seg_mask.reshape(Kn, C).any(axis=1))[0]
+        blocks = list(self._ptab.pairs(lo, hi, C, np.full(Kn, float(margin)), knots))
+        if not blocks:
             return np.zeros(0, int), np.zeros(0, int)
-        lo = np.minimum(P0, P1) - (r + margin)[:, None]
-        hi = np.maximum(P0, P1) + (r + margin)[:, None]
-        lo_k = lo.reshape(Kn, C, 3).min(axis=1)
-        hi_k = hi.reshape(Kn, C, 3).max(axis=1)
-        kk, ee = np.nonzero(
-            np.all((lo_k[:, None, :] <= self._all_hi[None]) & (hi_k[:, None, :] >= self._all_lo[None]), axis=2)
-        )
+        seg = np.concatenate([x[0] for x in blocks])
+        ent = np.concatenate([x[1] for x in blocks])
         if seg_mask is not None:
-            keep = seg_mask.reshape(Kn, C).any(axis=1)[kk]
-            kk, ee = kk[keep], ee[keep]
-        if len(kk) == 0:
-            return np.zeros(0, int), np.zeros(0, int)
-        seg = (kk[:, None] * C + np.arange(C)[None, :]).ravel()
-        ent = np.repeat(ee, C)
-        ok = np.all((lo[seg] <= self._all_hi[ent]) & (hi[seg] >= self._all_lo[ent]), axis=1)
-        if seg_mask is not None:
-            ok &= seg_mask[seg]
-        return seg[ok], ent[ok]
+            keep = seg_mask[seg]
+            seg, ent = seg[keep], ent[keep]
+        return seg, ent
 
     def _narrow(self, P0, P1, r, seg, ent):
+        """Exact numpy narrow phase of primitive pairs (seg, entry), in bounded blocks:
+        (d, w_robot, w_scene, n, object index)."""
         n = len(seg)
         d = np.empty(n)
         wr = np.empty((n, 3))
         ws = np.empty((n, 3))
         nn = np.empty((n, 3))
-        obj = np.empty(n, int)
-        types = self._all_type[ent]
-        local = self._all_local[ent]
+        obj = self._p_obj[ent] if n else np.zeros(0, int)
+        types = self._p_type[ent]
+        local = self._p_local[ent]
         for j, tname in enumerate(self._type_names):
-            m = np.nonzero(types == j)[0]
-            if len(m) == 0:
-                continue
-            E = self._ent[tname]
-            li = local[m]
-            s = seg[m]
-            p0, p1, rr = P0[s], P1[s], r[s]
-            D = E.data
-            if tname == "box":
-                res = K.capsule_box(p0, p1, rr, D["c"][li], D["R"][li], D["h"][li])
-            elif tname == "sphere":
-                res = K.capsule_sphere(p0, p1, rr, D["c"][li], D["rad"][li])
-            elif tname == "capsule":
-                res = K.capsule_capsule(p0, p1, rr, D["q0"][li], D["q1"][li], D["rad"][li])
-            elif tname == "cylinder":
-                res = K.capsule_cylinder(p0, p1, rr, D["c"][li], D["R"][li], D["rad"][li], D["hl"][li])
-            else:
-                out = [
-                    capsule_vs_fcl(p0[k], p1[k], float(rr[k]), D["o"][li[k]], D["surface"][li[k]], D["verts"][li[k]])
-                    for k in range(len(m))
-                ]
-                res = (
-                    np.array([o[0] for o in out]),
-                    np.array([o[1] for o in out]).reshape(-1, 3),
-                    np.array([o[2] for o in out]).reshape(-1, 3),
-                    np.array([o[3] for o in out]).reshape(-1, 3),
-                )
-            d[m], wr[m], ws[m], nn[m] = res
-            obj[m] = E.obj[li]
+            mj = np.nonzero(types == j)[0]
+            D = self._prim[tname][1]
+            for b0 in range(0, len(mj), NARROW_BLOCK):
+                m = mj[b0:b0 + NARROW_BLOCK]
+                li = local[m]
+                s = seg[m]
+                p0, p1, rr = P0[s], P1[s], r[s]
+                if tname == "box":
+                    res = K.capsule_box(p0, p1, rr, D["c"][li], D["R"][li], D["h"][li])
+                elif tname == "sphere":
+                    res = K.capsule_sphere(p0, p1, rr, D["c"][li], D["rad"][li])
+                elif tname == "capsule":
+                    res = K.capsule_capsule(p0, p1, rr, D["q0"][li], D["q1"][li], D["rad"][li])
+                else:
+                    res = K.capsule_cylinder(p0, p1, rr, D["c"][li], D["R"][li], D["rad"][li], D["hl"][li])
+                d[m], wr[m], ws[m], nn[m] = res
         return d, wr, ws, nn, obj
+
+    def _fcl_rows(self, P0, P1, r, margin: float) -> np.ndarray:
+        """Capsule rows whose AABB, grown by ``margin``, meets the AABB of any fcl entry's
+        (the rest cannot reach the fcl broad phase, so no fcl object is made for them)."""
+        if self._fcl is None or len(P0) == 0:
+            return np.zeros(0, int)
+        lo, hi = capsule_boxes(P0, P1, r)
+        gap = self._ftab.nearest_gap(lo, hi)
+        return np.nonzero(gap < margin)[0]
 
     def _sanitize(self, P0, P1, r, seg, d, wr, ws, nn):
         deep = ~np.isfinite(d) | (d < -r[seg])
@@ -239,33 +241,31 @@ class CollisionWorld:
 
     def _contacts(self, a, b, radius, margin, exclude=()):
         P0, P1, r, Kn, C = self._prep(a, b, radius)
-        seg, ent = self._broad(P0, P1, r, Kn, C, float(margin))
-        d, wr, ws, nn, obj = self._narrow(P0, P1, r, seg, ent)
+        margin = float(margin)
+        lo, hi = capsule_boxes(P0, P1, r)
+        parts = []
+        for seg, ent in self._ptab.pairs(lo, hi, C, np.full(Kn, margin), np.arange(Kn)):
+            d, wr, ws, nn, obj = self._narrow(P0, P1, r, seg, ent)
+            keep = ~(d >= margin)
+            parts.append((seg[keep], d[keep], wr[keep], ws[keep], nn[keep], obj[keep]))
+        if self._fcl is not None:
+            fp = self._fcl.within(P0, P1, r, self._fcl_rows(P0, P1, r, margin), margin)
+            parts.append((fp.seg, fp.d, fp.wr, fp.ws, fp.n, self._f_obj[fp.entry]))
+        if parts:
+            seg, d, wr, ws, nn, obj = (np.concatenate([p[i] for p in parts]) for i in range(6))
+            wr, ws, nn = wr.reshape(-1, 3), ws.reshape(-1, 3), nn.reshape(-1, 3)
+        else:
+            seg, obj = np.zeros(0, int), np.zeros(0, int)
+            d, wr, ws, nn = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3))
         deep = self._sanitize(P0, P1, r, seg, d, wr, ws, nn)
         # reduce several entries of one object (convex pieces) to the minimum
         if len(seg):
             order = np.lexsort((d, obj, seg))
-            seg, d, wr, ws, nn, obj, deep = (
-                seg[order],
-                d[order],
-                wr[order],
-                ws[order],
-                nn[order],
-                obj[order],
-                deep[order],
-            )
+            seg, d, wr, ws, nn, obj, deep = (x[order] for x in (seg, d, wr, ws, nn, obj, deep))
             first = np.ones(len(seg), bool)
             first[1:] = (seg[1:] != seg[:-1]) | (obj[1:] != obj[:-1])
             keep = first & (d < margin)
-            seg, d, wr, ws, nn, obj, deep = (
-                seg[keep],
-                d[keep],
-                wr[keep],
-                ws[keep],
-                nn[keep],
-                obj[keep],
-                deep[keep],
-            )
+            seg, d, wr, ws, nn, obj, deep = (x[keep] for x in (seg, d, wr, ws, nn, obj, deep))
         excl = list(exclude)
         if excl and len(seg):
             cap = seg % C
@@ -274,16 +274,51 @@ class CollisionWorld:
                 oi = self._id_index.get(oid)
                 if oi is not None:
                     mask &= ~((cap == int(ci)) & (obj == oi))
-            seg, d, wr, ws, nn, obj, deep = (
-                seg[mask],
-                d[mask],
-                wr[mask],
-                ws[mask],
-                nn[mask],
-                obj[mask],
-                deep[mask],
-            )
+            seg, d, wr, ws, nn, obj, deep = (x[mask] for x in (seg, d, wr, ws, nn, obj, deep))
         return seg, d, wr, ws, nn, obj, deep, Kn, C
+
+    def _prim_min(self, P0, P1, r, Kn, C, cutoff):
+        """Per-knot minimum over the primitive entries: (best (K,), object (K,), capsule (K,)).
+        Each knot's search distance starts MIN_DISTANCE_START_M beyond its AABB lower bound
+        and grows x4 until a pair closer than it is found (or ``cutoff`` is reached), so the
+        work does not depend on how far the robot is from the scene."""
+        best = np.full(Kn, np.inf)
+        bo = np.full(Kn, -1)
+        bc = np.full(Kn, -1)
+        if len(self._ptab) == 0 or Kn == 0:
+            return best, bo, bc
+        lo, hi = capsule_boxes(P0, P1, r)
+        klo = lo.reshape(Kn, C, 3).min(axis=1)
+        khi = hi.reshape(Kn, C, 3).max(axis=1)
+        lb = self._ptab.nearest_gap(klo, khi)
+        far = np.nonzero(lb > MIN_DISTANCE_START_M)[0]
+        if len(far):
+            # a knot's box is loose around a long robot: bound far knots capsule by capsule
+            rows = (far[:, None] * C + np.arange(C)[None, :]).ravel()
+            lb[far] = self._ptab.nearest_gap(lo[rows], hi[rows]).reshape(len(far), C).min(axis=1)
+        ext = np.linalg.norm(khi - klo, axis=1)
+        delta = np.full(Kn, MIN_DISTANCE_START_M)
+        unresolved = lb < cutoff
+        while unresolved.any():
+            m = np.minimum(lb + delta, cutoff)
+            knots = np.nonzero(unresolved)[0]
+            for seg, ent in self._ptab.pairs(lo, hi, C, m, knots):
+                d, _wr, _ws, _nn, obj = self._narrow(P0, P1, r, seg, ent)
+                d = np.where(np.isfinite(d), d, -r[seg])
+                k = seg // C
+                order = np.lexsort((d, k))
+                k_s, d_s = k[order], d[order]
+                first = np.ones(len(k_s), bool)
+                first[1:] = k_s[1:] != k_s[:-1]
+                kk = k_s[first]
+                better = d_s[first] < best[kk]
+                best[kk[better]] = d_s[first][better]
+                bo[kk[better]] = obj[order][first][better]
+                bc[kk[better]] = (seg[order][first] % C)[better]
+            done = (best < m) | (m >= cutoff) | (delta > self._diag + ext + 1.0)
+            unresolved &= ~done
+            delta *= 4.0
+        return best, bo, bc
 
     # ------------------------------------------------------------------ public API
     def query(
@@ -326,32 +361,28 @@ class CollisionWorld:
         With ``return_argmin``, also returns (object_index (K,), capsule (K,)), -1 where none
         was found below the search radius."""
         P0, P1, r, Kn, C = self._prep(a, b, radius)
-        best = np.full(Kn, np.inf)
-        bo = np.full(Kn, -1)
-        bc = np.full(Kn, -1)
-        unresolved = np.ones(Kn, bool)
-        m = min(0.05, cutoff) if np.isfinite(cutoff) else 0.05
-        limit = min(cutoff, 2 * self._diag + 1.0 + float(np.max(np.linalg.norm(P0, axis=1), initial=0.0)))
-        while unresolved.any() and len(self._all_lo):
-            mask = np.repeat(unresolved, C)
-            seg, ent = self._broad(P0, P1, r, Kn, C, m, seg_mask=mask)
-            if len(seg):
-                d, wr, ws, nn, obj = self._narrow(P0, P1, r, seg, ent)
-                d = np.where(np.isfinite(d), d, -r[seg])
-                k = seg // C
-                order = np.lexsort((d, k))
-                k_s, d_s = k[order], d[order]
+        cutoff = float(cutoff)
+        best, bo, bc = self._prim_min(P0, P1, r, Kn, C, cutoff)
+        if self._fcl is not None and Kn:
+            upper = np.minimum(best, cutoff)
+            lo, hi = capsule_boxes(P0, P1, r)
+            klo = lo.reshape(Kn, C, 3).min(axis=1)
+            khi = hi.reshape(Kn, C, 3).max(axis=1)
+            knots = np.nonzero(self._ftab.nearest_gap(klo, khi) < upper)[0]
+            fp = self._fcl.nearest(P0, P1, r, C, knots, upper) if len(knots) else FclPairs.empty()
+            if len(fp.seg):
+                d = np.where(np.isfinite(fp.d), fp.d, -r[fp.seg])
+                k = fp.seg // C
+                order = np.lexsort((fp.entry, fp.seg, d, k))
+                k_s = k[order]
                 first = np.ones(len(k_s), bool)
                 first[1:] = k_s[1:] != k_s[:-1]
                 kk = k_s[first]
-                better = d_s[first] < best[kk]
-                best[kk[better]] = d_s[first][better]
-                bo[kk[better]] = obj[order][first][better]
-                bc[kk[better]] = (seg[order][first] % C)[better]
-            unresolved &= ~(best < m)
-            if m >= limit:
-                break
-            m = min(m * 4.0, limit)
+                d_f = d[order][first]
+                better = d_f < best[kk]
+                best[kk[better]] = d_f[better]
+                bo[kk[better]] = self._f_obj[fp.entry[order][first]][better]
+                bc[kk[better]] = (fp.seg[order][first] % C)[better]
         out = np.minimum(best, cutoff)
         if return_argmin:
             return out, bo, bc
@@ -363,3 +394,6 @@ class CollisionWorld:
         out = np.zeros(Kn, bool)
         out[seg // C] = True
         return out
+
+
+__all__ = ["CollisionWorld", "ContactBatch"]

@@ -7,6 +7,8 @@ normal from obstacle to robot, unit.
 
 from __future__ import annotations
 
+import math
+
 import fcl
 import numpy as np
 import trimesh
@@ -14,6 +16,10 @@ import trimesh
 from .geometry import rotation_between
 
 _REQ = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+#: The convex safe lower bound never lowers GJK's distance by more than this (m); since GJK
+#: over-estimates, a reported convex distance is >= true distance - this.  The broad phase
+#: widens its pruning distance by it, so pruning never drops a pair brute force would report.
+LOWER_BOUND_SLACK_M = 1e-3
 _Z = np.array([0.0, 0.0, 1.0])
 
 
@@ -52,16 +58,22 @@ def raw_distance(o_robot: fcl.CollisionObject, o_obj: fcl.CollisionObject) -> tu
 
 
 def _dist_to_segment(x: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> float:
+    """Distance (m) of point x to the segment p0-p1 (scalar math: called once per pair)."""
     v = p1 - p0
-    t = np.clip(float((x - p0) @ v) / max(float(v @ v), 1e-300), 0.0, 1.0)
-    return float(np.linalg.norm(x - (p0 + t * v)))
+    t = min(max(float((x - p0) @ v) / max(float(v @ v), 1e-300), 0.0), 1.0)
+    e = x - (p0 + t * v)
+    return math.sqrt(float(e @ e))
+
+
+def _norm(v: np.ndarray) -> float:
+    return math.sqrt(float(v @ v))
 
 
 def fix_sphere_local_witness(p: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
     """Workaround (collision.md §2): against a BVH, python-fcl returns the sphere's nearest
     point in the sphere's LOCAL frame.  If ``p`` is not on the world sphere but ``p + center``
     is, return ``p + center``."""
-    if abs(np.linalg.norm(p - center) - radius) > 1e-6 and abs(np.linalg.norm(p) - radius) <= 1e-6:
+    if abs(_norm(p - center) - radius) > 1e-6 and abs(_norm(p) - radius) <= 1e-6:
         return p + center
     return p
 
@@ -84,7 +96,7 @@ def is_bogus_mesh_penetration(d: float, w_r: np.ndarray, w_s: np.ndarray) -> boo
     consistent with its witnesses."""
     if not np.isfinite(d) or d <= 0.0 or d == -1.0:
         return True
-    return abs(float(np.linalg.norm(w_r - w_s)) - d) > 1e-6 + 1e-3 * d
+    return abs(_norm(w_r - w_s) - d) > 1e-6 + 1e-3 * d
 
 
 def sanitize(
@@ -114,12 +126,16 @@ def sanitize(
     return float(d), n, deep
 
 
-def _fixed_distance(p0: np.ndarray, p1: np.ndarray, r: float, obj: fcl.CollisionObject
+def _fixed_distance(p0: np.ndarray, p1: np.ndarray, r: float, obj: fcl.CollisionObject,
+                    robot: tuple[fcl.CollisionObject, bool] | None = None,
+                    raw: tuple[float, np.ndarray, np.ndarray] | None = None,
                     ) -> tuple[float, np.ndarray, np.ndarray]:
     """fcl distance of the capsule p0-p1 (radius r) to ``obj`` with the witness workarounds
-    applied: the sphere witness in world frame, then [robot point, scene point] order."""
-    o_r, is_sphere = robot_object(p0, p1, r)
-    d, pa, pb = raw_distance(o_r, obj)
+    applied: the sphere witness in world frame, then [robot point, scene point] order.
+    ``robot``: an existing (fcl object, is_sphere) of this very capsule, else one is made;
+    ``raw``: the already computed :func:`raw_distance` of that object against ``obj``."""
+    o_r, is_sphere = robot if robot is not None else robot_object(p0, p1, r)
+    d, pa, pb = raw if raw is not None else raw_distance(o_r, obj)
     if is_sphere:
         c = 0.5 * (p0 + p1)
         pa, pb = fix_sphere_local_witness(pa, c, r), fix_sphere_local_witness(pb, c, r)
@@ -134,6 +150,8 @@ def capsule_vs_fcl(
     obj: fcl.CollisionObject,
     surface: bool,
     convex_vertices: np.ndarray | None = None,
+    robot: tuple[fcl.CollisionObject, bool] | None = None,
+    raw: tuple[float, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """Signed distance of a robot capsule against an fcl obstacle (fcl.Convex, fcl.Cone or a
     surface BVH), with all workarounds applied.  Returns (d, w_robot, w_scene, n).
@@ -146,8 +164,12 @@ def capsule_vs_fcl(
       (:func:`is_bogus_mesh_penetration`) is recomputed from the capsule *axis* (a thin
       capsule), d = d_axis - r, which is exact while the axis stays outside the surface; if the
       axis touches the surface, d = -r (deep, flagged by the sanitiser).
+
+    ``robot``: optional pre-made (fcl object, is_sphere) of this capsule (the broad phase's
+    own object) and ``raw``, its raw fcl result against ``obj`` (robot first); the re-queries
+    with a thin capsule always make their own.
     """
-    d, w_r, w_s = _fixed_distance(p0, p1, r, obj)
+    d, w_r, w_s = _fixed_distance(p0, p1, r, obj, robot, raw)
     if surface and is_bogus_mesh_penetration(d, w_r, w_s):
         thin = 1e-6
         da, q_r, q_s = _fixed_distance(p0, p1, thin, obj)
@@ -159,7 +181,7 @@ def capsule_vs_fcl(
             return dax - r, axis_pt - r * n, q_s, n
         return -r, w_r, w_s, np.full(3, np.nan)
     v = w_r - w_s
-    nv = float(np.linalg.norm(v))
+    nv = _norm(v)
     if d > 0 and nv > 1e-12:
         n = v / nv
         if convex_vertices is not None:
@@ -167,12 +189,8 @@ def capsule_vs_fcl(
             seg_min = min(float(p0 @ n), float(p1 @ n))
             d_lb = seg_min - float(np.max(convex_vertices @ n)) - r
             if d_lb < d:
-                d = max(d_lb, d - 1e-3)
-                axis_pt = (
-                    (p0 if float(p0 @ n) <= float(p1 @ n) else p1) if abs(float((p1 - p0) @ n)) > 1e-12 else w_r + r * n
-                )
+                d = max(d_lb, d - LOWER_BOUND_SLACK_M)
                 w_r = w_s + d * n
-                del axis_pt
         return d, w_r, w_s, n
     if d <= 0 and convex_vertices is not None and r > 1e-6:
         # shallow penetration: re-query the capsule axis (thin capsule); while the axis is

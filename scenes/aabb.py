@@ -1,0 +1,87 @@
+"""Numpy AABB broad phase for the primitive entries of a scene.  World frame, metres.
+
+Capsules are the segments P0 -> P1 inflated by r.  Candidate pairs are generated in bounded
+blocks (knot chunks, then pair blocks), so memory does not grow with the number of knots or
+with the search distance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+
+#: Largest number of (knot, entry) AABB tests held at once.
+KNOT_BLOCK = 1 << 20
+#: Largest number of (capsule, entry) candidate pairs handed out at once.
+PAIR_BLOCK = 1 << 16
+
+
+def capsule_boxes(P0: np.ndarray, P1: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World AABBs (lo, hi), each (N, 3), of capsules P0 -> P1 of radius r (metres)."""
+    return np.minimum(P0, P1) - r[:, None], np.maximum(P0, P1) + r[:, None]
+
+
+def box_gap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
+    """Euclidean distance between boxes (broadcasting over leading axes; 0 where they meet)."""
+    out = None
+    for i in range(3):
+        g = np.maximum(lo_b[..., i] - hi_a[..., i], lo_a[..., i] - hi_b[..., i])
+        np.maximum(g, 0.0, out=g)
+        g *= g
+        out = g if out is None else np.add(out, g, out=out)
+    return np.sqrt(out, out=out)
+
+
+class AabbTable:
+    """World AABBs (lo, hi) of N entries (metres)."""
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.lo = np.asarray(lo, float).reshape(-1, 3)
+        self.hi = np.asarray(hi, float).reshape(-1, 3)
+
+    def __len__(self) -> int:
+        return len(self.lo)
+
+    def nearest_gap(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(M,) smallest Euclidean gap from each query box to any entry box (inf if empty)."""
+        out = np.full(len(lo), np.inf)
+        if len(self) == 0:
+            return out
+        step = max(1, KNOT_BLOCK // len(self))
+        for i in range(0, len(lo), step):
+            g = box_gap(lo[i:i + step, None, :], hi[i:i + step, None, :], self.lo[None], self.hi[None])
+            out[i:i + step] = g.min(axis=1)
+        return out
+
+    def pairs(
+        self,
+        seg_lo: np.ndarray,
+        seg_hi: np.ndarray,
+        C: int,
+        margin: np.ndarray,
+        knots: np.ndarray,
+    ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Blocks of (capsule row, entry) pairs whose boxes lie within the Euclidean gap
+        ``margin[k]`` (m) of the capsule's knot; only knots in ``knots``.  Capsule rows are
+        k * C + c.  (A pair left out has distance > its gap > margin.)"""
+        if len(self) == 0 or len(knots) == 0:
+            return
+        lo3 = seg_lo.reshape(-1, C, 3)
+        hi3 = seg_hi.reshape(-1, C, 3)
+        step = max(1, KNOT_BLOCK // len(self))
+        for i in range(0, len(knots), step):
+            kn = knots[i:i + step]
+            klo = lo3[kn].min(axis=1)
+            khi = hi3[kn].max(axis=1)
+            g = box_gap(klo[:, None, :], khi[:, None, :], self.lo[None], self.hi[None])
+            kk, ee = np.nonzero(g <= margin[kn][:, None])
+            kk = kn[kk]
+            pstep = max(1, PAIR_BLOCK // C)
+            for j in range(0, len(kk), pstep):
+                kb, eb = kk[j:j + pstep], ee[j:j + pstep]
+                seg = (kb[:, None] * C + np.arange(C)[None, :]).ravel()
+                ent = np.repeat(eb, C)
+                ok = box_gap(seg_lo[seg], seg_hi[seg], self.lo[ent], self.hi[ent]) <= np.repeat(margin[kb], C)
+                if ok.any():
+                    yield seg[ok], ent[ok]
