@@ -1,4 +1,5 @@
-"""Scene export (.toml description, .glb with names, merged .stl/.obj) and a text summary."""
+"""Scene export (.toml description, .glb with names and our extras, merged .stl/.obj) and a
+text summary.  Metres, world frame."""
 
 from __future__ import annotations
 
@@ -10,21 +11,25 @@ import numpy as np
 import trimesh
 
 from .errors import SceneInputError
-from .model import Scene, scene_meshes
+from .meshes import EXTRAS_KEY
+from .model import Scene, SceneObject, scene_meshes
 from .toml_io import scene_to_toml_bytes
 
 EXPORT_EXTENSIONS = (".toml", ".glb", ".stl", ".obj")
 
 
-def scene_bytes(scene: Scene, ext: str, mesh_dir: Path | None = None, stem: str = "scene") -> bytes:
-    """Serialised scene for an export extension (metres)."""
+def scene_bytes(scene: Scene, ext: str, mesh_dir: Path | None = None, stem: str = "scene",
+                extras: bool = True) -> bytes:
+    """Serialised scene for an export extension (metres).  ``extras``: write our object
+    metadata (:func:`object_extras`) into the GLB (False: names and geometry only)."""
     ext = ext.lower()
     if ext == ".toml":
         return scene_to_toml_bytes(scene, mesh_dir, stem)
     meshes = scene_meshes(scene)
     if ext == ".glb":
         sc = trimesh.Scene()
-        for oid, _kind, m in meshes:
+        for o, (oid, _kind, m) in zip(scene.objects, meshes, strict=True):
+            m.metadata = {EXTRAS_KEY: object_extras(o)} if extras else {}
             sc.add_geometry(m, node_name=oid, geom_name=oid)
         return sc.export(file_type="glb")
     if ext in (".stl", ".obj"):
@@ -34,16 +39,31 @@ def scene_bytes(scene: Scene, ext: str, mesh_dir: Path | None = None, stem: str 
     raise SceneInputError(str(ext), "extension", f"expected one of {', '.join(EXPORT_EXTENSIONS)}")
 
 
-def export_scene(scene: Scene, path: str | os.PathLike) -> Path:
+def object_extras(o: SceneObject) -> dict:
+    """Our glTF mesh ``extras`` of an object (metres): id, kind, shape and, when attachable,
+    the feature (diameter_m, axis, centre-line p0/p1), read back by the mesh loader."""
+    ex: dict = {"id": o.id, "kind": o.kind, "shape": o.shape, "attachable": bool(o.attachable)}
+    if o.attachable and o.feature_p0 is not None:
+        ex.update({
+            "diameter_m": float(o.diameter_m),
+            "axis": [float(v) for v in o.axis],
+            "p0": [float(v) for v in o.feature_p0],
+            "p1": [float(v) for v in o.feature_p1],
+        })
+    return ex
+
+
+def export_scene(scene: Scene, path: str | os.PathLike, extras: bool = True) -> Path:
     """Write ``scene`` to ``path`` (.toml/.glb/.stl/.obj by extension), atomically (temp file in
-    the same folder, then rename).  Returns the path."""
+    the same folder, then rename).  ``extras=False`` leaves our metadata out of a GLB.
+    Returns the path."""
     path = Path(path)
     ext = path.suffix.lower()
     if ext not in EXPORT_EXTENSIONS:
         raise SceneInputError(str(path), "extension", f"expected one of {', '.join(EXPORT_EXTENSIONS)}")
     if not path.parent.is_dir():
         raise SceneInputError(str(path), "out", f"output folder {path.parent} does not exist")
-    data = scene_bytes(scene, ext, path.parent, path.stem)
+    data = scene_bytes(scene, ext, path.parent, path.stem, extras)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=str(path.parent))
     try:
         with os.fdopen(fd, "wb") as fh:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import tomllib
 import warnings
 from pathlib import Path
 from urllib.parse import parse_qs
@@ -271,6 +272,52 @@ def load_urdf(path: Path, source: str) -> Scene:
     return Scene(objects=objs, source=source, sha256=_sha_file(path), metadata={"frame": "world", "format_in": "urdf"})
 
 
+# ----------------------------------------------------------------------------- overlay TOML
+def _is_overlay(path: Path) -> bool:
+    try:
+        return "include" in tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False  # read_scene_toml reports it
+
+
+def _read_overlay(path: Path, source: str, base_pose: Pose | None) -> Scene:
+    """An overlay: ``format``, ``units``, ``include = "<scene file>"`` (relative to the
+    overlay; any format :func:`load_scene` reads, ``include_units`` for a bare mesh) and
+    ``attachable = ["id", ...]`` marking objects of the included scene attachable
+    (:func:`scenes.features.mark_attachable`); an optional ``[base_pose]``."""
+    from .features import mark_attachable
+
+    d = tomllib.loads(path.read_text(encoding="utf-8"))
+    if d.get("format") != "tendril-scene/1":
+        raise SceneInputError(source, "format", f'expected "tendril-scene/1", got {d.get("format")!r}')
+    if "units" not in d:
+        raise SceneInputError(source, "units", 'missing; expected units = "m" or "mm"')
+    f = check_units(d["units"], source)
+    inc = d["include"]
+    if not isinstance(inc, str) or not inc:
+        raise SceneInputError(source, "include", "expected the path of a scene file (string)")
+    if not inc.startswith("builtin:") and (path.parent / inc).resolve() == path.resolve():
+        raise SceneInputError(source, "include", "expected another scene file, not the overlay itself")
+    spec = inc if inc.startswith("builtin:") else str(path.parent / inc)
+    scene = load_scene(spec, units=str(d.get("include_units", "m")), base_pose=base_pose)
+    ids = d.get("attachable", [])
+    if not isinstance(ids, list) or not all(isinstance(x, str) for x in ids):
+        raise SceneInputError(source, "attachable", "expected a list of object ids (strings)")
+    mark_attachable(scene, ids, source, "attachable")
+    if "base_pose" in d:
+        bp = d["base_pose"]
+        if not isinstance(bp, dict):
+            raise SceneInputError(source, "base_pose", "expected a table with position and quaternion_xyzw")
+        pos = as_vector(bp.get("position", [0.0, 0.0, 0.0]), 3, source, "base_pose.position") * f
+        q = as_quaternion(bp.get("quaternion_xyzw", [0.0, 0.0, 0.0, 1.0]), source, "base_pose.quaternion_xyzw")
+        scene.base_pose = Pose(pos, q)
+        scene.base_pose_given = True
+    scene.source = source
+    scene.sha256 = _sha_file(path)
+    scene.metadata = {**scene.metadata, "include": inc, "attachable_ids": list(ids)}
+    return scene
+
+
 # ----------------------------------------------------------------------------- entry point
 def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) -> Scene:
     """Load a scene from ``spec``: ``builtin:iss-rack[?seed=N]``, ``.toml``, a mesh file
@@ -307,7 +354,7 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
         )
     _check_file(path, spec)
     if ext == ".toml":
-        scene = read_scene_toml(path, spec)
+        scene = _read_overlay(path, spec, base_pose) if _is_overlay(path) else read_scene_toml(path, spec)
         hint = 'units = "mm"'
     elif ext in (".yaml", ".yml"):
         scene = load_moveit_yaml(path, spec)
@@ -316,7 +363,7 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
         scene = load_urdf(path, spec)
         hint = "a mesh scale of 0.001"
     else:
-        objs = mesh_objects(path, factor, spec, path.stem, file_ref=path.name, scale=1.0)
+        objs = mesh_objects(path, factor, spec, path.stem, file_ref=path.name, scale=1.0, names_from_file=True)
         if factor != 1.0:
             for o in objs:
                 o.mesh_scale = factor
@@ -328,7 +375,7 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
             metadata={"frame": "world", "format_in": "mesh", "units_in": units},
         )
         hint = "--units mm"
-    if not (ext == ".toml" and scene.base_pose_given):
+    if not (ext == ".toml" and scene.base_pose_given) and not scene.metadata.get("include"):
         bp = base_pose if base_pose is not None else DEFAULT_BASE_POSE
         scene.base_pose = Pose(bp.position_m.copy(), bp.quaternion_xyzw.copy())
         scene.base_pose_given = base_pose is not None

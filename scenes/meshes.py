@@ -20,19 +20,25 @@ FEATURE_DIAMETER_RANGE_M = (0.008, 0.030)
 FEATURE_MIN_ASPECT = 5.0
 
 
-def read_mesh_file(path: Path, factor: float, source: str | None = None) -> list[tuple[str, trimesh.Trimesh]]:
-    """Read a mesh file; return ``(name, mesh)`` pairs in the file's world frame, scaled by
-    ``factor`` (file units -> metres).  Multi-geometry files (GLB/GLTF) are flattened through
-    the scene graph; names are the node names.  Raises SceneInputError for unreadable, empty or
-    non-finite meshes."""
+#: Key of our own object metadata in glTF mesh ``extras`` (written by scenes.export).
+EXTRAS_KEY = "tendril"
+
+
+def read_mesh_file(path: Path, factor: float, source: str | None = None) -> list[tuple[str, trimesh.Trimesh, dict]]:
+    """Read a mesh file; return ``(name, mesh, extras)`` triples in the file's world frame,
+    scaled by ``factor`` (file units -> metres).  Multi-geometry files (GLB/GLTF) are flattened
+    through the scene graph and OBJ files split by their ``o``/``g`` names; names are the node
+    (object, group) names, ``extras`` our glTF metadata of that mesh ({} when absent, lengths
+    still in file units).  Raises SceneInputError for unreadable, empty or non-finite meshes."""
     src = source or str(path)
     if not path.is_file():
         raise SceneInputError(src, "file", f"mesh file not found: {path}")
+    kw = {"split_objects": True, "split_groups": True, "group_material": False} if path.suffix.lower() == ".obj" else {}
     try:
-        loaded = trimesh.load(str(path), process=False)
+        loaded = trimesh.load(str(path), process=False, **kw)
     except Exception as exc:  # noqa: BLE001 - any loader failure is bad input
         raise SceneInputError(src, "file", f"could not read mesh ({type(exc).__name__}: {exc})") from exc
-    parts: list[tuple[str, trimesh.Trimesh]] = []
+    parts: list[tuple[str, trimesh.Trimesh, dict]] = []
     if isinstance(loaded, trimesh.Scene):
         for node in sorted(loaded.graph.nodes_geometry):
             T, gname = loaded.graph[node]
@@ -41,13 +47,14 @@ def read_mesh_file(path: Path, factor: float, source: str | None = None) -> list
                 continue
             m = g.copy()
             m.apply_transform(T)
-            parts.append((str(node), m))
+            ex = g.metadata.get(EXTRAS_KEY) if isinstance(g.metadata, dict) else None
+            parts.append((str(node), m, ex if isinstance(ex, dict) else {}))
     elif isinstance(loaded, trimesh.Trimesh):
-        parts.append((path.stem, loaded))
+        parts.append((path.stem, loaded, {}))
     else:
         raise SceneInputError(src, "file", "expected a triangle mesh")
     out = []
-    for name, m in parts:
+    for name, m, ex in parts:
         v = np.asarray(m.vertices, dtype=float)
         if not np.all(np.isfinite(v)):
             raise SceneInputError(src, "vertices", f"mesh '{name}' has NaN/inf vertices; expected finite numbers")
@@ -55,7 +62,7 @@ def read_mesh_file(path: Path, factor: float, source: str | None = None) -> list
             continue
         m = trimesh.Trimesh(vertices=v * factor, faces=np.asarray(m.faces), process=True)
         if len(m.faces):
-            out.append((name, m))
+            out.append((name, m, ex))
     if not out:
         raise SceneInputError(src, "faces", "mesh is empty; expected at least one triangle")
     return out
@@ -75,42 +82,13 @@ def detect_cylinder_feature(
     mesh: trimesh.Trimesh,
     diameter_range: tuple[float, float] = FEATURE_DIAMETER_RANGE_M,
     min_aspect: float = FEATURE_MIN_ASPECT,
-    rel_tol: float = 0.08,
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
-    """Detect a long thin cylinder: PCA axis, cross-section radius check.
+    """The longest hookable bar of ``mesh`` by cylinder fit (:func:`scenes.features.detect_bar`):
+    ``(diameter_m, axis, p0, p1)`` (world frame) or None."""
+    from .features import detect_bar
 
-    Returns ``(diameter_m, axis, p0, p1)`` (world frame) or None.  The component qualifies when
-    its vertices' distances to the principal axis are nearly constant (within ``rel_tol``
-    relative, i.e. a round cross-section, not a square one), its diameter lies in
-    ``diameter_range`` and length / diameter >= ``min_aspect``.
-    """
-    v = np.asarray(mesh.vertices, dtype=float)
-    if len(v) < 6:
-        return None
-    c = v.mean(axis=0)
-    _, _, vt = np.linalg.svd(v - c, full_matrices=False)
-    ax = vt[0]
-    s = (v - c) @ ax
-    radial = np.linalg.norm((v - c) - np.outer(s, ax), axis=1)
-    # vertices on the end-cap centres (if any) have radial ~ 0: ignore them
-    rim = radial[radial > 0.2 * radial.max()] if radial.max() > 0 else radial
-    if len(rim) < 6:
-        return None
-    r = float(np.median(rim))
-    if r <= 0 or (rim.max() - rim.min()) > rel_tol * r * 2:
-        return None
-    d = 2 * r
-    length = float(s.max() - s.min())
-    if not (diameter_range[0] <= d <= diameter_range[1]) or length < min_aspect * d:
-        return None
-    # canonical axis direction: largest |component| positive
-    k = int(np.argmax(np.abs(ax)))
-    if ax[k] < 0:
-        ax = -ax
-        s = -s
-    p0 = c + s.min() * ax
-    p1 = c + s.max() * ax
-    return d, ax, p0, p1
+    f = detect_bar(mesh, diameter_range, min_aspect)
+    return None if f is None else (f.diameter_m, f.axis, f.p0, f.p1)
 
 
 def _is_convex_enough(m: trimesh.Trimesh, tol: float = 0.02) -> bool:

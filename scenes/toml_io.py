@@ -13,7 +13,8 @@ import tomli_w
 
 from .errors import SceneInputError
 from .geometry import Pose
-from .meshes import components, convex_pieces, detect_cylinder_feature, read_mesh_file
+from .meshes import EXTRAS_KEY as _EXTRAS
+from .meshes import components, convex_pieces, read_mesh_file
 from .model import Scene, SceneObject
 
 FORMAT = "tendril-scene/1"
@@ -165,6 +166,26 @@ def _primitive(o: dict, i: int, source: str, f: float) -> list[SceneObject]:
     return [obj]
 
 
+def _extras_feature(ex: dict, factor: float, source: str, fld: str) -> dict:
+    """Validated feature fields of our glTF extras (lengths scaled to metres)."""
+    out: dict[str, Any] = {}
+    if "kind" in ex:
+        out["kind"] = as_str(ex["kind"], source, f"{fld}.kind")
+    if "id" in ex:
+        out["id"] = as_str(ex["id"], source, f"{fld}.id")
+    att = as_bool(ex.get("attachable", False), source, f"{fld}.attachable")
+    out["attachable"] = att
+    if att:
+        out["diameter_m"] = as_float(ex.get("diameter_m"), source, f"{fld}.diameter_m", positive=True) * factor
+        ax = as_vector(ex.get("axis"), 3, source, f"{fld}.axis")
+        if np.linalg.norm(ax) < 1e-9:
+            raise SceneInputError(source, f"{fld}.axis", "expected a non-zero vector")
+        out["axis"] = ax / np.linalg.norm(ax)
+        out["p0"] = as_vector(ex.get("p0"), 3, source, f"{fld}.p0") * factor
+        out["p1"] = as_vector(ex.get("p1"), 3, source, f"{fld}.p1") * factor
+    return out
+
+
 def mesh_objects(
     path: Path,
     factor: float,
@@ -175,37 +196,66 @@ def mesh_objects(
     component: int | None = None,
     file_ref: str | None = None,
     scale: float = 1.0,
+    names_from_file: bool = False,
 ) -> list[SceneObject]:
-    """Objects from a mesh file: one per connected component (world frame), with convex pieces
-    and thin-cylinder feature detection."""
+    """Objects from a mesh file: one per connected component (world frame, metres), with
+    convex pieces.
+
+    Ids: with ``names_from_file``, the file's own names (glTF node, OBJ object/group, or our
+    extras ``id``); else ``base_id``, or ``base_id.<name>`` when the file has several named
+    parts.  A part with several components gives ``<id>.<k>``.  Kind and attachable features
+    come from our glTF extras where present; elsewhere features are detected by cylinder fit
+    (:mod:`scenes.features`), leaving out fits chained end to end with another of the same
+    diameter (cable and hose links)."""
+    from .features import chained, detect_bar
+
     parts = read_mesh_file(path, factor, source)
-    comps = []
-    for _, m in parts:
-        comps.extend(components(m))
+    comps = []  # (part name, k in part, n in part, mesh, extras)
+    for name, m, ex in parts:
+        cs = components(m)
+        comps.extend((name, k, len(cs), c, ex) for k, c in enumerate(cs))
     if component is not None:
         if not 0 <= component < len(comps):
             raise SceneInputError(source, "component", f"expected 0..{len(comps) - 1}, got {component}")
-        sel = [(component, comps[component])]
-    else:
-        sel = list(enumerate(comps))
+    # geometry detection for parts without our extras (all of them: the chain rule needs them)
+    fits = [detect_bar(c) if not ex else None for (_n, _k, _nn, c, ex) in comps]
+    found = [i for i, f in enumerate(fits) if f is not None]
+    for i, ch in zip(found, chained([fits[i] for i in found]), strict=True):
+        if ch:
+            fits[i] = None
+    sel = [component] if component is not None else list(range(len(comps)))
     out = []
-    for k, c in sel:
-        oid = base_id if len(comps) == 1 else f"{base_id}.{k}"
-        feat = detect_cylinder_feature(c)
+    for idx in sel:
+        name, k, n_in, c, ex = comps[idx]
+        fld = f"extras({name}).{_EXTRAS}"
+        meta = _extras_feature(ex, factor, source, fld) if ex else {}
+        if names_from_file:
+            stem = meta.get("id", name)
+        else:
+            stem = base_id if len(parts) == 1 else f"{base_id}.{name}"
+        oid = stem if n_in == 1 else f"{stem}.{k}"
         obj = SceneObject(
             id=oid,
-            kind=("bar" if feat else kind),
+            kind=meta.get("kind", kind),
             shape="mesh",
             mesh=c,
             convex_pieces=convex_pieces(c) if solid else [],
             solid=solid,
             mesh_file=file_ref,
             mesh_scale=scale,
-            mesh_component=k,
+            mesh_component=idx,
         )
-        if feat:
+        if meta.get("attachable"):
+            mid = 0.5 * (meta["p0"] + meta["p1"])
+            if n_in == 1 or bool(np.all((c.bounds[0] - 1e-6 <= mid) & (mid <= c.bounds[1] + 1e-6))):
+                obj.attachable = True
+                obj.diameter_m = meta["diameter_m"]
+                obj.axis, obj.feature_p0, obj.feature_p1 = meta["axis"], meta["p0"], meta["p1"]
+        elif not ex and fits[idx] is not None:
+            f = fits[idx]
+            obj.kind = "bar" if kind == "mesh" else kind
             obj.attachable = True
-            obj.diameter_m, obj.axis, obj.feature_p0, obj.feature_p1 = feat
+            obj.diameter_m, obj.axis, obj.feature_p0, obj.feature_p1 = f.diameter_m, f.axis, f.p0, f.p1
         out.append(obj)
     return out
 
