@@ -69,7 +69,10 @@ def read_mesh_file(path: Path, factor: float, source: str | None = None) -> list
 
 
 def components(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
-    """Connected components (face adjacency), in a deterministic order (by bounds)."""
+    """Connected components (face adjacency), in a deterministic order (by bounds).  A mesh
+    of one body is returned as is (no copy)."""
+    if mesh.body_count == 1:
+        return [mesh]
     comps = mesh.split(only_watertight=False)
     if len(comps) == 0:
         comps = [mesh]

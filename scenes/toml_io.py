@@ -234,12 +234,15 @@ def mesh_objects(
         else:
             stem = base_id if len(parts) == 1 else f"{base_id}.{name}"
         oid = stem if n_in == 1 else f"{stem}.{k}"
+        pieces = convex_pieces(c) if solid else []
+        for x in (c, *pieces):  # trimesh caches (adjacency, hull tests) would hold ~2 MB/part
+            x._cache.clear()
         obj = SceneObject(
             id=oid,
             kind=meta.get("kind", kind),
             shape="mesh",
             mesh=c,
-            convex_pieces=convex_pieces(c) if solid else [],
+            convex_pieces=pieces,
             solid=solid,
             mesh_file=file_ref,
             mesh_scale=scale,
