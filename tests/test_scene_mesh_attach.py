@@ -1,0 +1,33 @@
+"""Issue 13 part 2, end to end: ``attach`` on the exported rack mesh, with and without our glTF
+extras, gives the same status and target feature as on ``builtin:iss-rack`` (seeds 0-4).
+
+The only test of the scenes package that goes through the planner (public API
+``planner.pipeline.plan`` with ``PlanRequest``); kept in this one file so that it can be
+re-pointed when the planner modules move (planner/core/, planner/methods.py)."""
+
+import pytest
+
+from scenes import build_iss_rack, export_scene, load_scene
+
+
+def _attach(scene):
+    from planner.ocp_params import OptimalOptions
+    from planner.pipeline import PlanRequest, plan
+    from tendril_model import load_robot
+
+    req = PlanRequest(scene=scene, robot=load_robot(None), task="attach", method="optimal",
+                      optimal=OptimalOptions(expand=False))
+    res = plan(req)
+    return res.status, (res.attachment or {}).get("feature")
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_attach_on_exported_rack_matches_builtin(tmp_path, seed):
+    rack = build_iss_rack(seed)
+    ref = _attach(rack)
+    assert ref[0] == "ok" and ref[1] is not None
+    variants = [("bare", False)] + ([("extras", True)] if seed in (0, 4) else [])
+    for name, extras in variants:
+        p = export_scene(rack, tmp_path / f"{name}{seed}.glb", extras=extras)
+        mesh = load_scene(str(p), base_pose=rack.base_pose)
+        assert _attach(mesh) == ref, (name, seed)
