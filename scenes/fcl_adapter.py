@@ -85,6 +85,8 @@ def fix_witness_order(
     point] whatever the argument order.  Return (robot point, obstacle point), choosing the
     assignment whose robot point lies on the robot capsule surface (|dist to axis| = r)."""
     ea = abs(_dist_to_segment(pa, p0, p1) - r)
+    if ea <= 1e-9:  # pa is on the capsule surface: already [robot, obstacle] (Convex, shapes)
+        return pa, pb
     eb = abs(_dist_to_segment(pb, p0, p1) - r)
     return (pb, pa) if eb < ea else (pa, pb)
 
