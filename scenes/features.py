@@ -15,7 +15,7 @@ Geometry detection (for meshes without our glTF ``extras``):
    refined by least squares on the full cylinder (axis direction, axis point, radius); the
    fit residual is the RMS of (distance to the axis - radius);
 4. a fit is a bar when the residual is below ``MAX_RESIDUAL_REL`` of the radius, the
-   diameter lies in :data:`scenes.meshes.FEATURE_DIAMETER_RANGE_M` and the side is at least
+   diameter lies in :data:`FEATURE_DIAMETER_RANGE_M` and the side is at least
    ``FEATURE_MIN_ASPECT`` diameters long.
 """
 
@@ -31,8 +31,11 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from .errors import SceneInputError
-from .meshes import FEATURE_DIAMETER_RANGE_M, FEATURE_MIN_ASPECT
 
+#: Diameter range (m) of the cylinders that count as hookable bars (the issue's 8-30 mm).
+FEATURE_DIAMETER_RANGE_M = (0.008, 0.030)
+#: Minimum length / diameter ratio for a cylinder to count as a bar.
+FEATURE_MIN_ASPECT = 5.0
 SMOOTH_ANGLE_RAD = np.radians(30.0)
 SIDE_TOL = 0.03  # |n . axis| below this (about 1.7 degrees) is a side face
 MAX_GAP_RAD = np.radians(100.0)

@@ -9,15 +9,10 @@ import numpy as np
 import trimesh
 
 from .errors import SceneInputError
+from .features import FEATURE_DIAMETER_RANGE_M, FEATURE_MIN_ASPECT, detect_bar
 
 MESH_EXTENSIONS = (".stl", ".obj", ".ply", ".glb", ".gltf")
 
-#: Diameter range (metres) of cylindrical components / primitives tagged attachable.  The
-#: nominal attachable bars are 8-30 mm; the upper bound is 80 mm so that the 72 mm vertical
-#: bars of MotionBenchMaker's table_bars come out as features too.
-FEATURE_DIAMETER_RANGE_M = (0.008, 0.030)
-#: Minimum length / diameter ratio for a cylinder to count as a bar.
-FEATURE_MIN_ASPECT = 5.0
 
 
 #: Key of our own object metadata in glTF mesh ``extras`` (written by scenes.export).
@@ -88,8 +83,6 @@ def detect_cylinder_feature(
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
     """The longest hookable bar of ``mesh`` by cylinder fit (:func:`scenes.features.detect_bar`):
     ``(diameter_m, axis, p0, p1)`` (world frame) or None."""
-    from .features import detect_bar
-
     f = detect_bar(mesh, diameter_range, min_aspect)
     return None if f is None else (f.diameter_m, f.axis, f.p0, f.p1)
 

@@ -2,22 +2,24 @@
 extras, gives the same status and target feature as on ``builtin:iss-rack`` (seeds 0-4).
 
 The only test of the scenes package that goes through the planner (public API
-``planner.pipeline.plan`` with ``PlanRequest``); kept in this one file so that it can be
-re-pointed when the planner modules move (planner/core/, planner/methods.py)."""
+``planner.methods.plan`` with ``PlanRequest``); one problem cache serves every plan."""
 
 import pytest
 
+from planner.core.plan_types import PlanRequest  # noqa: E402
+from planner.methods import plan  # noqa: E402
+from planner.optimal.cache import ProblemCache  # noqa: E402
+from planner.optimal.params import OptimalOptions  # noqa: E402
 from scenes import build_iss_rack, export_scene, load_scene
+from tendril_model import load_robot  # noqa: E402
+
+CACHE = ProblemCache()
 
 
 def _attach(scene):
-    from planner.ocp_params import OptimalOptions
-    from planner.pipeline import PlanRequest, plan
-    from tendril_model import load_robot
-
     req = PlanRequest(scene=scene, robot=load_robot(None), task="attach", method="optimal",
-                      optimal=OptimalOptions(expand=False))
-    res = plan(req)
+                      optimal=OptimalOptions())
+    res = plan(req, CACHE)
     return res.status, (res.attachment or {}).get("feature")
 
 
