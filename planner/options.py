@@ -221,6 +221,9 @@ OPTIONS: tuple[Option, ...] = (
            "number may be negative", group="scene", methods=_NONE, sweepable=False,
            default_text="the scene's own, else the world origin with entry direction +z",
            metavar="X,Y,Z[,QX,QY,QZ,QW]"),
+    Option("attachable", _optional_text, None, "mark these scene objects attachable, comma-separated ids (bars "
+           "of hookable diameter; the reason is given when one is not)", group="scene", methods=_NONE,
+           sweepable=False, default_text="the scene's own features", metavar="ID[,ID...]"),
     Option("robot", _optional_path, None, "robot description TOML", group="scene", methods=_NONE,
            sweepable=False, default_text="the built-in robot", metavar="FILE.toml"),
     # what: the request
@@ -412,15 +415,22 @@ def scene_source(spec: str) -> str:
     return spec if spec.startswith("builtin:") else str(Path(spec).resolve())
 
 
-def load_plan_scene(scene: str, units: str = "m", base_pose: str | Sequence[float] | None = None):
+def load_plan_scene(scene: str, units: str = "m", base_pose: str | Sequence[float] | None = None,
+                    attachable: str | None = None):
     """The scene to plan in. Base pose: ``base_pose`` (m, quaternion x y z w), else the
-    scene's own, else the default at the world origin, with a DefaultBasePoseWarning saying so."""
+    scene's own, else the default at the world origin, with a DefaultBasePoseWarning saying so.
+    ``attachable``: comma-separated object ids to mark attachable (SceneInputError, naming
+    the object, its diameter and the hookable range, when one cannot be)."""
     from scenes.loaders import load_scene, parse_base_pose  # lazy: see the comment above
     from scenes.model import DEFAULT_BASE_POSE
 
     text = parse_value(BY_NAME["base_pose"], base_pose)
     pose = parse_base_pose(text) if text is not None else None
     loaded = load_scene(scene_source(scene), units=units, base_pose=pose)
+    if attachable:
+        from scenes.features import mark_attachable  # lazy: see the comment above
+
+        mark_attachable(loaded, [i for i in attachable.split(",") if i.strip()], "--attachable", "attachable")
     if pose is not None:
         loaded.base_pose = pose
     elif not loaded.base_pose_given:
@@ -451,11 +461,10 @@ def check_request(req: PlanRequest, model: Any = None) -> None:
     validate_request(req)
     if req.method == "heuristic" or (req.optimal is not None and req.optimal.task.initial_guess == "heuristic"):
         heuristic_rows(model or TendrilModel(req.robot), req.heuristic)
-    if req.feature is not None and req.scene is not None:
-        ids = [f.id for f in req.scene.attachable_features()]
-        if ids and req.feature not in ids:  # the same words as planner.core.targets.choose_feature
-            raise PlanInputError(f"--feature: no attachable feature {req.feature!r} in {req.scene.source}; "
-                                 f"expected one of {', '.join(ids)}")
+    if req.feature is not None and req.scene is not None and req.scene.attachable_features():
+        from planner.core.targets import check_feature  # lazy: see the comment above
+
+        check_feature(req.scene, req.feature)
 
 
 def request_from_values(values: Mapping[str, Any], *, method: str | None = None, scene: Any = None,
@@ -470,7 +479,7 @@ def request_from_values(values: Mapping[str, Any], *, method: str | None = None,
     check_values(values)
     robot = robot if robot is not None else load_robot(values["robot"])
     if scene is None:
-        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"])
+        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"])
     req = PlanRequest(scene=scene, robot=robot, progress=progress,
                       **request_fields(values, method or values["method"], expand_default))
     check_request(req)

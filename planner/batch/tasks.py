@@ -231,6 +231,7 @@ class BatchTask:
     heuristic: HeuristicOptions
     optimal: Any
     release: bool = False
+    attachable: str | None = None
     point: dict = field(default_factory=dict)
     robot: dict = field(default_factory=dict, repr=False)
     robot_sha256: str = ""
@@ -318,6 +319,8 @@ def build_batch(values: Mapping[str, Any], *, scenes: Sequence[str], methods: st
     setups = [(point, {m: _point_setup(values, point, swept, m, robot, model) for m in methods}) for point in points]
     prints = {s: scene_fingerprint(s) for s in scenes}
     where = {"units": values["units"], "base_pose": values["base_pose"], "task": values["task"]}
+    if values["attachable"]:  # only when set, so the ids of tasks without it stay what they were
+        where["attachable"] = values["attachable"]
     tasks = []
     for scene in scenes:
         for point, per_method in setups:

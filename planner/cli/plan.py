@@ -39,7 +39,7 @@ def prepare(args: argparse.Namespace, values: dict[str, Any], methods: Sequence[
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_values(values)
-        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"])
+        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"])
         requests = {m: request_from_values(values, method=m, scene=scene, progress=progress,
                                            expand_default=expand_default) for m in methods}
     if not hasattr(args, "scene"):

@@ -8,19 +8,32 @@ import numpy as np
 
 from planner.core.errors import PlanInputError
 from planner.core.plan_types import Context, NoFeature, PlanRequest
+from scenes.features import explain_feature
+
+
+def check_feature(scene, feature_id: str | None):
+    """The attachable feature ``feature_id`` of ``scene`` (None when no id is given). Raises
+    NoFeature when the scene has no attachable feature, PlanInputError for an id that is not
+    one of them; both say why (the object's shape or diameter against the hookable range)."""
+    features = scene.attachable_features()
+    if not features:
+        why = explain_feature(scene, feature_id) if feature_id is not None else explain_feature(scene)
+        named = f" for --feature {feature_id}" if feature_id is not None else ""
+        raise NoFeature(f"{scene.source}: the scene has no attachable feature (bar, pipe, handrail){named}: {why}")
+    if feature_id is None:
+        return None
+    for f in features:
+        if f.id == feature_id:
+            return f
+    raise PlanInputError(f"--feature: no attachable feature {feature_id!r} in {scene.source} "
+                         f"({explain_feature(scene, feature_id)}); expected one of {', '.join(f.id for f in features)}")
 
 
 def choose_feature(ctx: Context, req: PlanRequest):
     """The named feature, or the nearest one along the entry direction ahead of the base."""
-    if not ctx.features:
-        raise NoFeature(f"{req.scene.source}: the scene has no attachable feature (bar, pipe, handrail) "
-                        "for --task attach")
-    if req.feature is not None:
-        for f in ctx.features:
-            if f.id == req.feature:
-                return f
-        raise PlanInputError(f"--feature: no attachable feature {req.feature!r} in {req.scene.source}; "
-                             f"expected one of {', '.join(f.id for f in ctx.features)}")
+    named = check_feature(req.scene, req.feature)
+    if named is not None:
+        return named
     reachable = [f for f in ctx.features if reach_depth(ctx, f) is not None]
     if not reachable:
         raise NoFeature(f"{req.scene.source}: no attachable feature is reachable by growth from the base pose "
