@@ -90,9 +90,12 @@ class Prickles:
     """Attachment hardware. Lengths in m, angles in rad.
 
     ``design`` is ``"ring"`` (design A: ``hooks`` hooks around one spacer of ``section``)
-    or ``"opposed"`` (design B: one set on the tip's distal spacer pointing proximally and
-    one on the middle's distal spacer pointing distally; they grasp when the middle
-    extends while the tip compresses; our reading of docs/model.md §1).
+    or ``"opposed"`` (design B, the paper: one set on the first spacer of the tip section,
+    pointing proximally, and one on the last spacer of the middle section, pointing
+    distally; they close on a bar between them when the middle extends while the tip
+    compresses by the same amount). ``opposed_tip_spacer`` is the tip spacer that carries
+    the tip set: the tip's spacer 0 sits on the middle's last spacer (the junction), so its
+    first spacer of its own is 1 [ASSUMED].
     """
 
     design: str
@@ -104,6 +107,7 @@ class Prickles:
     collar_radius_m: float
     hook_length_m: float
     capture_distance_m: float
+    opposed_tip_spacer: int = 1
 
 
 @dataclass(frozen=True)
@@ -350,8 +354,13 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
     n_sp = sections[SECTION_NAMES.index(psec)].spacer_count
     if not -n_sp <= pspacer < n_sp:
         raise f.fail("prickles.spacer", f"a spacer index in [{-n_sp}, {n_sp - 1}]", pspacer)
+    n_tip = sections[SECTION_NAMES.index("tip")].spacer_count
+    tip_spacer = f.integer(pd, "opposed_tip_spacer", "prickles.", default=1)
+    if not 1 <= tip_spacer < n_tip:
+        raise f.fail("prickles.opposed_tip_spacer", f"a tip spacer index in [1, {n_tip - 1}] (0 is the junction)",
+                     tip_spacer)
     prickles = Prickles(
-        design=design, section=psec, spacer=pspacer,
+        design=design, section=psec, spacer=pspacer, opposed_tip_spacer=tip_spacer,
         hooks=f.integer(pd, "hooks", "prickles.", minimum=1, default=4),
         hook_angle_offset_rad=f.number(pd, "hook_angle_offset_deg", "prickles.", default=45.0) * DEG,
         hook_bend_rad=f.number(pd, "hook_bend_deg", "prickles.", positive=True, default=90.0) * DEG,

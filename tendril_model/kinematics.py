@@ -311,7 +311,8 @@ class TendrilModel:
         collar_radius * radial + hook_length * D, with D = cos(bend) radial + sin(bend) a,
         where a is the grasp side along the backbone. Ring design (A): a = proximal, so
         shortening the section pulls the hooks onto a bar just proximal of them. Opposed
-        design (B): the tip's distal set has a = proximal, the middle's distal set a = distal.
+        design (B): the set on the tip's first spacer has a = proximal, the set on the
+        middle's last spacer (the junction) a = distal, so the two face each other.
         """
         pk = self.robot.prickles
         names: list[str] = []
@@ -335,7 +336,9 @@ class TendrilModel:
             p_s, R_s = self._point(q, frames, j, idx / (n_sp - 1))
             hook_set(p_s, R_s, -1.0, f"ring_{pk.section}_{idx}")
         else:
-            hook_set(frames[3][1], frames[3][0], -1.0, "tip_set")
+            n_tip = self.robot.sections[2].spacer_count
+            p_t, R_t = self._point(q, frames, 2, pk.opposed_tip_spacer / (n_tip - 1))
+            hook_set(p_t, R_t, -1.0, "tip_set")
             hook_set(frames[2][1], frames[2][0], 1.0, "middle_set")
         return ca.horzcat(*P), ca.horzcat(*D), names
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from planner.core.attachment import attachment_shortfall
 from planner.core.contacts import ContactEvent, first_contact
 from planner.core.evaluation import (
     AllowedContacts,
@@ -100,11 +101,14 @@ def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, fac
     """The acceptance check of a schedule (counts as written): limits in counts, then shape
     limits and clearance of the shapes the counts command, densely between rows."""
     problems = violations(ctx.act, sched)
+    lengths = ctx.act.lengths_from_counts(sched.counts)
     if any("rate limit" in p or "does not increase" in p for p in problems):
         # a schedule that jumps is already refused; checking its jumps densely could need
-        # millions of configurations
-        return Acceptance(False, problems)
-    lengths = ctx.act.lengths_from_counts(sched.counts)
+        # millions of configurations, so its clearance is reported at the rows only
+        Q = ctx.model.evaluate_fast(ctx.model.q_from_lengths, lengths)[0]
+        rows = clearance(ctx.rw, ctx.world, Q, allowed)
+        return Acceptance(False, problems, len(Q), float(rows.distance.min()), limit_margins(ctx.model, Q),
+                          sched.t_s, rows)
     try:
         tf, Qf = fine_configurations(ctx, sched.t_s, lengths, factor)
     except Unverifiable as exc:
@@ -130,6 +134,9 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
     when the method succeeded and :func:`accept_schedule` passes the schedule; otherwise no
     schedule is kept and the message says why."""
     extra = dict(extra or {})
+    shortfall = attachment_shortfall(attachment) if attachment is not None else None
+    if shortfall and status == "ok":
+        status, message = "infeasible", "; ".join(m for m in (shortfall, message) if m)
     sched = discretise(ctx.act, t, lengths)
     verdict = accept_schedule(ctx, sched, allowed)
     extra["acceptance"] = verdict.facts()

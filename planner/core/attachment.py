@@ -29,13 +29,32 @@ def hooks_on_feature(ctx: Context, q: np.ndarray, feature) -> tuple[np.ndarray, 
     return surface, facing, holds
 
 
+def _as_scheduled(ctx: Context, q: np.ndarray) -> np.ndarray:
+    """The shape (9,) the schedule commands for q: its tendon lengths rounded to counts."""
+    return ctx.act.q_from_counts(ctx.act.counts_from_q(q[None, :]))[0]
+
+
+def attachment_shortfall(attachment: dict) -> str | None:
+    """Why an attach plan did not attach (None when it did): without a release the hooks must
+    hold the feature at the last knot; with one, when the engage ended."""
+    if attachment["released"] and not attachment["held_after_engage"]:
+        when = "when the engage ended (before the release)"
+    elif not attachment["released"] and not attachment["engaged"]:
+        when = "at the end of the plan"
+    else:
+        return None
+    return (f"no hook holds feature {attachment['feature']} {when}: the closest, {attachment['prickle']}, is "
+            f"{attachment['hook_distance_m'] * 1e3:.1f} mm from it at {attachment['facing_angle_deg']:.0f} deg")
+
+
 def attachment_record(ctx: Context, feature, eng: EngagedTrajectory) -> dict:
     """plan.json's ``attachment``: the state at the last knot of ``eng`` as the schedule
     commands it (its shape rounded to counts), after the release if there is one (a released
     plan says ``engaged: false``), plus when the engage and release ran."""
     names = ctx.model.prickle_names
-    q_end = ctx.act.q_from_counts(ctx.act.counts_from_q(eng.Q[-1][None, :]))[0]
+    q_end = _as_scheduled(ctx, eng.Q[-1])
     surface, facing, holds = hooks_on_feature(ctx, q_end, feature)
+    held_after_engage = bool(hooks_on_feature(ctx, _as_scheduled(ctx, eng.Q[eng.engage_end]), feature)[2].any())
     candidates = np.flatnonzero(holds) if holds.any() else np.arange(len(names))
     best = int(candidates[np.argmin(surface[candidates])])
     P, _ = ctx.rw.prickles(q_end[None, :])
@@ -43,6 +62,7 @@ def attachment_record(ctx: Context, feature, eng: EngagedTrajectory) -> dict:
     return {
         "feature": feature.id,
         "engaged": bool(holds.any()),
+        "held_after_engage": held_after_engage,
         "prickle": names[best],
         "prickle_sets": sorted({prickle_set(names[h]) for h in np.flatnonzero(holds)}),
         "engaged_prickles": [names[h] for h in np.flatnonzero(holds)],

@@ -44,6 +44,16 @@ class EngagedTrajectory:
     stroke_m: float
 
 
+def engaging_hooks(model) -> np.ndarray:
+    """Indices of the hooks the engage stroke drives onto a bar: every hook of the ring
+    design; for the opposed design the middle set, which the stroke carries distally onto
+    a bar between it and the tip set."""
+    names = model.prickle_names
+    if model.robot.prickles.design == "ring":
+        return np.arange(len(names))
+    return np.array([h for h, n in enumerate(names) if n.startswith("middle_set")])
+
+
 def engage_direction(ctx: Context) -> np.ndarray:
     """Unit change of the shape (9,) per metre of stroke for the robot's prickle design."""
     pk = ctx.model.robot.prickles
@@ -58,13 +68,15 @@ def engage_direction(ctx: Context) -> np.ndarray:
 
 def seated_stroke(ctx: Context, q: np.ndarray, feature, engage_m: float) -> float:
     """The stroke (m, in [0, engage_m]) along the engage direction from ``q`` at which the
-    hooks hold ``feature`` best: the first seat (a holding hook within SEAT_DISTANCE_M), else
-    the holding position closest to the surface; ``engage_m`` when no position holds."""
+    engaging hooks hold ``feature`` best: the first seat (a holding hook within
+    SEAT_DISTANCE_M), else the holding position closest to the surface; ``engage_m`` when
+    no position holds."""
     lim = ctx.act.planning_limits
     e = np.linspace(0.0, engage_m, STROKE_SAMPLES)
     Qs = np.clip(q[None, :] + e[:, None] * engage_direction(ctx)[None, :], lim.q_lower, lim.q_upper)
     P, D = ctx.rw.prickles(Qs)
-    surface, cos_f = hook_feature_distances(P, D, feature)
+    hooks = engaging_hooks(ctx.model)
+    surface, cos_f = hook_feature_distances(P[:, hooks], D[:, hooks], feature)
     cos_min = np.cos(np.deg2rad(FACING_ANGLE_DEG - HOLD_FACING_MARGIN_DEG))
     holds = (surface <= ctx.model.robot.prickles.capture_distance_m) & (cos_f >= cos_min)
     if not holds.any():

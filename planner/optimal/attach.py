@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 
 from planner.core.contacts import FACING_ANGLE_DEG
+from planner.core.engage import engaging_hooks
 from planner.core.plan_types import Context
 from planner.optimal.params import Q_SCALE
 
@@ -17,12 +18,13 @@ FACING_TARGET_DEG = FACING_ANGLE_DEG - 5.0  # attach aims inside the contact tes
 
 def hook_target(ctx: Context, feature, q_guess: np.ndarray, d_safe_target: float
                 ) -> tuple[np.ndarray, int, np.ndarray]:
-    """Standoff point (robot frame) for a hook just distal of the bar, and which hook.
+    """Standoff point (robot frame) for an engaging hook just beyond the bar, and which hook.
 
     The backbone should pass the bar on the entry-axis side, at the bar radius plus the
     tip's outer radius plus the target safety distance from its axis; the hook, reaching
-    the collar radius towards the bar, then sits a little short of the bar axis and
-    ``r_bar + 2 mm`` distal of it, facing back onto the bar (within the capture distance).
+    the collar radius towards the bar, then sits a little short of the bar axis and on the
+    side it faces from (distal of the bar for a proximally facing hook, proximal for a
+    distally facing one), facing back onto the bar (within the capture distance).
     Returns (target (3,), hook index, closest bar-axis point (3,)).
     """
     model = ctx.model
@@ -40,27 +42,30 @@ def hook_target(ctx: Context, feature, q_guess: np.ndarray, d_safe_target: float
     # backbone clear of the bar by the target safety distance plus 4 mm for the bend of the
     # tip near its end
     backbone_off = r_bar + tip_r + d_safe_target + 0.004
-    P, _ = model.evaluate(model.prickles, q_guess)
+    P, D = model.evaluate(model.prickles, q_guess)
     radial = P[0] - model.evaluate(model.tip_pose, q_guess)[0][0][:, None]
     radial[2] = 0.0
-    hook = int(np.argmax(out @ radial))
+    candidates = engaging_hooks(model)
+    hook = int(candidates[np.argmax(out @ radial[:, candidates])])
+    faces = -1.0 if D[0][2, hook] < 0 else 1.0  # -1: the hook faces proximally (-z)
     hook_reach = float(np.linalg.norm(radial[:, hook]))  # how far the hook tip stands off the backbone
     lateral = max(backbone_off - hook_reach, 0.0)
-    # distal of the bar axis by enough to face it within FACING_TARGET_DEG (hooks face -z),
-    # and no closer than a millimetre outside its surface
+    # beyond the bar axis, against the way the hook faces, by enough to face it within
+    # FACING_TARGET_DEG, and no closer than a millimetre outside its surface
     axial = max(lateral / np.tan(np.deg2rad(FACING_TARGET_DEG)), 0.001 + r_bar - lateral if lateral < r_bar else 0.001)
-    target = c - out * lateral + np.array([0.0, 0.0, axial])
+    target = c - out * lateral - faces * np.array([0.0, 0.0, axial])
     return target, hook, c
 
 
 def standoff_problem(ctx: Context, feature, target: np.ndarray, c_axis: np.ndarray) -> str | None:
     """Why a hook at the standoff point could not engage the bar (None when it can): its tip
     must lie within the capture distance of the bar surface and face it (FACING_ANGLE_DEG),
-    given that the backbone must stay clear of the bar."""
+    given that the backbone must stay clear of the bar. The hook faces along the robot
+    axis, towards the bar's side of the target."""
     pk = ctx.model.robot.prickles
     v = c_axis - target
     dist = float(np.linalg.norm(v)) - 0.5 * feature.diameter_m
-    facing = np.degrees(np.arctan2(np.linalg.norm(v[:2]), -v[2]))  # hooks face proximally (-z)
+    facing = np.degrees(np.arctan2(np.linalg.norm(v[:2]), abs(v[2])))
     if dist > pk.capture_distance_m or facing > FACING_ANGLE_DEG:
         return (f"a {feature.diameter_m * 1e3:.0f} mm bar is too thick for the prickles: with the backbone clear "
                 f"of it, the hook tip stays {dist * 1e3:.1f} mm from its surface at {facing:.0f} deg "

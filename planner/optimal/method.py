@@ -116,6 +116,10 @@ def attach_goal(ctx: Context, req: PlanRequest, opt: OptimalOptions, q0: np.ndar
     if why:
         return f"feature {feature.id}: {why}"
     q_end, _ = solve_ik(ctx, target, hook, q_seed, moving_mask(task), feature)
+    # the distal tendons pay out every proximal section's growth too: the approach must give
+    # the end configuration's total growth time (an engaging hook short of the tip, as the
+    # opposed design's middle set, needs more than the depth estimate)
+    T = max(T, 1.875 * float(np.sum(np.abs(q_end[0::3] - q0[0::3]))) / task.approach_speed_m_per_s)
     # the OCP's terminal target is where the engaging hook ends in that configuration,
     # and the direction it faces there
     P_goal, D_goal = (np.asarray(a)[:, hook] for a in model.prickles(q_end))
