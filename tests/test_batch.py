@@ -103,6 +103,7 @@ def test_two_workers_produce_the_table(client, tmp_path, capsys):
     code = main(_cli(client, out, ["iss-rack:0", str(ONE_BAR)], methods="optimal,heuristic", task="attach"))
     printed = capsys.readouterr().out
     assert code == 0
+    assert not (out / ".batch.lock").exists()  # a finished batch leaves no lock file behind
     rows = _rows(out)
     assert len(rows) == 4 and len({r["task_id"] for r in rows}) == 4
     scenes = ["builtin:iss-rack?seed=0", str(ONE_BAR)]
@@ -188,8 +189,9 @@ def test_a_busy_or_foreign_folder_is_refused(tmp_path, capsys):
     busy = tmp_path / "busy"
     with folder_lock(busy):
         assert main([*args, "--out", str(busy)]) == 2
+        assert [p.name for p in busy.iterdir()] == [".batch.lock"]
     assert "another tendril batch" in _one_line(capsys.readouterr().err)
-    assert [p.name for p in busy.iterdir()] == [".batch.lock"]
+    assert list(busy.iterdir()) == []  # the lock file goes with the lock
     foreign = tmp_path / "foreign"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine\n")

@@ -172,18 +172,38 @@ def _read_spec(path: Path) -> dict:
 
 @contextmanager
 def folder_lock(out: Path) -> Iterator[None]:
-    """Create the batch folder and hold its lock file (one writing command per folder)."""
+    """Create the batch folder and hold its lock file (one writing command per folder). The
+    lock file is removed when the lock is released, so a finished batch leaves none behind."""
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise PlanInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-    with open(out / LOCK_NAME, "w") as lock:
+    path = out / LOCK_NAME
+    fd = _lock_file(out, path)
+    try:
+        yield
+    finally:
+        path.unlink(missing_ok=True)  # while still held: a later opener creates and locks a new file
+        os.close(fd)
+
+
+def _lock_file(out: Path, path: Path) -> int:
+    """Open and lock ``path``; retried when the file locked is no longer the one at ``path``
+    (its holder finished and removed it between our open and our lock)."""
+    while True:
+        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o666)
         try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            os.close(fd)
             raise PlanInputError(f"--out {out}: another tendril batch is writing this folder; expected one "
                                  "batch per folder at a time") from None
-        yield
+        try:
+            if os.path.samestat(os.fstat(fd), os.stat(path)):
+                return fd
+        except FileNotFoundError:
+            pass
+        os.close(fd)
 
 
 @contextmanager

@@ -18,6 +18,7 @@ from typing import Any
 from planner.batch.tasks import DEFAULT_RETRIES
 from planner.cli.arguments import add_options, add_options_file, deprecation_lines, option_values, warn_line
 from planner.core.errors import PlanInputError
+from planner.output.atomic import check_output_path
 
 EXIT_OK, EXIT_INCOMPLETE = 0, 1
 
@@ -115,6 +116,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     from planner.batch.summary import format_summary, write_summary
 
     _check_run_options(args)
+    check_output_path(args.out, "--out", folder=True)
     batch = batch_from_args(args)
     for line in deprecation_lines(args):
         warn_line(line)

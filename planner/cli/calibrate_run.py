@@ -15,15 +15,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from planner.output.atomic import check_output_path, write_files_atomic
 from tendril_model.calibration import (
     CalibrationDataError,
     CalibrationProblem,
@@ -47,26 +46,6 @@ if TYPE_CHECKING:
 EXIT_OK, EXIT_REJECTED = 0, 1
 
 
-def write_files_atomic(files: list[tuple[Path, bytes]]) -> None:
-    """Write every file to a temporary sibling first, then rename them all into place; if any
-    write fails, no target is touched (the temporaries are removed)."""
-    temps: list[tuple[str, Path]] = []
-    try:
-        for path, blob in files:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-            temps.append((tmp, path))
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(blob)
-            os.chmod(tmp, 0o644)
-    except BaseException:
-        for tmp, _ in temps:
-            Path(tmp).unlink(missing_ok=True)
-        raise
-    for tmp, path in temps:
-        os.replace(tmp, path)
-
-
 def _output_paths(args: argparse.Namespace) -> tuple[Path, Path | None, Path | None]:
     out = Path(args.out)
     if out.is_dir():
@@ -79,6 +58,9 @@ def _output_paths(args: argparse.Namespace) -> tuple[Path, Path | None, Path | N
     if len(set(paths)) != len(paths):
         raise CalibrationDataError(f"--out {out} and --report {report}: expected different files (the plot goes "
                                    f"to {plot})")
+    for option, path in (("--out", out), ("--report", report), ("plot", plot)):
+        if path is not None:
+            check_output_path(path, option)
     inputs = {Path(args.data).resolve(): "--data"}
     if args.robot is not None:
         inputs.setdefault(Path(args.robot).resolve(), "--robot")

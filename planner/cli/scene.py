@@ -11,10 +11,12 @@ import argparse
 from pathlib import Path
 
 from planner.options import BY_NAME, parse_value
+from planner.output.atomic import check_output_path, make_parents
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    """Write a procedural scene to ``args.out`` (.toml/.glb/.stl/.obj), atomically."""
+    """Write a procedural scene to ``args.out`` (.toml/.glb/.stl/.obj), atomically; the location
+    is checked before the scene is built, missing folders are created."""
     from scenes import SceneInputError, build_iss_rack, export_scene  # lazy: meshes and collision
     from scenes.export import EXPORT_EXTENSIONS
 
@@ -23,7 +25,9 @@ def cmd_build(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in EXPORT_EXTENSIONS:
         raise SceneInputError(str(out), "--out", f"expected a file ending in {', '.join(EXPORT_EXTENSIONS)}")
+    check_output_path(out, "--out")
     scene = build_iss_rack(int(args.seed))
+    make_parents(out, "--out")
     export_scene(scene, out)
     print(f"wrote {out} ({len(scene.objects)} objects, seed {args.seed}, sha256 {scene.sha256[:12]})")
     return 0
@@ -47,7 +51,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b = sub.add_parser("build", help="write a procedural scene (.toml, .glb, .stl, .obj)")
     b.add_argument("--preset", default="iss-rack", choices=["iss-rack"], help="procedural scene (default: iss-rack)")
     b.add_argument("--seed", type=int, default=0, help="seed of the procedural scene (default: 0)")
-    b.add_argument("--out", required=True, metavar="FILE", help="scene file to write: .toml, .glb, .stl or .obj")
+    b.add_argument("--out", required=True, metavar="FILE", help="scene file to write: .toml, .glb, .stl or .obj; "
+                   "missing folders are created")
     b.set_defaults(func=cmd_build)
     i = sub.add_parser("info", help="print objects, bounds, triangle count, attachable features")
     i.add_argument("scene", help="scene: .toml, mesh, MoveIt .yaml, .urdf or builtin:iss-rack[?seed=N]")

@@ -1,34 +1,73 @@
-"""``tendril schedule export DIR``: a plan folder's schedule as a C header (interfaces.md additions)."""
+"""``tendril schedule export DIR``: a plan folder's schedule as a C header (interfaces.md additions).
+
+The schedule first passes the acceptance ``tendril verify`` runs
+(:func:`planner.core.verify.verify_folder`): a header is written only for a schedule that
+verify accepts; otherwise exit 1 with the reasons, and nothing is written.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from planner.core.errors import PlanInputError
-from planner.output.atomic import write_text_atomic
+from planner.options import BY_NAME, parse_value, scene_source
+from planner.output.atomic import check_output_path, make_parents, write_text_atomic
 
-EXIT_OK = 0
+EXIT_OK, EXIT_REJECTED = 0, 1
+
+
+def _checked_inputs(args: argparse.Namespace) -> tuple[Path, Path, str]:
+    """(folder, header path, C name) after the checks that need no planning: the name is a C
+    identifier, the folder has plan.json and schedule.csv, the header can be written."""
+    from planner.core.schedule import c_identifier  # lazy: numpy and the robot model
+
+    name = c_identifier(args.name)
+    folder = Path(args.dir)
+    if not (folder / "plan.json").is_file():
+        raise PlanInputError(f"{folder}: no plan.json; expected a plan folder (tendril plan --out)")
+    if not (folder / "schedule.csv").is_file():
+        status = _plan_status(folder / "plan.json")
+        raise PlanInputError(f"{folder}: no schedule.csv (plan status {status}); expected the folder of an "
+                             "accepted plan")
+    out = Path(args.out) if args.out else folder / "schedule.h"
+    check_output_path(out, "--out")
+    return folder, out, name
+
+
+def _plan_status(path: Path) -> str:
+    try:
+        plan = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise PlanInputError(f"{path}: expected a readable plan.json ({exc})") from None
+    status = plan.get("status") if isinstance(plan, dict) else None
+    message = plan.get("message") if isinstance(plan, dict) else None
+    return repr(status) + (f": {message}" if message else "")
 
 
 def cmd_schedule_export(args: argparse.Namespace) -> int:
     from planner.core.schedule import c_header_text, read_schedule_csv  # lazy: numpy and the robot model
+    from planner.core.verify import verify_folder
+    from scenes.loaders import parse_base_pose
     from tendril_model import parse_robot
 
-    folder = Path(args.dir)
+    folder, out, name = _checked_inputs(args)
+    text = parse_value(BY_NAME["base_pose"], args.base_pose)
+    pose = parse_base_pose(text) if text is not None else None
+    verdict = verify_folder(folder, scene_spec=scene_source(args.scene) if args.scene else None, base_pose=pose)
+    if not verdict.ok:
+        sys.stderr.write(f"tendril: schedule export: {folder} fails verification; no header written:\n"
+                         f"{verdict.text()}\n")
+        return EXIT_REJECTED
     plan_path = folder / "plan.json"
-    try:
-        plan = json.loads(plan_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise PlanInputError(f"{plan_path}: expected a readable plan.json ({exc})") from None
+    plan = json.loads(plan_path.read_text())
     sched = read_schedule_csv(folder / "schedule.csv")
     robot = parse_robot(plan["robot"], source=f"{plan_path}:robot")
-    out = Path(args.out) if args.out else folder / "schedule.h"
-    if not out.parent.is_dir():
-        raise PlanInputError(f"--out {out}: folder {out.parent} does not exist")
-    write_text_atomic(out, c_header_text(sched, robot, name=args.name))
-    print(f"wrote {out} ({len(sched.t_s)} steps x 9 motors)")
+    make_parents(out, "--out")
+    write_text_atomic(out, c_header_text(sched, robot, name=name))
+    print(f"wrote {out} ({len(sched.t_s)} steps x 9 motors; verify: PASS)")
     return EXIT_OK
 
 
@@ -39,10 +78,16 @@ def register(sub) -> None:
     e = ss.add_parser("export", help="write a plan folder's schedule as a C header",
                       description="Write the encoder-count schedule of a plan folder (schedule.csv, with the "
                       "robot from plan.json) as a C header for the motor controller: one row of 9 motor "
-                      "targets per time step. Exit 2 when DIR has no schedule.")
+                      "targets per time step. The schedule must first pass `tendril verify` (exit 1 with the "
+                      "reasons otherwise). Exit 2 when DIR has no schedule.")
     e.add_argument("dir", metavar="DIR", help="plan folder with plan.json and schedule.csv")
     e.add_argument("--format", default="c-header", choices=["c-header"], help="output format (default: c-header)")
-    e.add_argument("--out", default=None, metavar="FILE", help="header file to write (default: DIR/schedule.h)")
+    e.add_argument("--out", default=None, metavar="FILE", help="header file to write (default: DIR/schedule.h); "
+                   "missing folders are created")
     e.add_argument("--name", default="tendril_schedule", metavar="PREFIX",
-                   help="C identifier prefix of the arrays and constants (default: tendril_schedule)")
+                   help="C identifier prefix of the arrays and constants; other characters "
+                   "become '_' (my-robot -> my_robot) (default: tendril_schedule)")
+    e.add_argument("--scene", default=None, help="scene to verify against (default: the plan's)")
+    e.add_argument("--base-pose", default=None, metavar="X,Y,Z[,QX,QY,QZ,QW]",
+                   help="robot base in m, quaternion x y z w, for the verification (default: the plan's)")
     e.set_defaults(func=cmd_schedule_export)

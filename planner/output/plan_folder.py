@@ -20,6 +20,7 @@ import numpy as np
 from planner.core.errors import PlanInputError
 from planner.core.plan_types import PlanResult
 from planner.core.schedule import c_header_text, csv_text, metadata, schedule_json_text
+from planner.output.atomic import check_output_path, folder_mode
 
 PLAN_FORMAT = "tendril-plan/1"
 PLAN_FILES = {"plan.json", "schedule.csv", "schedule.json", "report.html", "schedule.h"}
@@ -102,7 +103,8 @@ def plan_identity(plan: dict) -> bytes:
 
 def check_out_dir(out: Path) -> None:
     """Refuse (PlanInputError naming --out) a plan folder that cannot be written: a file, a
-    folder holding anything but a previous plan, or one under an unwritable folder. Creates nothing."""
+    folder holding anything but a previous plan, or a location where nothing can be written
+    (:func:`planner.output.atomic.check_output_path`). Creates nothing."""
     if out.exists() and not out.is_dir():
         raise PlanInputError(f"--out {out}: expected a folder, found a file")
     if out.is_dir():
@@ -111,15 +113,7 @@ def check_out_dir(out: Path) -> None:
         if entries and ("plan.json" not in entries or entries - ours):
             raise PlanInputError(f"--out {out}: folder exists and is not a plan folder; expected a new or empty "
                                  "folder (nothing was changed)")
-    # the nearest existing ancestor must be a writable folder; nothing is created here
-    parent = out.parent if str(out.parent) else Path(".")
-    anc = parent
-    while not anc.exists() and anc != anc.parent:
-        anc = anc.parent
-    if not anc.is_dir():
-        raise PlanInputError(f"--out {out}: {anc} is not a folder")
-    if not os.access(anc, os.W_OK):
-        raise PlanInputError(f"--out {out}: folder {anc} is not writable")
+    check_output_path(out, "--out", folder=True)
 
 
 _check_out_dir = check_out_dir  # old private name, kept until its last caller is gone
@@ -144,6 +138,7 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
                 (tmp / "schedule.h").write_text(c_header_text(res.schedule, res.request.robot))
         if report:
             write_visuals(plan, res, tmp)
+        os.chmod(tmp, folder_mode())  # mkdtemp makes it 0700; a plan folder is the user's like any other
         if out.exists():
             trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
             os.replace(out, trash / out.name)
