@@ -450,15 +450,72 @@ def request_fields(values: Mapping[str, Any], method: str, expand_default: bool 
             "heuristic": heuristic_options(values), "optimal": optimal}
 
 
+#: Counts every motor must be able to move in one time step at its rate limit: the replay
+#: keeps one count per step as margin (planner.heuristic.replay.replay_speed_m_per_s), so a
+#: step of fewer than 2 counts leaves the motor no speed at all.
+MIN_COUNTS_PER_STEP = 2
+
+
+def step_is_too_short(rate_limits_counts_per_s: Sequence[float], dt_s: float) -> bool:
+    """Whether a time step ``dt_s`` (s) leaves some motor fewer than MIN_COUNTS_PER_STEP whole
+    counts at its rate limit (counts/s): the test replay_speed_m_per_s applies."""
+    return any(math.floor(r * dt_s) < MIN_COUNTS_PER_STEP for r in rate_limits_counts_per_s)
+
+
+def min_time_step_s(rate_limits_counts_per_s: Sequence[float]) -> float:
+    """The shortest time step (s) that :func:`step_is_too_short` accepts."""
+    dt = MIN_COUNTS_PER_STEP / min(rate_limits_counts_per_s)
+    while step_is_too_short(rate_limits_counts_per_s, dt):
+        dt = math.nextafter(dt, math.inf)
+    return dt
+
+
+def _step_needed(rates: Sequence[float]) -> str:
+    return (f"a step of at least {min_time_step_s(rates):.4g} s ({MIN_COUNTS_PER_STEP} counts per step at the "
+            f"slowest motor's rate limit, {min(rates):g} counts/s)")
+
+
+def check_knot_step(rates: Sequence[float], duration_s: float, knots: int, where: str) -> None:
+    """Refuse (PlanInputError) ``knots`` knots over ``duration_s`` seconds when the knot step
+    duration / (knots - 1) is too short for the motor rate limits (counts/s). ``where`` says
+    where the duration comes from (``--loop-cycles 2 x --period-s 20 s``)."""
+    dt = duration_s / (knots - 1)
+    if not step_is_too_short(rates, dt):
+        return
+    most = int(duration_s / min_time_step_s(rates)) + 1
+    while most > 2 and step_is_too_short(rates, duration_s / (most - 1)):
+        most -= 1
+    raise PlanInputError(f"--knots {knots}: the knot step {duration_s:g} s / {knots - 1} = {dt:.4f} s ({where}) is "
+                         f"too short for the motor rate limits; expected at most {most} knots, or a longer "
+                         f"duration: {_step_needed(rates)}")
+
+
+def check_time_steps(req: PlanRequest) -> None:
+    """Refuse (PlanInputError naming the flags) a time step too short for the robot's motor
+    rate limits: ``--dt`` where the heuristic reads it, and the optimal circumnutation's knot
+    step, duration / (knots - 1) with duration = loop cycles x period. (The attach duration
+    follows from the chosen feature: :func:`check_knot_step` applies once it is known.)"""
+    rates = list(req.robot.motors.rate_limit_counts_per_s)
+    opt = req.optimal
+    if (req.method == "heuristic" or (opt is not None and opt.initial_guess == "heuristic")) \
+            and step_is_too_short(rates, req.dt):
+        raise PlanInputError(f"--dt {req.dt:g}: too short for the motor rate limits; expected {_step_needed(rates)}")
+    if opt is not None and req.task == "circumnutate":
+        check_knot_step(rates, opt.cycles * opt.period_s, opt.knots,
+                        f"--loop-cycles {opt.cycles:g} x --period-s {opt.period_s:g} s")
+
+
 def check_request(req: PlanRequest, model: Any = None) -> None:
     """Everything about a request that can be refused before planning: the task, the time
-    step, the heuristic's sections and motor orders (against the robot; ``model``: a
-    TendrilModel of ``req.robot`` to reuse), and the feature id (when the scene is loaded)."""
+    step (against the motor rate limits, :func:`check_time_steps`), the heuristic's sections
+    and motor orders (against the robot; ``model``: a TendrilModel of ``req.robot`` to
+    reuse), and the feature id (when the scene is loaded)."""
     from planner.core.plan_types import validate_request  # lazy: see the comment above
     from planner.heuristic.sequence import heuristic_rows
     from tendril_model import TendrilModel
 
     validate_request(req)
+    check_time_steps(req)
     if req.method == "heuristic" or (req.optimal is not None and req.optimal.initial_guess == "heuristic"):
         heuristic_rows(model or TendrilModel(req.robot), req.heuristic)
     if req.feature is not None and req.scene is not None:

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 
 import pytest
 
 from planner.cli.main import main
+from planner.core.errors import PlanInputError
 
 BASE = ["plan", "--method", "heuristic", "--task", "circumnutate", "--heuristic-sections", "tip",
         "--scene", "builtin:iss-rack", "--quiet", "--no-report"]
@@ -157,3 +159,54 @@ def test_verify_of_infeasible_plan_fails(colliding, capsys):
     _, out = colliding
     assert main(["verify", str(out)]) == 1
     assert "no schedule.csv" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------------------
+# time steps the motors cannot follow: refused before planning (2 counts per step at every
+# motor's rate limit; the default robot's 200 counts/s needs a step of at least 0.01 s)
+
+OPTIMAL = ["plan", "--task", "circumnutate", "--scene", "builtin:iss-rack", "--quiet", "--no-report"]
+
+
+def test_too_many_knots_are_refused_at_once(tmp_path, capsys):
+    t0 = time.perf_counter()
+    assert main([*OPTIMAL, "--knots", "5000", "--out", str(tmp_path / "p")]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert time.perf_counter() - t0 < 5.0  # before the OCP is built (that alone takes longer)
+    assert "--knots 5000" in line and "0.0080 s" in line and "at most 4001 knots" in line and "0.01 s" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_knot_limit_is_exactly_where_the_replay_speed_fails():
+    from planner.heuristic.replay import replay_speed_m_per_s
+    from planner.options import plan_request
+    from tendril_model import Actuation, TendrilModel, load_default_robot
+
+    plan_request(scene="builtin:iss-rack", task="circumnutate", knots=4001)  # 40 s / 4000 = 0.01 s: accepted
+    with pytest.raises(PlanInputError, match="at most 4001 knots"):
+        plan_request(scene="builtin:iss-rack", task="circumnutate", knots=4002)
+    plan_request(scene="builtin:iss-rack", task="circumnutate", knots=4002, period_s=21)  # a longer loop
+    act = Actuation(TendrilModel(load_default_robot()))
+    replay_speed_m_per_s(act, 40 / 4000)
+    with pytest.raises(PlanInputError, match="too short"):  # bad input (exit 2), not an internal error
+        replay_speed_m_per_s(act, 40 / 4001)
+
+
+@pytest.mark.parametrize("dt,ok", [("0.005", False), ("0.0099", False), ("0.01", True)])
+def test_heuristic_dt_against_the_rate_limits(tmp_path, capsys, dt, ok):
+    from planner.options import plan_request
+
+    if ok:
+        plan_request(scene="builtin:iss-rack", task="circumnutate", method="heuristic", dt=float(dt))
+        return
+    assert main([*BASE, "--dt", dt, "--out", str(tmp_path / "p")]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert f"--dt {dt}" in line and "rate limits" in line and "0.01 s" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_knot_sweep_point_the_motors_cannot_follow_is_refused(tmp_path, capsys):
+    assert main(["batch", "--scenes", "iss-rack:0", "--task", "circumnutate", "--methods", "optimal",
+                 "--sweep", "knots=100,5000", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "b")]) == 2
+    assert "--knots 5000" in _one_line(capsys.readouterr().err)
+    assert list(tmp_path.iterdir()) == []

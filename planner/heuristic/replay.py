@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.core.errors import PlanInputError
 from tendril_model import Actuation
 
 
@@ -27,10 +28,15 @@ class TimedTrajectory:
 
 
 def replay_speed_m_per_s(act: Actuation, dt: float) -> np.ndarray:
-    """Per-motor pay-out speed (m/s): the count-rate limit less one count per step."""
+    """Per-motor pay-out speed (m/s): the count-rate limit less one count per step. A step
+    that leaves a motor fewer than 2 counts is bad input (PlanInputError, a ValueError):
+    planner.options.check_time_steps refuses it before planning where it can."""
     counts_per_step = np.floor(act.rate_limit * dt) - 1.0
     if np.any(counts_per_step <= 0):
-        raise ValueError(f"dt = {dt} s is too short for the motor rate limits")
+        rate = float(np.min(act.rate_limit))
+        raise PlanInputError(f"the time step dt = {dt:.4g} s is too short for the motor rate limits: expected at "
+                             f"least 2 counts per step at the slowest motor's {rate:g} counts/s, a step of "
+                             f"{2 / rate:.4g} s or more (fewer --knots, a longer --period-s, or a longer --dt)")
     return counts_per_step / dt / np.abs(act.counts_per_m)
 
 
