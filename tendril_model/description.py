@@ -378,36 +378,44 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+#: Key suffix -> unit, longest first (``counts_per_mm`` is counts/mm, not mm).
+_UNITS = (("counts_per_mm", "counts/mm"), ("_counts_per_s", "counts/s"), ("_n_per_mm", "N/mm"),
+          ("_per_mm", "1/mm"), ("_per_s", "1/s"), ("_mm", "mm"), ("_deg", "deg"), ("_s", "s"))
+
+
 def _unit_of(key: str) -> str:
-    for suffix, unit in (("_mm", "mm"), ("_deg", "deg"), ("_n_per_mm", "N/mm"), ("_counts_per_s", "counts/s"),
-                         ("_per_mm", "counts/mm"), ("_per_s", "1/s")):
+    """The unit a key's name says (its suffix), or "" for a count, flag or name."""
+    for suffix, unit in _UNITS:
         if key.endswith(suffix):
             return unit
     return ""
 
 
 def describe_robot(robot: RobotDescription) -> str:
-    """Human-readable listing of every value with its unit (for ``tendril robot show``)."""
-    doc = robot.document
+    """Human-readable listing of every value with its unit (for ``tendril robot show``); the
+    values the robot file marks ASSUMED (:mod:`tendril_model.assumed`) say so, with the note."""
+    from tendril_model.assumed import assumed_values  # tomlkit: only when a listing is asked for
+
+    marks = assumed_values(robot)
     lines = [f"robot {robot.name}  (source: {robot.source}, sha256 {robot.sha256()[:12]})"]
+    lines.append("  values marked ASSUMED are not from the paper; check them against your robot" if marks is not None
+                 else "  (which values are ASSUMED is unknown: the robot file with its comments is not at hand)")
+    _describe_table(robot.document, [], "", marks or {}, lines)
+    return "\n".join(lines)
 
-    def walk(table: dict[str, Any], indent: str) -> None:
-        for k, v in table.items():
-            if isinstance(v, dict):
-                lines.append(f"{indent}{k}:")
-                walk(v, indent + "  ")
-            else:
-                unit = _unit_of(k)
-                lines.append(f"{indent}{k} = {_fmt(v)}" + (f" {unit}" if unit else ""))
 
-    for k, v in doc.items():
-        if k == "sections":
+def _describe_table(table: dict[str, Any], path: list[str], indent: str, marks: dict[str, str],
+                    lines: list[str]) -> None:
+    for k, v in table.items():
+        if k == "sections" and not path:
             for s in v:
                 lines.append(f"section {s['name']}:")
-                walk({kk: vv for kk, vv in s.items() if kk != "name"}, "  ")
+                _describe_table({kk: vv for kk, vv in s.items() if kk != "name"}, ["sections", s["name"]],
+                                indent + "  ", marks, lines)
         elif isinstance(v, dict):
-            lines.append(f"{k}:")
-            walk(v, "  ")
+            lines.append(f"{indent}{k}:")
+            _describe_table(v, [*path, k], indent + "  ", marks, lines)
         else:
-            lines.append(f"{k} = {_fmt(v)}")
-    return "\n".join(lines)
+            unit = _unit_of(k) if path and path[0] != "units" else ""
+            note = marks.get(".".join([*path, k]))
+            lines.append(f"{indent}{k} = {_fmt(v)}" + (f" {unit}" if unit else "") + (f"  [{note}]" if note else ""))

@@ -77,7 +77,31 @@ def csv_text(sched: Schedule) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _schedule_sources(robot: RobotDescription) -> dict[str, str]:
+    """schedule.json key -> the robot description key its numbers come from."""
+    sources = {"counts_per_mm": "motors.counts_per_mm", "count_sign": "motors.count_sign",
+               "rate_limit_counts_per_s": "motors.rate_limit_counts_per_s"}
+    for s in robot.sections:
+        sources[f"zero_reference.section_length_mm.{s.name}"] = f"sections.{s.name}.calibration.zero_length_mm"
+    return sources
+
+
+def assumed_metadata(robot: RobotDescription) -> dict[str, dict[str, str]] | None:
+    """Which of schedule.json's numbers come from ASSUMED robot values: schedule.json key ->
+    ``{"robot_key": ..., "note": "ASSUMED: ..."}``; None when the robot file's marks are not at
+    hand (:func:`tendril_model.assumed.assumed_values`)."""
+    from tendril_model.assumed import assumed_values
+
+    marks = assumed_values(robot)
+    if marks is None:
+        return None
+    return {key: {"robot_key": src, "note": marks[src]} for key, src in _schedule_sources(robot).items()
+            if src in marks}
+
+
 def metadata(robot: RobotDescription, plan_bytes: bytes) -> dict:
+    """schedule.json (interfaces.md): counts per mm, count sign, zero reference (mm), rate
+    limits (counts/s), the robot's and the plan's SHA-256, and ``assumed_values``."""
     zero = {s.name: s.calibration.zero_length_m * 1e3 for s in robot.sections}
     return {
         "format": SCHEDULE_FORMAT,
@@ -91,6 +115,7 @@ def metadata(robot: RobotDescription, plan_bytes: bytes) -> dict:
         "rate_limit_counts_per_s": list(robot.motors.rate_limit_counts_per_s),
         "robot_sha256": robot.sha256(),
         "plan_sha256": hashlib.sha256(plan_bytes).hexdigest(),
+        "assumed_values": assumed_metadata(robot),
     }
 
 
