@@ -1,0 +1,124 @@
+"""The README's "Using it" commands, run as written in a temporary folder (the repository's
+tests/data reachable at the same relative path), each checked for what the README says it
+gives. The 100-scene batch runs on one scene; its README line is parsed as written."""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+from pathlib import Path
+
+import pytest
+from test_calibration import standard_csv
+
+from planner.cli.main import build_parser, main
+from tendril_model.description import default_robot_text
+
+ROOT = Path(__file__).resolve().parents[1]
+PREFIX = ".venv/bin/tendril"
+
+
+def readme_commands() -> list[list[str]]:
+    """The ``tendril`` command lines of README's "Using it" section, comments dropped."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Using it\n", 1)[1].split("\n## ", 1)[0]
+    lines = [ln.strip() for ln in section.splitlines() if ln.strip().startswith(PREFIX)]
+    return [shlex.split(ln, comments=True)[1:] for ln in lines]
+
+
+def _expand_optional(argv: list[str]) -> list[list[str]]:
+    """``robot show [--robot F] [--json]`` -> without, and with each bracketed part."""
+    plain = " ".join(argv).replace("[", "\0").replace("]", "\0").split("\0")
+    base = plain[0].split()
+    parts = [p.split() for p in plain[1:] if p.strip()]
+    return [base] + [base + p for p in parts] + [base + [a for p in parts for a in p]]
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("readme")
+    (d / "tests").mkdir()
+    os.symlink(ROOT / "tests" / "data", d / "tests" / "data")
+    (d / "meas.csv").write_text(standard_csv())
+    (d / "my_robot.toml").write_text(default_robot_text())
+    return d
+
+
+@pytest.fixture()
+def in_workdir(workdir, monkeypatch):
+    monkeypatch.chdir(workdir)
+    return workdir
+
+
+def test_the_readme_lists_these_commands():
+    heads = [" ".join(c[:2]) if c[0] in ("scene", "schedule", "robot") else c[0] for c in readme_commands()]
+    assert heads == ["plan", "plan", "compare", "verify", "schedule export", "scene build", "scene info",
+                     "robot show", "calibrate", "plan", "batch"]
+
+
+def test_every_readme_line_parses_as_written():
+    parser = build_parser()
+    for argv in readme_commands():
+        for variant in (_expand_optional(argv) if "[" in " ".join(argv) else [argv]):
+            parser.parse_args(variant)  # argparse exits (SystemExit) on a line it cannot parse
+
+
+def _run(argv: list[str], capsys) -> tuple[int, str, str]:
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_plans_verify_and_export(in_workdir, capsys):
+    cmds = readme_commands()
+    code, out, _ = _run(cmds[0], capsys)  # optimal attach
+    assert code == 0 and "optimal attach: ok" in out
+    assert (in_workdir / "out/attach/schedule.csv").exists() and (in_workdir / "out/attach/report.html").exists()
+    code, out, _ = _run(cmds[1], capsys)  # the heuristic staircase on the tip
+    assert code == 0 and "heuristic circumnutate: ok" in out
+    code, out, _ = _run(cmds[3], capsys)  # verify
+    assert code == 0 and "verify: PASS" in out
+    code, out, _ = _run(cmds[4], capsys)  # schedule export into a folder that does not exist yet
+    assert code == 0 and "#define TENDRIL_SCHEDULE_STEPS" in (in_workdir / "sketch/schedule.h").read_text()
+
+
+def test_compare(in_workdir, capsys):
+    code, out, _ = _run(readme_commands()[2], capsys)
+    assert code == 0
+    assert {"optimal", "heuristic", "comparison.json"} <= {p.name for p in (in_workdir / "out/cmp").iterdir()}
+
+
+def test_scene_and_robot_commands(in_workdir, capsys):
+    cmds = readme_commands()
+    code, out, _ = _run(cmds[5], capsys)
+    assert code == 0 and (in_workdir / "rack7.glb").stat().st_size > 0
+    code, out, _ = _run(cmds[6], capsys)
+    assert code == 0 and "objects: 7" in out
+    for variant in _expand_optional(cmds[7]):
+        code, out, _ = _run(variant, capsys)
+        assert code == 0
+        if "--json" in variant:
+            assert json.loads(out)["motors"]["counts_per_mm"][0] == 38.2
+        else:
+            assert "counts/mm  [ASSUMED" in out
+
+
+def test_calibrate_then_plan_with_the_fitted_robot(in_workdir, capsys):
+    cmds = readme_commands()
+    code, out, _ = _run(cmds[8], capsys)
+    assert code == 0 and "RMS per axis" in out
+    assert (in_workdir / "robot_cal.toml").exists() and (in_workdir / "cal.json").exists()
+    code, out, _ = _run(cmds[9], capsys)
+    assert code == 0 and "optimal attach: ok" in out
+
+
+def test_batch_on_a_smaller_range(in_workdir, capsys):
+    argv = readme_commands()[10]
+    assert argv[argv.index("--scenes") + 1] == "iss-rack:0-99"
+    small = [a if a != "iss-rack:0-99" else "iss-rack:0" for a in argv] + ["--workers", "1", "--quiet"]
+    code, out, _ = _run(small, capsys)
+    assert code == 0 and "2 tasks" in out
+    batch = in_workdir / "out/batch"
+    assert {"results.csv", "batch.json", "summary.json"} <= {p.name for p in batch.iterdir()}
+    assert not (batch / ".batch.lock").exists()
