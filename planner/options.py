@@ -450,15 +450,34 @@ def request_fields(values: Mapping[str, Any], method: str, expand_default: bool 
             "heuristic": heuristic_options(values), "optimal": optimal}
 
 
+def check_time_steps(req: PlanRequest) -> None:
+    """Refuse (PlanInputError naming the flags) a time step too short for the robot's motor
+    rate limits: ``--dt`` where the heuristic reads it, and the optimal circumnutation's knot
+    step, duration / (knots - 1) with duration = loop cycles x period. (The attach duration
+    follows from the chosen feature: :func:`check_knot_step` applies once it is known.)"""
+    from planner.core.schedule import check_knot_step, step_is_too_short, step_needed  # lazy: see the comment above
+
+    rates = list(req.robot.motors.rate_limit_counts_per_s)
+    opt = req.optimal
+    if (req.method == "heuristic" or (opt is not None and opt.task.initial_guess == "heuristic")) \
+            and step_is_too_short(rates, req.dt):
+        raise PlanInputError(f"--dt {req.dt:g}: too short for the motor rate limits; expected {step_needed(rates)}")
+    if opt is not None and req.task == "circumnutate":
+        check_knot_step(rates, opt.task.cycles * opt.task.period_s, opt.problem.knots,
+                        f"--loop-cycles {opt.task.cycles:g} x --period-s {opt.task.period_s:g} s")
+
+
 def check_request(req: PlanRequest, model: Any = None) -> None:
     """Everything about a request that can be refused before planning: the task, the time
-    step, the heuristic's sections and motor orders (against the robot; ``model``: a
-    TendrilModel of ``req.robot`` to reuse), and the feature id (when the scene is loaded)."""
+    step (against the motor rate limits, :func:`check_time_steps`), the heuristic's sections
+    and motor orders (against the robot; ``model``: a TendrilModel of ``req.robot`` to
+    reuse), and the feature id (when the scene is loaded)."""
     from planner.core.plan_types import validate_request  # lazy: see the comment above
     from planner.heuristic.sequence import heuristic_rows
     from tendril_model import TendrilModel
 
     validate_request(req)
+    check_time_steps(req)
     if req.method == "heuristic" or (req.optimal is not None and req.optimal.task.initial_guess == "heuristic"):
         heuristic_rows(model or TendrilModel(req.robot), req.heuristic)
     if req.feature is not None and req.scene is not None and req.scene.attachable_features():

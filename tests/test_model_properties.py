@@ -148,8 +148,12 @@ def test_opposed_prickles_geometry() -> None:
     P, D = (np.asarray(x) for x in m.prickles(q))
     pk = m.robot.prickles
     assert P.shape == (3, 2 * pk.hooks)
-    for cols, j, sign in ((slice(0, pk.hooks), 2, -1.0), (slice(pk.hooks, None), 1, 1.0)):
-        p_end, R_end = (np.asarray(x) for x in m.section_frame[j](q, 1.0))
+    # the tip set on the tip's first spacer past the junction, facing proximally; the middle
+    # set on the middle's last spacer (the junction), facing distally (the paper's design B)
+    tip_frac = pk.opposed_tip_spacer / (m.robot.sections[2].spacer_count - 1)
+    assert 0.0 < tip_frac < 1.0
+    for cols, j, frac, sign in ((slice(0, pk.hooks), 2, tip_frac, -1.0), (slice(pk.hooks, None), 1, 1.0, 1.0)):
+        p_end, R_end = (np.asarray(x) for x in m.section_frame[j](q, frac))
         rel = P[:, cols] - p_end.ravel()[:, None]
         axial = R_end[:, 2] @ rel
         radial = rel - np.outer(R_end[:, 2], axial)

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,14 +44,57 @@ def discretise(act: Actuation, t: np.ndarray, lengths_m: np.ndarray) -> Schedule
     return Schedule(t_s=t_txt, counts=act.counts_from_lengths(lengths_m))
 
 
+#: Counts every motor must be able to move in one time step at its rate limit: schedules keep
+#: one count per step as margin (motor_speed_m_per_s), so a step of fewer than 2 counts leaves
+#: the motor no speed at all.
+MIN_COUNTS_PER_STEP = 2
+
+
+def step_is_too_short(rate_limits_counts_per_s: Sequence[float], dt_s: float) -> bool:
+    """Whether a time step ``dt_s`` (s) leaves some motor fewer than MIN_COUNTS_PER_STEP whole
+    counts at its rate limit (counts/s): the test replay_speed_m_per_s applies."""
+    return any(math.floor(r * dt_s) < MIN_COUNTS_PER_STEP for r in rate_limits_counts_per_s)
+
+
+def min_time_step_s(rate_limits_counts_per_s: Sequence[float]) -> float:
+    """The shortest time step (s) that :func:`step_is_too_short` accepts."""
+    dt = MIN_COUNTS_PER_STEP / min(rate_limits_counts_per_s)
+    while step_is_too_short(rate_limits_counts_per_s, dt):
+        dt = math.nextafter(dt, math.inf)
+    return dt
+
+
+def step_needed(rates: Sequence[float]) -> str:
+    """'a step of at least ... s (...)': the shortest time step the rate limits allow, in words."""
+    return (f"a step of at least {min_time_step_s(rates):.4g} s ({MIN_COUNTS_PER_STEP} counts per step at the "
+            f"slowest motor's rate limit, {min(rates):g} counts/s)")
+
+
+def check_knot_step(rates: Sequence[float], duration_s: float, knots: int, where: str) -> None:
+    """Refuse (PlanInputError) ``knots`` knots over ``duration_s`` seconds when the knot step
+    duration / (knots - 1) is too short for the motor rate limits (counts/s). ``where`` says
+    where the duration comes from (``--loop-cycles 2 x --period-s 20 s``)."""
+    dt = duration_s / (knots - 1)
+    if not step_is_too_short(rates, dt):
+        return
+    most = int(duration_s / min_time_step_s(rates)) + 1
+    while most > 2 and step_is_too_short(rates, duration_s / (most - 1)):
+        most -= 1
+    raise PlanInputError(f"--knots {knots}: the knot step {duration_s:g} s / {knots - 1} = {dt:.4f} s ({where}) is "
+                         f"too short for the motor rate limits; expected at most {most} knots, or a longer "
+                         f"duration: {step_needed(rates)}")
+
+
 def motor_speed_m_per_s(act: Actuation, dt: float) -> np.ndarray:
     """Per-motor pay-out speed (m/s, motor order) that a schedule with row step ``dt`` (s) may
     use: the count-rate limit less one count per step (the margin that keeps the rounded
     schedule inside the limit). Raises PlanInputError when ``dt`` leaves no count per step."""
     counts_per_step = np.floor(act.rate_limit * dt) - 1.0
     if np.any(counts_per_step <= 0):
-        raise PlanInputError(f"time step {dt:.4g} s is too short for the motor rate limits (at least "
-                             f"{float(np.max(2.0 / act.rate_limit)):.4g} s, two counts per step at the slowest motor)")
+        rate = float(np.min(act.rate_limit))
+        raise PlanInputError(f"the time step dt = {dt:.4g} s is too short for the motor rate limits: expected at "
+                             f"least 2 counts per step at the slowest motor's {rate:g} counts/s, a step of "
+                             f"{2 / rate:.4g} s or more (fewer --knots, a longer --period-s, or a longer --dt)")
     return counts_per_step / dt / np.abs(act.counts_per_m)
 
 
@@ -88,7 +133,31 @@ def csv_text(sched: Schedule) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _schedule_sources(robot: RobotDescription) -> dict[str, str]:
+    """schedule.json key -> the robot description key its numbers come from."""
+    sources = {"counts_per_mm": "motors.counts_per_mm", "count_sign": "motors.count_sign",
+               "rate_limit_counts_per_s": "motors.rate_limit_counts_per_s"}
+    for s in robot.sections:
+        sources[f"zero_reference.section_length_mm.{s.name}"] = f"sections.{s.name}.calibration.zero_length_mm"
+    return sources
+
+
+def assumed_metadata(robot: RobotDescription) -> dict[str, dict[str, str]] | None:
+    """Which of schedule.json's numbers come from ASSUMED robot values: schedule.json key ->
+    ``{"robot_key": ..., "note": "ASSUMED: ..."}``; None when the robot file's marks are not at
+    hand (:func:`tendril_model.assumed.assumed_values`)."""
+    from tendril_model.assumed import assumed_values
+
+    marks = assumed_values(robot)
+    if marks is None:
+        return None
+    return {key: {"robot_key": src, "note": marks[src]} for key, src in _schedule_sources(robot).items()
+            if src in marks}
+
+
 def metadata(robot: RobotDescription, plan_bytes: bytes) -> dict:
+    """schedule.json (interfaces.md): counts per mm, count sign, zero reference (mm), rate
+    limits (counts/s), the robot's and the plan's SHA-256, and ``assumed_values``."""
     zero = {s.name: s.calibration.zero_length_m * 1e3 for s in robot.sections}
     return {
         "format": SCHEDULE_FORMAT,
@@ -102,6 +171,7 @@ def metadata(robot: RobotDescription, plan_bytes: bytes) -> dict:
         "rate_limit_counts_per_s": list(robot.motors.rate_limit_counts_per_s),
         "robot_sha256": robot.sha256(),
         "plan_sha256": hashlib.sha256(plan_bytes).hexdigest(),
+        "assumed_values": assumed_metadata(robot),
     }
 
 

@@ -27,6 +27,7 @@ from planner.core.contacts import (
 from planner.core.engage import append_engage
 from planner.core.evaluation import AllowedContacts, prickle_capsules
 from planner.core.plan_types import Context, PlanRequest, PlanResult
+from planner.core.schedule import check_knot_step
 from planner.core.targets import choose_feature, reach_depth
 from planner.optimal.attach import hook_target, solve_ik, standoff_problem
 from planner.optimal.cache import ProblemCache
@@ -120,6 +121,8 @@ def attach_goal(ctx: Context, req: PlanRequest, opt: OptimalOptions, q0: np.ndar
     # the end configuration's total growth time (an engaging hook short of the tip, as the
     # opposed design's middle set, needs more than the depth estimate)
     T = max(T, 1.875 * float(np.sum(np.abs(q_end[0::3] - q0[0::3]))) / task.approach_speed_m_per_s)
+    check_knot_step(list(model.robot.motors.rate_limit_counts_per_s), T, opt.problem.knots,
+                    f"the approach to {feature.id} takes {T:.1f} s")
     # the OCP's terminal target is where the engaging hook ends in that configuration,
     # and the direction it faces there
     P_goal, D_goal = (np.asarray(a)[:, hook] for a in model.prickles(q_end))
