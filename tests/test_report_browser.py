@@ -1,10 +1,12 @@
 """The report page in a real headless browser (Debian's chromium), driven over the DevTools protocol.
 
 Checks: the page loads with no console errors or uncaught exceptions; WebGL works and the
-plotly 3-D scene draws a non-empty canvas (screenshot pixel statistics of the canvas region);
-all animation frames reach the browser and the Play button advances the time slider; no
-network request other than ``file:``/``data:``/``blob:`` is made (every other request is
-intercepted with ``Fetch`` and failed, and the test fails).
+plotly 3-D scene draws a non-empty canvas (screenshot pixel statistics of the canvas region)
+with nothing drawn at its bottom edge; all animation frames reach the browser; Play advances
+the frames (index, slider, backbone data), Pause stops them, the slider shows a frame and the
+picture changes; the whole-scene view widens the axes; no network request other than
+``file:``/``data:``/``blob:`` is made (every other request is intercepted with ``Fetch`` and
+failed, and the test fails). ``launch_chromium`` is also what bench/bench_cli.py --browser uses.
 
 Chromium is launched with ``--headless --no-sandbox --disable-gpu --disable-quic --no-first-run
 --disable-background-networking --disable-component-update --disable-sync
@@ -17,6 +19,7 @@ Without chromium the test is skipped, unless ``TENDRIL_REQUIRE_BROWSER=1`` (CI),
 from __future__ import annotations
 
 import base64
+import contextlib
 import io
 import json
 import os
@@ -24,6 +27,7 @@ import shutil
 import subprocess
 import time
 import urllib.request
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -122,16 +126,13 @@ class DevTools:
         self.ws.close()
 
 
-@pytest.fixture
-def browser(tmp_path: Path):  # noqa: ANN201 - yields (DevTools, Popen)
-    exe = _chromium()
-    if exe is None:
-        if os.environ.get("TENDRIL_REQUIRE_BROWSER") == "1":
-            pytest.fail("chromium is not installed (/usr/bin/chromium) but TENDRIL_REQUIRE_BROWSER=1")
-        pytest.skip("chromium is not installed (/usr/bin/chromium); `apt-get install chromium` to run it")
-    profile = tmp_path / "chromium-profile"
+@contextlib.contextmanager
+def launch_chromium(exe: str, workdir: Path) -> Iterator[DevTools]:
+    """Start ``exe`` headless (CHROMIUM_FLAGS, a fresh profile under ``workdir``) and yield a
+    DevTools client of its first page; the browser is stopped on exit."""
+    profile = workdir / "chromium-profile"
     profile.mkdir()
-    log = open(tmp_path / "chromium.log", "wb")  # noqa: SIM115 - closed below
+    log = open(workdir / "chromium.log", "wb")  # noqa: SIM115 - closed below
     proc = subprocess.Popen([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "about:blank"],
                             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     dt = None
@@ -140,8 +141,8 @@ def browser(tmp_path: Path):  # noqa: ANN201 - yields (DevTools, Popen)
         end = time.monotonic() + 60
         while not (port_file.exists() and port_file.read_text().strip()):
             if proc.poll() is not None or time.monotonic() > end:
-                tail = (tmp_path / "chromium.log").read_text(errors="replace")[-2000:]
-                pytest.fail(f"chromium did not start: {tail}")
+                tail = (workdir / "chromium.log").read_text(errors="replace")[-2000:]
+                raise RuntimeError(f"chromium did not start: {tail}")
             time.sleep(0.1)
         port = int(port_file.read_text().split()[0])
         # the local DevTools endpoint of the browser just started (loopback only)
@@ -159,6 +160,17 @@ def browser(tmp_path: Path):  # noqa: ANN201 - yields (DevTools, Popen)
             proc.kill()
             proc.wait()
         log.close()
+
+
+@pytest.fixture
+def browser(tmp_path: Path):  # noqa: ANN201 - yields DevTools
+    exe = _chromium()
+    if exe is None:
+        if os.environ.get("TENDRIL_REQUIRE_BROWSER") == "1":
+            pytest.fail("chromium is not installed (/usr/bin/chromium) but TENDRIL_REQUIRE_BROWSER=1")
+        pytest.skip("chromium is not installed (/usr/bin/chromium); `apt-get install chromium` to run it")
+    with launch_chromium(exe, tmp_path) as dt:
+        yield dt
 
 
 def console_errors(events: list[dict[str, Any]]) -> list[str]:
@@ -196,6 +208,38 @@ def _canvas_stats(png: bytes) -> dict[str, float]:
             "colours": int(len(np.unique(img.reshape(-1, 3).astype(np.uint8), axis=0)))}
 
 
+def _open_report(dt: DevTools, report: Path) -> None:
+    """Navigate to ``report`` with every non-local request intercepted and failed; wait until
+    report.js says the figure is drawn."""
+    for domain in ("Runtime", "Log", "Network", "Page"):
+        dt.call(f"{domain}.enable")
+    # intercept every non-local request (any scheme other than file/data/blob): the handler fails it
+    dt.call("Fetch.enable", patterns=[{"urlPattern": "http*"}, {"urlPattern": "ws*"}, {"urlPattern": "ftp*"}])
+    dt.call("Page.navigate", url=report.resolve().as_uri())
+    dt.wait_for("document.readyState === 'complete'")
+    dt.wait_for("window.tendrilReport && window.tendrilReport.ready "
+                "&& document.querySelectorAll('#tendril-3d canvas').length > 0")
+
+
+def _canvas_png(dt: DevTools) -> tuple[bytes, dict[str, float]]:
+    """Screenshot of the 3-D canvas region and its rectangle (CSS px, page coordinates)."""
+    rect = dt.evaluate(f"(() => {{const c = {GD}.querySelector('.gl-container canvas') "
+                       f"|| {GD}.querySelector('canvas'); const r = c.getBoundingClientRect(); "
+                       "return {x: r.x + window.scrollX, y: r.y + window.scrollY, "
+                       "w: r.width, h: r.height};})()")
+    shot = dt.call("Page.captureScreenshot", format="png", captureBeyondViewport=True,
+                   clip={"x": rect["x"], "y": rect["y"], "width": rect["w"], "height": rect["h"], "scale": 1})
+    return base64.b64decode(shot["data"]), rect
+
+
+def _click(dt: DevTools, element_id: str) -> None:
+    dt.evaluate(f"document.getElementById('{element_id}').dispatchEvent(new MouseEvent('click', {{bubbles: true}}))")
+
+
+GD = "document.getElementById('tendril-3d')"
+STATE = "window.tendrilReport"
+
+
 def test_report_in_headless_chromium(browser: DevTools, tmp_path: Path, report_synth) -> None:
     synth = report_synth
     plan = synth.make_plan(K=400, attach=True)
@@ -204,56 +248,81 @@ def test_report_in_headless_chromium(browser: DevTools, tmp_path: Path, report_s
     pngs = write_plots(plan, out, meshes, features)
     report = write_report(plan, out / "report.html", meshes, features, pngs)
     expected_frames = min(400, MAX_FRAMES)
-
     dt = browser
-    dt.call("Runtime.enable")
-    dt.call("Log.enable")
-    dt.call("Network.enable")
-    dt.call("Page.enable")
-    # intercept every non-local request (any scheme other than file/data/blob): the handler fails it
-    dt.call("Fetch.enable", patterns=[{"urlPattern": "http*"}, {"urlPattern": "ws*"}, {"urlPattern": "ftp*"}])
-    dt.call("Page.navigate", url=report.resolve().as_uri())
-    dt.wait_for("document.readyState === 'complete'")
-    gd = "document.getElementById('tendril-3d')"
-    dt.wait_for(f"{gd} && {gd}._fullLayout && {gd}._fullLayout.scene && {gd}._fullLayout.scene._scene "
-                f"&& document.querySelectorAll('#tendril-3d canvas').length > 0")
-    dt.wait_for(f"{gd}._transitionData && {gd}._transitionData._frames "
-                f"&& {gd}._transitionData._frames.length === {expected_frames}", timeout_s=30)
-    dt.pump(2.0)  # let the scene render
+    _open_report(dt, report)
+    dt.pump(1.0)  # let the scene render
 
     webgl = dt.evaluate("!!document.createElement('canvas').getContext('webgl')")
     assert webgl, "WebGL is not available in headless chromium (SwiftShader flags?)"
-    assert dt.evaluate(f"{gd}._transitionData._frames.length") == expected_frames
+    assert dt.evaluate(f"{STATE}.frames") == expected_frames
     meta = dt.evaluate("JSON.parse(document.getElementById('tendril-meta').textContent)")
     assert meta["frames"] == expected_frames
     assert dt.evaluate("document.getElementById('status-banner').className") == "banner ok"
+    assert dt.evaluate(f"{GD}.data.filter(t => t.type === 'mesh3d').length") <= 3  # the scene merged
 
-    # non-empty 3-D canvas: screenshot of the gl canvas region
-    rect = dt.evaluate(f"(() => {{const c = {gd}.querySelector('.gl-container canvas') "
-                       f"|| {gd}.querySelector('canvas'); const r = c.getBoundingClientRect(); "
-                       "return {x: r.x + window.scrollX, y: r.y + window.scrollY, "
-                       "w: r.width, h: r.height};})()")
+    # non-empty 3-D canvas, and nothing drawn touches its bottom edge (no clipped tick labels)
+    png, rect = _canvas_png(dt)
     assert rect["w"] > 200 and rect["h"] > 200, rect
-    shot = dt.call("Page.captureScreenshot", format="png", captureBeyondViewport=True,
-                   clip={"x": rect["x"], "y": rect["y"], "width": rect["w"], "height": rect["h"], "scale": 1})
-    png = base64.b64decode(shot["data"])
     (tmp_path / "report_3d.png").write_bytes(png)
     stats = _canvas_stats(png)
     assert stats["non_white_fraction"] > 0.02 and stats["colours"] > 50 and stats["std"] > 5, stats
-    full = dt.call("Page.captureScreenshot", format="png")
+    assert _bottom_band_blank(png), "something is drawn at the bottom edge of the 3-D view (clipped?)"
+    full = dt.call("Page.captureScreenshot", format="png", captureBeyondViewport=True)
     (tmp_path / "report_page.png").write_bytes(base64.b64decode(full["data"]))
+    # the controls sit inside the page, under the plot, fully visible
+    box = dt.evaluate("(() => {const p = document.getElementById('tendril-3d').getBoundingClientRect(); "
+                      "const t = document.getElementById('tendril-time').getBoundingClientRect(); "
+                      "return {plotBottom: p.bottom, top: t.top, bottom: t.bottom, width: t.width, "
+                      "pageWidth: document.documentElement.clientWidth, right: t.right};})()")
+    assert box["top"] >= box["plotBottom"] - 1 and box["width"] > 0 and box["right"] <= box["pageWidth"], box
 
-    # the Play button advances the time slider; Pause stops it
-    dt.evaluate(f"[...{gd}.querySelectorAll('.updatemenu-button')].find(b => b.textContent.includes('Play'))"
-                ".dispatchEvent(new MouseEvent('click', {bubbles: true}))")
-    dt.wait_for(f"{gd}._fullLayout.sliders[0].active > 3", timeout_s=30)
-    dt.evaluate(f"[...{gd}.querySelectorAll('.updatemenu-button')].find(b => b.textContent.includes('Pause'))"
-                ".dispatchEvent(new MouseEvent('click', {bubbles: true}))")
-    dt.pump(1.0)
+    # Play: frames advance (the index grows, the backbone trace changes, the picture changes); Pause stops
+    x0 = dt.evaluate(f"JSON.stringify({GD}.data[{GD}.data.length - 3].x)")
+    _click(dt, "tendril-play")
+    dt.wait_for(f"{STATE}.frame > 5", timeout_s=60)
+    _click(dt, "tendril-pause")
+    dt.pump(0.5)
+    stopped = dt.evaluate(f"{STATE}.frame")
+    assert not dt.evaluate(f"{STATE}.playing") and stopped > 5
+    assert dt.evaluate("document.getElementById('tendril-slider').value") == str(stopped)
+    assert dt.evaluate(f"JSON.stringify({GD}.data[{GD}.data.length - 3].x)") != x0
+    dt.pump(0.5)
+    assert dt.evaluate(f"{STATE}.frame") == stopped
+    # the slider shows a frame; the picture differs from the playing one
+    png_stopped, _ = _canvas_png(dt)
+    dt.evaluate("(() => {const s = document.getElementById('tendril-slider'); "
+                f"s.value = String({expected_frames - 1}); s.dispatchEvent(new Event('input'));}})()")
+    dt.wait_for(f"{STATE}.frame === {expected_frames - 1}", timeout_s=30)
+    dt.pump(0.3)
+    assert _canvas_png(dt)[0] != png_stopped
+    last_t = dt.evaluate("document.getElementById('tendril-time').textContent")
+    assert last_t == f"t = {plan['t_s'][-1]:.2f} s", last_t
+
+    # the whole-scene view is one click away and widens the axes
+    def x_range() -> list[float]:
+        return dt.evaluate(f"{GD}._fullLayout.scene.xaxis.range.slice()")
+
+    work = x_range()
+    _click(dt, "tendril-view-scene")
+    dt.wait_for(f"{STATE}.view === 'scene'")
+    dt.pump(0.5)
+    wide = x_range()
+    assert wide[1] - wide[0] > work[1] - work[0]
+    _click(dt, "tendril-view-workspace")
+    dt.pump(0.5)
+    assert np.allclose(x_range(), work)
 
     assert not console_errors(dt.events), f"console errors: {console_errors(dt.events)}"
     assert not remote_requests(dt.events), f"the report made network requests: {remote_requests(dt.events)}"
     assert any(u.startswith("file:") for u in requested_urls(dt.events)), "the report was not seen loading"
+
+
+def _bottom_band_blank(png: bytes, rows: int = 3) -> bool:
+    """True if the last ``rows`` pixel rows of the screenshot are background (near white)."""
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
+    return bool(np.all(img[-rows:] > 235))
 
 
 def test_checks_catch_errors_and_network(browser: DevTools, tmp_path: Path) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import re
 from html.parser import HTMLParser
 from pathlib import Path
@@ -12,7 +13,7 @@ import pytest
 import trimesh
 
 from planner.output.plots import PLOT_FILES, frame_indices, write_comparison_figure, write_plots
-from planner.output.report import MAX_FRAMES, build_figure, display_meshes, write_report
+from planner.output.report import MAX_FRAMES, display_meshes, write_report
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +38,13 @@ class _Refs(HTMLParser):
         for k, v in attrs:
             if k in ("src", "href") and v is not None:
                 self.refs.append((tag, v))
+
+
+def _page_spec(text: str) -> dict:
+    """The figure JSON that report.js draws, read back from the page."""
+    m = re.search(r'<script type="application/json" id="tendril-spec">(.*?)</script>', text, re.S)
+    assert m is not None
+    return json.loads(m.group(1).replace("<\\/", "</"))
 
 
 def _md5(p: Path) -> str:
@@ -94,11 +102,12 @@ def test_report_content(plan: dict, scene: tuple, tmp_path: Path) -> None:
     external = [(t, v) for t, v in parser.refs if re.match(r"^(https?:)?//", v)]
     assert not external, external
     assert not re.search(r"<script[^>]*\bsrc=", text)
-    # frames: plotly frames count and the recorded count agree with the subsampling
+    # frames: the page's animation arrays and the recorded count agree with the subsampling
     n_expected = min(len(plan["t_s"]), MAX_FRAMES)
     assert f'data-frames="{n_expected}"' in text
-    assert len(set(re.findall(r'"name":\s*"k(\d{5})"', text))) == n_expected
-    assert len(build_figure(plan, meshes, features).frames) == n_expected
+    anim = _page_spec(text)["animation"]
+    assert anim["knots"] == frame_indices(len(plan["t_s"]), MAX_FRAMES).tolist()
+    assert len(anim["t"]) == len(anim["backbone"]) == n_expected
     # metrics, attachment, banner, embedded PNGs
     for key in plan["metrics"]:
         assert f"<td>{key}</td>" in text

@@ -22,6 +22,7 @@ from planner.core.plan_types import PlanResult
 from planner.core.schedule import c_header_text, csv_text, metadata, schedule_json_text
 
 PLAN_FORMAT = "tendril-plan/1"
+DISPLAY_SECTIONS = 12  # segments of tessellated primitives in the report and plots
 PLAN_FILES = {"plan.json", "schedule.csv", "schedule.json", "report.html", "schedule.h"}
 
 
@@ -158,12 +159,13 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
 
 
 def write_visuals(plan: dict, res: PlanResult, folder: Path) -> None:
-    """PNG plots and report.html into ``folder``."""
+    """PNG plots and report.html into ``folder``. The scene is drawn with primitives tessellated
+    in :data:`DISPLAY_SECTIONS` segments (enough for pictures; collision checks use their own)."""
     from planner.output.plots import write_plots
     from planner.output.report import write_report
     from scenes.model import scene_meshes
 
-    meshes = scene_meshes(res.request.scene)
+    meshes = scene_meshes(res.request.scene, sections=DISPLAY_SECTIONS)
     features = [{"id": f.id, "p0": f.p0.tolist(), "p1": f.p1.tolist(), "diameter_m": f.diameter_m}
                 for f in res.request.scene.attachable_features()]
     pngs = write_plots(plan, folder, meshes=meshes, features=features)

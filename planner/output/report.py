@@ -1,9 +1,13 @@
 """The plan report: one self-contained HTML page (``report.html``) that works offline.
 
 The page holds a status banner, a summary, the metrics table, attachment and contact
-information, an interactive 3-D view (plotly, with the full plotly.js inlined: nothing is
-fetched from the network) of the scene and of the robot moving over time (play / pause
-buttons and a time slider driven by plotly frames), and the PNG plots embedded as base64.
+information, an interactive 3-D view of the scene and of the robot moving over time, and the
+PNG plots embedded as base64. The 3-D view is drawn by the vendored plotly.js gl3d bundle
+(``vendor/plotly-gl3d.min.js``, inlined: nothing is fetched from the network) from a JSON
+figure made here without the Python plotly package: the scene merged into one mesh trace per
+colour, one trace per animated element (backbone, tip trace so far, tip) and the frames as
+arrays that a small inline script (``report.js``) shows with play / pause / a time slider.
+The default camera frames the robot's workspace; a button shows the whole scene.
 
 Positions in the plan and in the 3-D view are in the world frame (the scene's), metres;
 times in seconds. See ../shared/spec/interfaces.md for the plan fields.
@@ -15,13 +19,13 @@ import base64
 import html
 import json
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import plotly.graph_objects as go
-import trimesh
 
 from planner.output.atomic import write_text_atomic
 from planner.output.plots import (
@@ -42,6 +46,34 @@ SCENE_COLOR = "lightgrey"
 FEATURE_COLOR = "orange"
 ROBOT_COLOR = "#b2182b"
 TIP_COLOR = "#2166ac"
+CAMERA_EYE = {"x": 1.45, "y": 1.45, "z": 0.95}  # plotly scene units (the box's largest side is 1)
+VIEW_LABELS = {"workspace": "tip workspace", "robot": "whole robot", "scene": "whole scene"}
+PLAYBACK_SPEEDUP = 4.0  # a full play lasts the plan's duration / this (frame time clipped to 30-200 ms)
+WORKSPACE_MARGIN_M = 0.05  # around the robot's swept points in the default view, at least
+COORD_DIGITS = 5  # positions in the page rounded to 10 µm
+_HERE = Path(__file__).resolve().parent
+PLOTLY_JS = _HERE / "vendor" / "plotly-gl3d.min.js"
+REPORT_JS = _HERE / "report.js"
+
+
+@cache
+def plotly_js() -> str:
+    """The vendored plotly.js gl3d bundle (text)."""
+    return PLOTLY_JS.read_text(encoding="utf-8")
+
+
+def plotly_js_version() -> str:
+    """The vendored bundle's version, from its header line ``plotly.js (gl3d - minified) vX.Y.Z``."""
+    m = re.search(r"plotly\.js \(gl3d - minified\) v(\d+\.\d+\.\d+)", plotly_js()[:400])
+    if m is None:
+        raise RuntimeError(f"{PLOTLY_JS}: no version in the header")
+    return m.group(1)
+
+
+def _xyz(pts: np.ndarray) -> dict[str, list[float]]:
+    """Columns x, y, z of points (N, 3), m, rounded for the page."""
+    p = np.round(np.asarray(pts, dtype=float).reshape(-1, 3), COORD_DIGITS)
+    return {"x": p[:, 0].tolist(), "y": p[:, 1].tolist(), "z": p[:, 2].tolist()}
 
 
 # ----------------------------------------------------------------------------- meshes
@@ -67,6 +99,14 @@ def decimate_vertex_clustering(vertices: np.ndarray, faces: np.ndarray,
     return new_v, f
 
 
+def _area(v: np.ndarray, f: np.ndarray) -> float:
+    """Surface area of a triangle mesh (unit of ``v`` squared)."""
+    if not len(f):
+        return 0.0
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+
+
 def display_meshes(meshes: MeshList | None, max_triangles: int = MAX_DISPLAY_TRIANGLES
                    ) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
     """(id, kind, vertices (N, 3) m, faces (F, 3)) per mesh, decimated when the total exceeds
@@ -78,7 +118,7 @@ def display_meshes(meshes: MeshList | None, max_triangles: int = MAX_DISPLAY_TRI
         return out
     lo = np.min([v.min(axis=0) for *_, v, _f in out if len(v)], axis=0)
     hi = np.max([v.max(axis=0) for *_, v, _f in out if len(v)], axis=0)
-    area = sum(float(trimesh.Trimesh(v, f, process=False).area) for *_, v, f in out)
+    area = sum(_area(v, f) for *_, v, f in out)
     cell = max(math.sqrt(2.0 * area / max_triangles), 1e-6 * float(np.max(hi - lo)))
     for _ in range(40):
         dec = [(i, k, *decimate_vertex_clustering(v, f, cell)) for i, k, v, f in out]
@@ -88,134 +128,217 @@ def display_meshes(meshes: MeshList | None, max_triangles: int = MAX_DISPLAY_TRI
     return dec
 
 
-def _mesh_trace(name: str, v: np.ndarray, f: np.ndarray, color: str, opacity: float,
-                legendgroup: str, showlegend: bool) -> go.Mesh3d:
-    return go.Mesh3d(x=v[:, 0], y=v[:, 1], z=v[:, 2], i=f[:, 0], j=f[:, 1], k=f[:, 2],
-                     color=color, opacity=opacity, flatshading=True, name=name, hoverinfo="name",
-                     legendgroup=legendgroup, showlegend=showlegend,
-                     lighting={"ambient": 0.6, "diffuse": 0.6, "specular": 0.1})
+def _cylinder(p0: np.ndarray, p1: np.ndarray, radius: float, sections: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """Closed cylinder from ``p0`` to ``p1`` (m) of ``radius`` (m): (vertices (2s+2, 3), faces)."""
+    axis = (p1 - p0) / np.linalg.norm(p1 - p0)
+    u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    w = np.cross(axis, u)
+    a = np.linspace(0.0, 2 * np.pi, sections, endpoint=False)
+    ring = radius * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * w)
+    v = np.vstack([p0 + ring, p1 + ring, p0, p1])
+    s = np.arange(sections)
+    n = (s + 1) % sections
+    side = np.vstack([np.column_stack([s, n, s + sections]), np.column_stack([n, n + sections, s + sections])])
+    caps = np.vstack([np.column_stack([np.full(sections, 2 * sections), n, s]),
+                      np.column_stack([np.full(sections, 2 * sections + 1), s + sections, n + sections])])
+    return v, np.vstack([side, caps])
+
+
+def _merged_mesh(parts: Sequence[tuple[str, np.ndarray, np.ndarray]], name: str, color: str,
+                 opacity: float) -> dict[str, Any]:
+    """One plotly mesh3d trace (dict) of several meshes (name, vertices m, faces); hovering a
+    vertex names its mesh."""
+    offsets = np.cumsum([0] + [len(v) for _, v, _f in parts])
+    v = np.concatenate([p[1] for p in parts])
+    f = np.concatenate([p[2] + o for p, o in zip(parts, offsets, strict=False)]).astype(np.int64)
+    text = [n for n, pv, _f in parts for _ in range(len(pv))]
+    return {"type": "mesh3d", **_xyz(v), "i": f[:, 0].tolist(), "j": f[:, 1].tolist(), "k": f[:, 2].tolist(),
+            "color": color, "opacity": opacity, "flatshading": True, "name": name, "text": text,
+            "hovertemplate": "%{text}<extra></extra>", "showlegend": True,
+            "lighting": {"ambient": 0.6, "diffuse": 0.6, "specular": 0.1}}
+
+
+def _near(parts: Sequence[tuple[str, np.ndarray, np.ndarray]], box: dict[str, Any]
+          ) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """The triangles of ``parts`` whose bounding box meets the view ``box`` (m), unused vertices kept."""
+    lo = np.array([box["x"][0], box["y"][0], box["z"][0]])
+    hi = np.array([box["x"][1], box["y"][1], box["z"][1]])
+    out = []
+    for name, v, f in parts:
+        tri = v[f]
+        keep = np.all((tri.max(axis=1) >= lo) & (tri.min(axis=1) <= hi), axis=1)
+        if keep.any():
+            out.append((name, v, f[keep]))
+    return out
+
+
+def scene_traces(meshes: MeshList | None, features: list[dict[str, Any]], box: dict[str, Any]
+                 ) -> list[dict[str, Any]]:
+    """The scene as at most three mesh3d traces: the grey scene objects near the view ``box``
+    (full resolution, shown in the default view; none when nothing is near), all of them
+    (decimated to :data:`MAX_DISPLAY_TRIANGLES`, hidden until a wider view is chosen) and the orange
+    attachable features (meshes named like a feature or of kind feature/attachable, and a
+    cylinder per feature without a mesh). Trace ``meta`` says which is which."""
+    feature_ids = {str(f["id"]) for f in features}
+    scene, feats = [], []
+    for mid, kind, m in meshes or []:
+        v, f = np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64)
+        if len(f):
+            is_feature = mid in feature_ids or str(kind).lower() in ("feature", "attachable")
+            (feats if is_feature else scene).append((f"{mid} ({kind})", v, f))
+    mesh_ids = {str(m[0]) for m in meshes or []}
+    for feat in features:
+        p0, p1 = np.asarray(feat["p0"], dtype=float), np.asarray(feat["p1"], dtype=float)
+        if str(feat["id"]) not in mesh_ids and np.linalg.norm(p1 - p0) >= 1e-9:
+            feats.append((f"feature {feat['id']}",
+                          *_cylinder(p0, p1, max(float(feat.get("diameter_m", 0.01)) / 2, 1e-4))))
+    out = []
+    near = _near(scene, box)
+    if near:
+        out.append({**_merged_mesh(near, "scene", SCENE_COLOR, 0.35), "meta": "scene-near"})
+    if scene:
+        full = [(n, v, f) for n, _k, v, f in display_meshes([(n, "", _Mesh(v, f)) for n, v, f in scene])]
+        out.append({**_merged_mesh(full, "scene", SCENE_COLOR, 0.35), "meta": "scene-all", "visible": False})
+    if feats:
+        out.append({**_merged_mesh(feats, "attachable features", FEATURE_COLOR, 0.85), "meta": "features"})
+    return out
+
+
+class _Mesh:
+    """Vertices and faces with the attribute names of a trimesh (for :func:`display_meshes`)."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+        self.vertices, self.faces = vertices, faces
 
 
 # ----------------------------------------------------------------------------- figure
-def _trail(tip: np.ndarray, k: int, stride: int) -> np.ndarray:
-    idx = np.arange(0, k + 1, stride)
-    if not len(idx) or idx[-1] != k:
-        idx = np.append(idx, k)
-    return tip[idx]
+def _line(pts: np.ndarray, name: str, line: dict[str, Any], **extra: Any) -> dict[str, Any]:
+    return {"type": "scatter3d", "mode": "lines", **_xyz(pts), "name": name, "line": line, **extra}
 
 
-def build_figure(plan: Mapping[str, Any], meshes: MeshList | None = None,
-                 features: FeatureList | None = None, max_frames: int = MAX_FRAMES) -> go.Figure:
-    """The interactive 3-D figure (world frame, m): scene, features, reference path, tip trace,
-    and an animated backbone with play / pause and a time slider (at most ``max_frames`` frames)."""
-    t = plan_array(plan, "t_s", ()).ravel()
+def _marker(p: np.ndarray, name: str, marker: dict[str, Any], **extra: Any) -> dict[str, Any]:
+    return {"type": "scatter3d", "mode": "markers", **_xyz(p), "name": name, "marker": marker, **extra}
+
+
+def static_traces(plan: Mapping[str, Any], origin: np.ndarray) -> list[dict[str, Any]]:
+    """Reference path, whole tip trace, robot base and attachment point (world, m)."""
     tip = plan_array(plan, "tip_m", (3,))
     ref = plan_array(plan, "reference_tip_m", (3,))
-    bb = plan_backbone(plan)
-    features = feature_dicts(features)
-    origin = np.asarray((plan.get("base_pose") or {}).get("position_m", [0.0, 0.0, 0.0]), dtype=float)
-    feature_ids = {str(f["id"]) for f in features or []}
-
-    fig = go.Figure()
-    shown: set[str] = set()
-    for mid, kind, v, f in display_meshes(meshes):
-        is_feature = mid in feature_ids or kind.lower() in ("feature", "attachable")
-        group = "features" if is_feature else "scene"
-        fig.add_trace(_mesh_trace(f"{mid} ({kind})", v, f, FEATURE_COLOR if is_feature else SCENE_COLOR,
-                                  0.85 if is_feature else 0.35, group, group not in shown))
-        shown.add(group)
-    mesh_ids = {m[0] for m in meshes or []}
-    for feat in features or []:
-        fid = str(feat["id"])
-        p0, p1 = np.asarray(feat["p0"], dtype=float), np.asarray(feat["p1"], dtype=float)
-        if fid in mesh_ids or np.linalg.norm(p1 - p0) < 1e-9:
-            continue
-        cyl = trimesh.creation.cylinder(radius=max(float(feat.get("diameter_m", 0.01)) / 2, 1e-4),
-                                        segment=np.array([p0, p1]), sections=16)
-        fig.add_trace(_mesh_trace(f"feature {fid}", np.asarray(cyl.vertices), np.asarray(cyl.faces),
-                                  FEATURE_COLOR, 0.85, "features", "features" not in shown))
-        shown.add("features")
+    out = []
     if len(ref):
-        fig.add_trace(go.Scatter3d(x=ref[:, 0], y=ref[:, 1], z=ref[:, 2], mode="lines",
-                                   name="reference tip path",
-                                   line={"color": "grey", "width": 3, "dash": "dash"}))
+        out.append(_line(ref, "reference tip path", {"color": "grey", "width": 3, "dash": "dash"}))
     if len(tip):
-        fig.add_trace(go.Scatter3d(x=tip[:, 0], y=tip[:, 1], z=tip[:, 2], mode="lines",
-                                   name="tip trace (all)", line={"color": TIP_COLOR, "width": 2},
-                                   opacity=0.35))
-    fig.add_trace(go.Scatter3d(x=[origin[0]], y=[origin[1]], z=[origin[2]], mode="markers", name="robot base",
-                               marker={"color": "black", "size": 5, "symbol": "square"}))
+        out.append(_line(tip, "tip trace (all)", {"color": TIP_COLOR, "width": 2}, opacity=0.35))
+    out.append(_marker(origin, "robot base", {"color": "black", "size": 5, "symbol": "square"}))
     att = plan.get("attachment")
     if att and att.get("point_m") is not None:
-        p = np.asarray(att["point_m"], dtype=float)
-        fig.add_trace(go.Scatter3d(x=[p[0]], y=[p[1]], z=[p[2]], mode="markers", name="attachment point",
-                                   marker={"color": FEATURE_COLOR, "size": 7, "symbol": "diamond",
-                                           "line": {"color": "black", "width": 1}},
-                                   hovertext=f"{att.get('feature')} / {att.get('prickle')}"))
+        out.append(_marker(np.asarray(att["point_m"], dtype=float), "attachment point",
+                           {"color": FEATURE_COLOR, "size": 7, "symbol": "diamond",
+                            "line": {"color": "black", "width": 1}},
+                           hovertext=f"{att.get('feature')} / {att.get('prickle')}"))
+    return out
 
+
+def animation_spec(plan: Mapping[str, Any], origin: np.ndarray, max_frames: int = MAX_FRAMES
+                   ) -> dict[str, Any] | None:
+    """The frames as arrays for report.js: ``t`` (s) and ``knots`` per frame, the ``backbone``
+    per frame (x, y, z lists, m, starting at the base), the whole ``tip`` (m), the trail
+    ``stride`` (knots) and ``frame_ms`` (intended frame time, ms). None without a trajectory."""
+    t = plan_array(plan, "t_s", ()).ravel()
+    tip = plan_array(plan, "tip_m", (3,))
+    bb = plan_backbone(plan)
     K = min(len(t), len(tip), len(bb)) if len(bb) else 0
+    if not K:
+        return None
     idx = frame_indices(K, max_frames)
-    if K:
-        k0 = int(idx[0])
-        stride = max(1, math.ceil(K / MAX_TRAIL_POINTS))
-        animated = [len(fig.data), len(fig.data) + 1, len(fig.data) + 2]
+    backbone = [_xyz(np.vstack([origin, bb[k]]) if np.linalg.norm(bb[k, 0] - origin) > 1e-6 else bb[k])
+                for k in idx]
+    frame_ms = int(np.clip(1000 * (t[K - 1] - t[0]) / max(len(idx), 1) / PLAYBACK_SPEEDUP, 30, 200))
+    return {"t": np.round(t[idx], 6).tolist(), "knots": idx.tolist(), "backbone": backbone,
+            "tip": _xyz(tip[:K]), "stride": max(1, math.ceil(K / MAX_TRAIL_POINTS)), "frame_ms": frame_ms}
 
-        def robot_traces(k: int) -> list[go.Scatter3d]:
-            b = np.vstack([origin, bb[k]]) if np.linalg.norm(bb[k, 0] - origin) > 1e-6 else bb[k]
-            tr = _trail(tip, k, stride)
-            return [
-                go.Scatter3d(x=b[:, 0], y=b[:, 1], z=b[:, 2], mode="lines", name="backbone",
-                             line={"color": ROBOT_COLOR, "width": 12}),
-                go.Scatter3d(x=tr[:, 0], y=tr[:, 1], z=tr[:, 2], mode="lines", name="tip trace (so far)",
-                             line={"color": TIP_COLOR, "width": 5}),
-                go.Scatter3d(x=[tip[k, 0]], y=[tip[k, 1]], z=[tip[k, 2]], mode="markers", name="tip",
-                             marker={"color": TIP_COLOR, "size": 5}),
-            ]
 
-        for tr in robot_traces(k0):
-            fig.add_trace(tr)
-        fig.frames = [go.Frame(name=f"k{k:05d}", data=robot_traces(int(k)), traces=animated) for k in idx]
-        steps = [{"method": "animate", "label": f"{t[k]:.2f}",
-                  "args": [[f"k{k:05d}"], {"mode": "immediate", "frame": {"duration": 0, "redraw": True},
-                                           "transition": {"duration": 0}}]} for k in idx]
-        duration_ms = int(np.clip(1000 * (t[K - 1] - t[0]) / max(len(idx), 1) / 4, 30, 200))
-        fig.update_layout(
-            updatemenus=[{
-                "type": "buttons", "direction": "left", "x": 0.0, "y": 0.0,
-                "xanchor": "left", "yanchor": "top",
-                "pad": {"r": 10, "t": 40}, "showactive": False,
-                "buttons": [
-                    {"label": "▶ Play", "method": "animate",
-                     "args": [None, {"frame": {"duration": duration_ms, "redraw": True}, "fromcurrent": True,
-                                     "transition": {"duration": 0}, "mode": "immediate"}]},
-                    {"label": "❚❚ Pause", "method": "animate",
-                     "args": [[None], {"frame": {"duration": 0, "redraw": False}, "mode": "immediate",
-                                       "transition": {"duration": 0}}]},
-                ]}],
-            sliders=[{"active": 0, "x": 0.12, "len": 0.88, "y": 0.0, "yanchor": "top", "pad": {"t": 30},
-                      "currentvalue": {"prefix": "t = ", "suffix": " s"}, "steps": steps}],
-        )
+def robot_traces(anim: dict[str, Any]) -> list[dict[str, Any]]:
+    """The three animated traces at the first frame: backbone, tip trace so far, tip."""
+    b, tip = anim["backbone"][0], anim["tip"]
+    first = {c: [tip[c][0]] for c in "xyz"}
+    return [{"type": "scatter3d", "mode": "lines", **b, "name": "backbone",
+             "line": {"color": ROBOT_COLOR, "width": 12}},
+            {"type": "scatter3d", "mode": "lines", **first, "name": "tip trace (so far)",
+             "line": {"color": TIP_COLOR, "width": 5}},
+            {"type": "scatter3d", "mode": "markers", **first, "name": "tip", "marker": {"color": TIP_COLOR, "size": 5}}]
 
-    pts = [origin[None, :], tip, ref, bb.reshape(-1, 3)]
-    pts += [np.asarray([f["p0"], f["p1"]], dtype=float) for f in features or []]
-    pts = np.concatenate([p for p in pts if len(p)])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centre = (lo + hi) / 2
-    half = np.maximum((hi - lo) / 2 + 0.3, 0.1)
-    ranges = [[float(c - h), float(c + h)] for c, h in zip(centre, half, strict=True)]
+
+def _box_view(lo: np.ndarray, hi: np.ndarray) -> dict[str, Any]:
+    """Axis ranges (m) and the equal-scale aspect ratio of the box [lo, hi]."""
+    centre, half = (lo + hi) / 2, np.maximum((hi - lo) / 2, 1e-3)
     ratio = half / half.max()
-    fig.update_layout(
-        scene={"xaxis": {"title": {"text": "x (m)"}, "range": ranges[0]},
-               "yaxis": {"title": {"text": "y (m)"}, "range": ranges[1]},
-               "zaxis": {"title": {"text": "z (m)"}, "range": ranges[2]},
-               "aspectmode": "manual",
-               "aspectratio": {"x": float(ratio[0]), "y": float(ratio[1]), "z": float(ratio[2])}},
-        height=720, margin={"l": 0, "r": 0, "t": 30, "b": 90},
-        legend={"x": 0.0, "y": 1.0, "bgcolor": "rgba(255,255,255,0.6)"},
-        title={"text": "Scene and robot (world frame, m)", "x": 0.5},
-        uirevision="keep",
-    )
-    return fig
+    r = [[round(float(c - h), 4), round(float(c + h), 4)] for c, h in zip(centre, half, strict=True)]
+    return {"x": r[0], "y": r[1], "z": r[2],
+            "aspect": {"x": float(ratio[0]), "y": float(ratio[1]), "z": float(ratio[2])}}
+
+
+def _points(*arrays: Any) -> np.ndarray:
+    """The non-empty arrays of points as one (N, 3) array (N may be 0)."""
+    return np.concatenate([np.zeros((0, 3))] + [np.asarray(a, dtype=float).reshape(-1, 3)
+                                                for a in arrays if np.size(a)])
+
+
+def views(plan: Mapping[str, Any], origin: np.ndarray, meshes: MeshList | None,
+          features: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The camera boxes (world, m) of the view buttons: ``workspace``, the default, where the tip
+    works (tip trace, reference path and attachment point, with a margin of half their extent,
+    at least :data:`WORKSPACE_MARGIN_M`); ``robot`` (base and every backbone shape, margin 5 %);
+    ``scene`` (that and every mesh and feature)."""
+    att = plan.get("attachment") or {}
+    tipwork = _points(plan_array(plan, "tip_m", (3,)), plan_array(plan, "reference_tip_m", (3,)),
+                      np.asarray(att["point_m"] if att.get("point_m") is not None else [], dtype=float))
+    robot = _points(origin, tipwork, plan_backbone(plan))
+    if not len(tipwork):
+        tipwork = robot
+    lo, hi = tipwork.min(axis=0), tipwork.max(axis=0)
+    margin = max(WORKSPACE_MARGIN_M, 0.5 * float((hi - lo).max()))
+    rlo, rhi = robot.min(axis=0), robot.max(axis=0)
+    rmargin = max(0.01, 0.05 * float((rhi - rlo).max()))
+    rlo, rhi = rlo - rmargin, rhi + rmargin
+    every = _points(robot, *(m.vertices for _i, _k, m in meshes or []), *([f["p0"], f["p1"]] for f in features))
+    return {"workspace": _box_view(lo - margin, hi + margin), "robot": _box_view(rlo, rhi),
+            "scene": _box_view(np.minimum(every.min(axis=0), rlo), np.maximum(every.max(axis=0), rhi))}
+
+
+def _layout(view: dict[str, Any]) -> dict[str, Any]:
+    axis = {"showspikes": False}
+    return {
+        "scene": {"xaxis": {**axis, "title": {"text": "x (m)"}, "range": view["x"]},
+                  "yaxis": {**axis, "title": {"text": "y (m)"}, "range": view["y"]},
+                  "zaxis": {**axis, "title": {"text": "z (m)"}, "range": view["z"]},
+                  "aspectmode": "manual", "aspectratio": view["aspect"],
+                  "camera": {"eye": CAMERA_EYE},
+                  "domain": {"x": [0.0, 1.0], "y": [0.0, 1.0]}},
+        "height": 640, "margin": {"l": 10, "r": 10, "t": 36, "b": 10},
+        "legend": {"x": 0.0, "y": 1.0, "bgcolor": "rgba(255,255,255,0.6)"},
+        "title": {"text": "Scene and robot (world frame, m)", "x": 0.5},
+        "uirevision": "keep",
+    }
+
+
+def figure_spec(plan: Mapping[str, Any], meshes: MeshList | None = None, features: FeatureList | None = None,
+                max_frames: int = MAX_FRAMES) -> dict[str, Any]:
+    """What report.js draws: plotly ``data``, ``layout`` and ``config``, the ``animation`` (see
+    :func:`animation_spec`; None without a trajectory, else its three traces are the last
+    ones, indices ``animation["traces"]``) and the camera ``views`` (world frame, m)."""
+    feats = feature_dicts(features)
+    origin = np.asarray((plan.get("base_pose") or {}).get("position_m", [0.0, 0.0, 0.0]), dtype=float)
+    boxes = views(plan, origin, meshes, feats)
+    data = scene_traces(meshes, feats, boxes["workspace"]) + static_traces(plan, origin)
+    anim = animation_spec(plan, origin, max_frames)
+    if anim is not None:
+        anim["traces"] = [len(data), len(data) + 1, len(data) + 2]
+        data += robot_traces(anim)
+    config = {"displaylogo": False, "responsive": True, "plotGlPixelRatio": 1}
+    return {"div": PLOT_DIV_ID, "data": data, "layout": _layout(boxes["workspace"]), "config": config,
+            "animation": anim, "views": boxes}
 
 
 # ----------------------------------------------------------------------------- html
@@ -262,6 +385,9 @@ figure{margin:0;flex:1 1 520px} figure img{max-width:100%;border:1px solid #eee}
 figcaption{font-size:.85em;color:#555}
 .small{font-size:.85em;color:#666}
 .cols{display:flex;flex-wrap:wrap;gap:24px} .col{flex:0 1 auto}
+.controls{display:flex;flex-wrap:wrap;align-items:center;gap:10px;margin:6px 0 0}
+.controls input[type=range]{flex:1 1 300px} .controls output{min-width:7em;font-variant-numeric:tabular-nums}
+.controls button.active{font-weight:600}
 """
 
 
@@ -282,44 +408,46 @@ def _summary_rows(plan: Mapping[str, Any]) -> list[tuple[str, Any]]:
     return rows
 
 
-def render_html(plan: Mapping[str, Any], meshes: MeshList | None = None, features: FeatureList | None = None,
-                png_paths: Sequence[Path | str] = ()) -> str:
-    """The report page as one HTML string (everything inlined; see :func:`write_report`)."""
-    status = str(plan.get("status", "failed"))
-    ok = status == "ok"
-    message = plan.get("message") or ("plan is feasible" if ok else "(no message)")
-    title = f"Tendril plan — {plan.get('method', '?')} / {plan.get('task', '?')}"
-    metrics = plan.get("metrics") or {}
-    fig = build_figure(plan, meshes, features)
-    n_frames = len(fig.frames)
-    plot_div = fig.to_html(full_html=False, include_plotlyjs=True, div_id=PLOT_DIV_ID, auto_play=False,
-                           config={"displaylogo": False, "responsive": True, "showSendToCloud": False})
+def _json_for_script(obj: Any) -> str:
+    """JSON safe inside a ``<script>`` element (no ``</``), non-finite numbers as null."""
+    from planner.output.plan_folder import json_safe
 
-    head = (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-            f"<title>{html.escape(title)}</title><style>{_CSS}</style>"
-            # plotly.js rejects the promise of an animation that Pause (or a slider drag) interrupts,
-            # with no reason; that is not an error, so keep it off the console.
-            "<script>window.addEventListener('unhandledrejection',"
-            "function(e){if(e.reason===undefined){e.preventDefault();}});</script></head><body>")
-    banner_cls = "ok" if ok else "notok"
-    parts = [head, f"<h1>{html.escape(title)}</h1>",
-             f'<div id="status-banner" class="banner {banner_cls}" data-status="{html.escape(status)}">'
-             f"Status: {html.escape(status.upper())} — {html.escape(str(message))}</div>"]
-    parts += ["<h2>3-D view</h2>",
-              f'<p class="small">World frame, metres. {n_frames} animation frames; '
-              "press ▶ Play or drag the time slider. Grey: scene; orange: attachable features; "
-              "red: backbone; blue: tip trace.</p>",
-              f'<div id="tendril-3d-wrap" data-frames="{n_frames}">{plot_div}</div>']
+    return json.dumps(json_safe(obj), separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
 
-    parts.append('<div class="cols"><div class="col"><h2>Summary</h2>')
-    parts.append(_table(_summary_rows(plan), ("item", "value"), "summary"))
-    metric_rows = [(k, v, _unit_of(k)) for k, v in metrics.items()]
-    parts += ['</div><div class="col"><h2>Metrics</h2>',
-              _table(metric_rows, ("metric", "value", "unit"), "metrics"), "</div>"]
 
+def _view_section(spec: Mapping[str, Any]) -> list[str]:
+    """The 3-D view: the plot div and the controls under it (the scripts come at the page's end)."""
+    anim = spec["animation"]
+    n = 0 if anim is None else len(anim["t"])
+    controls = ['<div id="tendril-controls" class="controls">']
+    if n:
+        controls += ['<button type="button" id="tendril-play">▶ Play</button>',
+                     '<button type="button" id="tendril-pause">❚❚ Pause</button>',
+                     f'<input type="range" id="tendril-slider" min="0" max="{n - 1}" value="0" step="1" '
+                     'aria-label="time">',
+                     f'<output id="tendril-time">t = {anim["t"][0]:.2f} s</output>']
+    active = ' class="active"'
+    buttons = " ".join(f'<button type="button" id="tendril-view-{key}"{active if key == "workspace" else ""}>'
+                       f"{label}</button>" for key, label in VIEW_LABELS.items())
+    controls += [f'<span class="views">view: {buttons}</span></div>']
+    return ["<h2>3-D view</h2>",
+            f'<p class="small">World frame, metres. {n} animation frames; press ▶ Play or drag the time slider. '
+            "Grey: scene; orange: attachable features; red: backbone; blue: tip trace. "
+            f"Drawn with plotly.js {plotly_js_version()} (gl3d bundle, MIT licence).</p>",
+            f'<div id="tendril-3d-wrap" data-frames="{n}"><div id="{PLOT_DIV_ID}" class="plot3d"></div>',
+            *controls, "</div>"]
+
+
+def _scripts(spec: Mapping[str, Any]) -> list[str]:
+    """The figure JSON, the inlined plotly.js bundle and report.js."""
+    return [f'<script type="application/json" id="tendril-spec">{_json_for_script(spec)}</script>',
+            f"<script>{plotly_js()}</script>", f"<script>{REPORT_JS.read_text(encoding='utf-8')}</script>"]
+
+
+def _attachment_section(plan: Mapping[str, Any]) -> list[str]:
+    """Attachment table, contact events (first 100) and the contact knot."""
     att = plan.get("attachment")
-    parts.append('<div class="col"><h2>Attachment</h2>')
+    parts = ['<div class="col"><h2>Attachment</h2>']
     if att:
         parts.append(_table([(k, v) for k, v in att.items()], ("item", "value"), "attachment"))
     else:
@@ -335,20 +463,47 @@ def render_html(plan: Mapping[str, Any], meshes: MeshList | None = None, feature
     k = contact_knot(plan, plan_array(plan, "t_s", ()).ravel())
     if k is not None:
         parts.append(f'<p class="small">First contact / engage knot: {k}.</p>')
-    parts.append("</div></div>")
+    parts.append("</div>")
+    return parts
 
-    if png_paths:
-        parts.append('<h2>Plots</h2><div class="plots">')
-        for p in png_paths:
-            p = Path(p)
-            data = base64.b64encode(p.read_bytes()).decode("ascii")
-            parts.append(f'<figure><img alt="{html.escape(p.stem)}" src="data:image/png;base64,{data}">'
-                         f"<figcaption>{html.escape(p.name)}</figcaption></figure>")
-        parts.append("</div>")
 
-    meta = {"frames": n_frames, "status": status, "knots": len(plan_array(plan, "t_s", ()).ravel())}
+def _png_section(png_paths: Sequence[Path | str]) -> list[str]:
+    if not png_paths:
+        return []
+    parts = ['<h2>Plots</h2><div class="plots">']
+    for p in map(Path, png_paths):
+        data = base64.b64encode(p.read_bytes()).decode("ascii")
+        parts.append(f'<figure><img alt="{html.escape(p.stem)}" src="data:image/png;base64,{data}">'
+                     f"<figcaption>{html.escape(p.name)}</figcaption></figure>")
+    return [*parts, "</div>"]
+
+
+def render_html(plan: Mapping[str, Any], meshes: MeshList | None = None, features: FeatureList | None = None,
+                png_paths: Sequence[Path | str] = ()) -> str:
+    """The report page as one HTML string (everything inlined; see :func:`write_report`)."""
+    status = str(plan.get("status", "failed"))
+    ok = status == "ok"
+    message = plan.get("message") or ("plan is feasible" if ok else "(no message)")
+    title = f"Tendril plan — {plan.get('method', '?')} / {plan.get('task', '?')}"
+    spec = figure_spec(plan, meshes, features)
+    n_frames = 0 if spec["animation"] is None else len(spec["animation"]["t"])
+    parts = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+             f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+             f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
+             f"<h1>{html.escape(title)}</h1>",
+             f'<div id="status-banner" class="banner {"ok" if ok else "notok"}" data-status="{html.escape(status)}">'
+             f"Status: {html.escape(status.upper())} — {html.escape(str(message))}</div>",
+             *_view_section(spec),
+             '<div class="cols"><div class="col"><h2>Summary</h2>',
+             _table(_summary_rows(plan), ("item", "value"), "summary"),
+             '</div><div class="col"><h2>Metrics</h2>',
+             _table([(k, v, _unit_of(k)) for k, v in (plan.get("metrics") or {}).items()],
+                    ("metric", "value", "unit"), "metrics"), "</div>",
+             *_attachment_section(plan), "</div>", *_png_section(png_paths)]
+    meta = {"frames": n_frames, "status": status, "knots": len(plan_array(plan, "t_s", ()).ravel()),
+            "plotly_js": plotly_js_version()}
     parts.append(f'<script type="application/json" id="tendril-meta">{json.dumps(meta)}</script>')
-    parts.append("</body></html>\n")
+    parts += [*_scripts(spec), "</body></html>\n"]
     return "".join(parts)
 
 
