@@ -280,16 +280,19 @@ def plot_backbone_stopmotion(plan: Mapping[str, Any], meshes: MeshList | None = 
     pts = np.concatenate([np.zeros((1, 3)), bb.reshape(-1, 3)])
     _draw_scene_3d(ax, plan, meshes, features, pts)
     if len(bb):
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
         idx = frame_indices(len(bb), n_shapes)
         cmap = matplotlib.colormaps["viridis"]
         tmin, tmax = (float(t[0]), float(t[-1])) if len(t) == len(bb) else (0.0, float(len(bb) - 1))
         tt = t if len(t) == len(bb) else np.arange(len(bb), dtype=float)
-        span = max(tmax - tmin, 1e-12)
-        for k in idx:
-            c = cmap((tt[k] - tmin) / span)
-            ax.plot(bb[k, :, 0], bb[k, :, 1], bb[k, :, 2], "-", color=c, lw=2.2)
-            ax.scatter(*bb[k, -1], color=c, s=12)
-            ax.plot(bb[k, :, 0], bb[k, :, 1], np.zeros(bb.shape[1]), "--", color=c, lw=0.9, alpha=0.7)
+        colors = cmap((tt[idx] - tmin) / max(tmax - tmin, 1e-12))
+        shapes = bb[idx]
+        flat = shapes.copy()
+        flat[:, :, 2] = 0.0  # projection on the base plane
+        ax.add_collection3d(Line3DCollection(shapes, colors=colors, linewidths=2.2))
+        ax.add_collection3d(Line3DCollection(flat, colors=colors, linewidths=0.9, linestyles="--", alpha=0.7))
+        ax.scatter(shapes[:, -1, 0], shapes[:, -1, 1], shapes[:, -1, 2], color=colors, s=12, depthshade=False)
         sm = matplotlib.cm.ScalarMappable(cmap=cmap, norm=matplotlib.colors.Normalize(tmin, tmax))
         fig.colorbar(sm, ax=ax, label="t (s)", shrink=0.6, pad=0.1)
         fig.text(0.02, 0.02, f"{len(idx)} shapes; dashed: projection on the base plane (z_base = 0)",
@@ -319,7 +322,7 @@ def plot_tendon_lengths(plan: Mapping[str, Any]) -> Figure:
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t (s)")
     axes[0].set_title(_title(plan, "Tendon lengths"), fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.07, top=0.95, hspace=0.1)  # fixed: no layout pass
     return fig
 
 
@@ -349,7 +352,7 @@ def plot_clearance(plan: Mapping[str, Any]) -> Figure:
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(_title(plan, "Clearance to the scene"), fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.12, top=0.92)  # fixed: no layout pass
     return fig
 
 
