@@ -18,7 +18,9 @@ median of N). ``--browser`` also opens the default plan's report.html in headles
 harness of tests/test_report_browser.py, software WebGL, offline) N times, each in a fresh
 browser: load (``tendrilReport.readyMs``: the figure drawn, ms after navigation start) and
 the animation's frame interval during one full play (median), against its intended frame time.
-The machine is shared: compare numbers within one run; the load average is printed.
+The machine is shared: compare numbers within one run; the load average is printed. To time
+another checkout with this interpreter: ``PYTHONPATH=OTHER python -m bench.bench_cli`` (without
+``--browser`` for a report from before report.js).
 """
 
 from __future__ import annotations
@@ -120,7 +122,7 @@ def bench_visuals(plan_json: Path, runs: int, work: Path, python: str) -> dict[s
     out = work / "visuals"
     out.mkdir()
     res = subprocess.run([python, "-c", VISUALS, str(plan_json), str(out), str(runs)],
-                         capture_output=True, text=True, check=True, cwd=ROOT)
+                         capture_output=True, text=True, check=True, cwd=work)  # planner: the install timed
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
