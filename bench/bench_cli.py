@@ -9,8 +9,9 @@ Commands (each in a fresh folder, in a fresh process):
 * ``heuristic``: ``... --method heuristic``
 * ``start-up``: ``tendril plan --help`` (interpreter, CLI import and argument parsing)
 
-Wall time is ``time.perf_counter`` around the child, peak memory the child's ``ru_maxrss``
-(``os.wait4``), in MiB. The breakdown per command comes from the plan's own timing fields in
+Wall time is ``time.perf_counter`` around the child; CPU time (user + system) and peak memory
+(``ru_maxrss``, MiB) are the child's own (``os.wait4``); CPU time is the steadier figure when
+other jobs share the cores. The breakdown per command comes from the plan's own timing fields in
 plan.json: ``timing`` (any ``*_s`` entries, when the plan has them), ``metrics.solve_time_s``
 (planning) and ``details.*.time_*_s``. The report and the PNGs are timed on their own, in
 one more child, on the default plan's plan.json (``write_plots``, ``write_report``, each the
@@ -43,9 +44,9 @@ COMMANDS = {"default": BASE, "default --no-report": [*BASE, "--no-report"],
             "heuristic": [*BASE, "--method", "heuristic"], "start-up": ["plan", "--help"]}
 
 
-def run_child(argv: list[str]) -> tuple[float, float]:
-    """Run ``argv``; (wall s, peak resident MiB). Raises unless the exit code is 0 or 1 (a plan that
-    is not ok still writes its folder: that is a result, not a failure)."""
+def run_child(argv: list[str]) -> tuple[float, float, float]:
+    """Run ``argv``; (wall s, CPU s (user + system), peak resident MiB). Raises unless the exit
+    code is 0 or 1 (a plan that is not ok still writes its folder: a result, not a failure)."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     _, status, usage = os.wait4(proc.pid, 0)
@@ -54,7 +55,7 @@ def run_child(argv: list[str]) -> tuple[float, float]:
     err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
     if proc.returncode not in (0, 1):
         raise RuntimeError(f"{' '.join(argv)}: exit {proc.returncode}: {err[-2000:]}")
-    return wall, usage.ru_maxrss / 1024.0
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0
 
 
 def plan_timings(plan: dict[str, Any]) -> dict[str, float]:
@@ -73,18 +74,20 @@ def plan_timings(plan: dict[str, Any]) -> dict[str, float]:
 
 def bench_command(name: str, args: list[str], runs: int, work: Path, tendril: str) -> dict[str, Any]:
     """Median wall (s) and peak memory (MiB) of ``runs`` runs, and the median plan timings."""
-    walls, mems, timings = [], [], []
+    walls, cpus, mems, timings = [], [], [], []
     for i in range(runs):
         out = work / f"{name.replace(' ', '_')}-{i}"
         argv = [tendril, *args] + ([] if "--help" in args else ["--out", str(out)])
-        wall, mem = run_child(argv)
+        wall, cpu, mem = run_child(argv)
         walls.append(wall)
+        cpus.append(cpu)
         mems.append(mem)
         if (out / "plan.json").exists():
             timings.append(plan_timings(json.loads((out / "plan.json").read_text())))
     keys = sorted({k for t in timings for k in t})
     return {"command": "tendril " + " ".join(args), "runs": runs, "wall_s": statistics.median(walls),
-            "wall_all_s": walls, "peak_mib": statistics.median(mems), "peak_max_mib": max(mems),
+            "wall_all_s": walls, "cpu_s": statistics.median(cpus),
+            "peak_mib": statistics.median(mems), "peak_max_mib": max(mems),
             "breakdown_s": {k: statistics.median(t[k] for t in timings if k in t) for k in keys}}
 
 
@@ -169,9 +172,9 @@ def bench_browser(report: Path, runs: int) -> dict[str, Any]:
 
 def print_results(results: dict[str, Any]) -> None:
     print(f"load average {results['loadavg']}")
-    print(f"{'command':<24} {'wall (s)':>9} {'peak (MiB)':>11}")
+    print(f"{'command':<24} {'wall (s)':>9} {'CPU (s)':>8} {'peak (MiB)':>11}")
     for name, r in results["commands"].items():
-        print(f"{name:<24} {r['wall_s']:9.2f} {r['peak_mib']:11.0f}")
+        print(f"{name:<24} {r['wall_s']:9.2f} {r['cpu_s']:8.2f} {r['peak_mib']:11.0f}")
         for k, v in r["breakdown_s"].items():
             print(f"    {k:<40} {v:7.3f} s")
     print("report and plots alone (default plan): " + ", ".join(f"{k} {v:.3f}" for k, v in results["visuals"].items()))
