@@ -161,3 +161,12 @@ def test_display_meshes_decimates_large_scenes() -> None:
     assert np.allclose(np.linalg.norm(v, axis=1), 0.3, atol=0.02)  # shape kept
     untouched = display_meshes([("box", "box", small)])
     assert len(untouched[0][3]) == 12
+
+
+def test_the_clearance_plots_read_the_safety_distance_the_optimal_plan_writes():
+    """plan.json's options are nested (task/problem/solver): the safety line must find d_safe."""
+    from planner.optimal.params import OptimalOptions, SolverSettings
+    from planner.output.plots import safety_distance_m
+
+    assert safety_distance_m({"options": OptimalOptions().to_json()}) == SolverSettings().d_safe_m
+    assert safety_distance_m({"options": {}}) is None

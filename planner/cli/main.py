@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 
 from planner.cli import batch, calibrate, compare, plan, robot, scene, schedule, verify
 from planner.cli.arguments import join_negative_values
+from planner.cli.startup import STARTUP, process_age_s
 from planner.core.errors import PlanInputError
 
 EXIT_OK, EXIT_REJECTED, EXIT_BAD_INPUT = 0, 1, 2
@@ -70,6 +71,7 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    STARTUP["startup_s"] = process_age_s()
     argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
     debug = "--debug" in argv
     try:

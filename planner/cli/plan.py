@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.cli.arguments import add_options, add_options_file, deprecation_lines, option_values, warn_line
+from planner.cli.startup import STARTUP
 from planner.options import BY_NAME, check_values, load_plan_scene, request_from_values
 
 EXIT_OK, EXIT_REJECTED = 0, 1
@@ -89,10 +90,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
     out = Path(args.out)
     values = option_values(args)
     check_out_dir(out)
+    t0 = time.perf_counter()
     req = prepare(args, values, [values["method"]])[values["method"]]
+    scene_load_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
     res = run_plan(req)
     if res is None:
         return EXIT_REJECTED
+    res.extra.setdefault("timing", {}).update(startup_s=STARTUP["startup_s"], scene_load_s=scene_load_s,
+                                              plan_s=time.perf_counter() - t1)
     write_plan_folder(res, out, c_header=args.c_header, report=not args.no_report)
     summary(res, out, report=not args.no_report)
     return EXIT_OK if res.ok else EXIT_REJECTED

@@ -12,6 +12,7 @@ configuration. Every figure a message quotes is the one the metrics report. SI i
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -138,8 +139,10 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
     if shortfall and status == "ok":
         status, message = "infeasible", "; ".join(m for m in (shortfall, message) if m)
     sched = discretise(ctx.act, t, lengths)
+    t_accept = time.perf_counter()
     verdict = accept_schedule(ctx, sched, allowed)
     extra["acceptance"] = verdict.facts()
+    extra.setdefault("timing", {})["acceptance_s"] = time.perf_counter() - t_accept
     if verdict.problems:
         # the acceptance problems first when they are what refuses the plan
         parts = [*verdict.problems, message] if status == "ok" else [message, *verdict.problems]

@@ -13,6 +13,7 @@ import json
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -64,7 +65,10 @@ def plan_json(res: PlanResult) -> dict:
         "allowed_contacts": {"pairs": [[int(c), o] for c, o in res.allowed.pairs], "start_knot": res.allowed.start},
         "contact_events": [e.to_json() for e in res.contacts[:200]],
         "options": res.extra.get("options", {}),
-        "details": {k: v for k, v in res.extra.items() if k not in ("options", "rows_mm")},
+        "details": {k: v for k, v in res.extra.items() if k not in ("options", "rows_mm", "timing")},
+        # wall-clock seconds of each step (start-up, scene load, method, acceptance, plots,
+        # report); left out of plan_sha256 like every wall-clock figure
+        "timing": dict(res.extra.get("timing", {})),
     }
 
 
@@ -84,7 +88,7 @@ def plan_bytes(plan: dict) -> bytes:
     return (json.dumps(json_safe(plan), indent=1, allow_nan=False) + "\n").encode()
 
 
-WALL_CLOCK_KEYS = frozenset({"solve_time_s", "time_build_s", "time_query_s", "time_solve_s"})
+WALL_CLOCK_KEYS = frozenset({"solve_time_s", "time_build_s", "time_query_s", "time_solve_s", "timing"})
 
 
 def _without_wall_clock(x):
@@ -131,14 +135,14 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
         plan = plan_json(res)
+        if report:
+            plan["timing"].update(write_visuals(plan, res, tmp))
         (tmp / "plan.json").write_bytes(plan_bytes(plan))
         if res.ok and res.schedule is not None:
             (tmp / "schedule.csv").write_text(csv_text(res.schedule))
             (tmp / "schedule.json").write_text(schedule_json_text(metadata(res.request.robot, plan_identity(plan))))
             if c_header:
                 (tmp / "schedule.h").write_text(c_header_text(res.schedule, res.request.robot))
-        if report:
-            write_visuals(plan, res, tmp)
         os.chmod(tmp, folder_mode())  # mkdtemp makes it 0700; a plan folder is the user's like any other
         if out.exists():
             trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
@@ -153,9 +157,10 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
     return out
 
 
-def write_visuals(plan: dict, res: PlanResult, folder: Path) -> None:
-    """PNG plots and report.html into ``folder``. The scene is drawn with primitives tessellated
-    in :data:`DISPLAY_SECTIONS` segments (enough for pictures; collision checks use their own)."""
+def write_visuals(plan: dict, res: PlanResult, folder: Path) -> dict[str, float]:
+    """PNG plots and report.html into ``folder``; returns their wall times (s) as
+    ``plots_s`` and ``report_s``. The scene is drawn with primitives tessellated in
+    :data:`DISPLAY_SECTIONS` segments (enough for pictures; collision checks use their own)."""
     from planner.output.plots import write_plots
     from planner.output.report import write_report
     from scenes.model import scene_meshes
@@ -163,5 +168,8 @@ def write_visuals(plan: dict, res: PlanResult, folder: Path) -> None:
     meshes = scene_meshes(res.request.scene, sections=DISPLAY_SECTIONS)
     features = [{"id": f.id, "p0": f.p0.tolist(), "p1": f.p1.tolist(), "diameter_m": f.diameter_m}
                 for f in res.request.scene.attachable_features()]
+    t0 = time.perf_counter()
     pngs = write_plots(plan, folder, meshes=meshes, features=features)
+    t1 = time.perf_counter()
     write_report(plan, folder / "report.html", meshes=meshes, features=features, png_paths=pngs)
+    return {"plots_s": t1 - t0, "report_s": time.perf_counter() - t1}

@@ -72,6 +72,12 @@ def plan_backbone(plan: Mapping[str, Any]) -> np.ndarray:
     return arr if arr.ndim == 3 and arr.shape[2] == 3 else np.zeros((0, 0, 3))
 
 
+def safety_distance_m(plan: Mapping[str, Any]) -> float | None:
+    """The optimal plan's safety distance (m) from plan.json's options, None for other plans."""
+    solver = ((plan.get("options") or {}).get("solver") or {})
+    return solver.get("d_safe_m")
+
+
 def base_frame(plan: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     """(origin (3,), R (3, 3)) of the robot base frame in the world frame, metres.
 
@@ -333,7 +339,7 @@ def plot_clearance(plan: Mapping[str, Any]) -> Figure:
     t = plan_array(plan, "t_s", ()).ravel()
     c = plan_array(plan, "clearance_m", ()).ravel() * 1e3
     ax.axhline(0.0, color="k", lw=1.0, label="contact (0)")
-    d_safe = (plan.get("options") or {}).get("d_safe_m")
+    d_safe = safety_distance_m(plan)
     if d_safe is not None:
         ax.axhline(float(d_safe) * 1e3, color="tab:orange", ls="--", lw=1.2,
                    label=f"safety margin {float(d_safe) * 1e3:.1f} mm")
@@ -426,7 +432,7 @@ def write_comparison_figure(plans: dict[str, dict], out_path: Path) -> Path:
         ax2 = fig.add_subplot(gs[r, half:])
         c = plan_array(plan, "clearance_m", ()).ravel() * 1e3
         ax2.axhline(0, color="k", lw=1)
-        d_safe = (plan.get("options") or {}).get("d_safe_m")
+        d_safe = safety_distance_m(plan)
         if d_safe is not None:
             ax2.axhline(float(d_safe) * 1e3, color="tab:orange", ls="--", lw=1)
         if len(c) and len(c) == len(t):
