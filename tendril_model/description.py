@@ -106,6 +106,36 @@ class Prickles:
     capture_distance_m: float
 
 
+STATICS_MODELS = ("kinematic", "statics")
+
+
+@dataclass(frozen=True)
+class Statics:
+    """The statics layer's parameters (docs/statics.md), SI: N, N m^2, N/m.
+
+    ``model`` is ``"kinematic"`` (the commanded lengths fix the shape, as without the table)
+    or ``"statics"`` (the shape minimises the potential energy of springs, backbone and
+    tendons). Per section (base, middle, tip): ``bending_stiffness_nm2`` (EI of the backbone),
+    ``spring_rate_n_per_m`` (the spring stack's rate: one spring's rate / springs in series;
+    0 for the base) and ``spring_preload_n`` (the stack's push at the section's minimum
+    length). ``tendon_stiffness_n`` is EA: tension = EA * stretch / commanded length.
+    """
+
+    model: str
+    tendon_stiffness_n: float
+    tension_max_n: float
+    hinge_width_n: float
+    solid_stiffness_n_per_m: float
+    base_pretension_n: float
+    bending_stiffness_nm2: tuple[float, float, float]
+    spring_rate_n_per_m: tuple[float, float, float]
+    spring_preload_n: tuple[float, float, float]
+
+    @property
+    def enabled(self) -> bool:
+        return self.model == "statics"
+
+
 @dataclass(frozen=True)
 class RobotDescription:
     """The validated robot, in SI, plus the mm document it came from."""
@@ -117,6 +147,7 @@ class RobotDescription:
     strain_rate_max_per_s: float
     document: dict[str, Any] = field(repr=False, compare=False)
     source: str = "builtin:default"
+    statics: Statics | None = None   # always set by parse_robot (model "kinematic" without a table)
 
     def to_json_dict(self) -> dict[str, Any]:
         """The description as the JSON object plan.json carries under ``robot`` (units mm)."""
@@ -365,9 +396,79 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
     document = copy.deepcopy(doc)
     document.setdefault("format", "tendril-robot/1")
     document["units"] = {"length": "mm", "angle": "deg", "time": "s"}
+    statics = parse_statics(doc, sections_doc, f)
     return RobotDescription(name=name, sections=tuple(sections), motors=motors,  # type: ignore[arg-type]
                             prickles=prickles, strain_rate_max_per_s=strain_max,
-                            document=document, source=source)
+                            document=document, source=source, statics=statics)
+
+
+# Defaults of the [statics] table, file units (mm, N). All ASSUMED (docs/statics.md): the paper
+# gives the spring rates and free lengths (Table 2) and nothing else.
+STATICS_DEFAULTS: dict[str, Any] = {
+    "model": "kinematic", "tendon_stiffness_n": 2000.0, "tension_max_n": 40.0, "hinge_width_n": 1e-3,
+    "solid_stiffness_n_per_mm": 5.0, "base_pretension_n": 1.0,
+}
+BENDING_STIFFNESS_DEFAULT_N_MM2 = {"base": 1.7e5, "middle": 2.4e4, "tip": 1.1e3}
+
+
+def _section_statics(sd: dict[str, Any], sub: Any, f: _Fields) -> tuple[float, float, float]:
+    """(EI in N m^2, spring stack rate in N/m, push at the minimum length in N) of one section.
+
+    The stack: ``spring_count`` springs of [sections.spring] in series (rate / count), free
+    length count * free length; its push at the minimum length defaults to rate * (stack free
+    length - minimum length), or 0 when the stack is shorter. No [sections.spring]: no spring.
+    """
+    name = sd["name"]
+    if not isinstance(sub, dict):
+        raise f.fail(f"statics.{name}", "a table")
+    w = f"statics.{name}."
+    ei = f.number(sub, "bending_stiffness_n_mm2", w, positive=True, default=BENDING_STIFFNESS_DEFAULT_N_MM2[name])
+    sp = sd.get("spring")
+    if not isinstance(sp, dict):
+        if any(k in sub for k in ("spring_count", "spring_preload_n")):
+            raise f.fail(f"statics.{name}", f"no spring keys (section {name} has no [sections.spring] table)",
+                         sorted(sub))
+        return ei * MM**2, 0.0, 0.0
+    count = f.number(sub, "spring_count", w, positive=True, default=sp["count"])
+    rate = sp["rate_n_per_mm"] / count
+    push = f.number(sub, "spring_preload_n", w, nonneg=True,
+                    default=max(rate * (count * sp["free_length_mm"] - sd["length_min_mm"]), 0.0))
+    return ei * MM**2, rate / MM, push
+
+
+def parse_statics(doc: dict[str, Any], sections_doc: list[dict[str, Any]], f: _Fields) -> Statics:
+    """The [statics] table (file units: mm, N; see docs/statics.md), in SI.
+
+    Absent: model "kinematic" with the defaults. Per-section sub-tables [statics.base],
+    [statics.middle], [statics.tip] may set ``bending_stiffness_n_mm2``, ``spring_count``
+    (springs in series, a number: it may be fitted), ``spring_preload_n``; the spring rate
+    comes from [sections.spring] (the paper's one-spring rate) divided by the count.
+    """
+    st = doc.get("statics", {})
+    if not isinstance(st, dict):
+        raise f.fail("statics", "a table")
+    unknown = sorted(set(st) - set(STATICS_DEFAULTS) - set(SECTION_NAMES))
+    if unknown:
+        raise f.fail("statics", f"only the keys {', '.join([*STATICS_DEFAULTS, *SECTION_NAMES])}", unknown)
+    for name in SECTION_NAMES:
+        sub = st.get(name, {})
+        extra = sorted(set(sub) - {"bending_stiffness_n_mm2", "spring_count", "spring_preload_n"}) \
+            if isinstance(sub, dict) else []
+        if extra:
+            raise f.fail(f"statics.{name}", "only bending_stiffness_n_mm2, spring_count, spring_preload_n", extra)
+    model = st.get("model", STATICS_DEFAULTS["model"])
+    if model not in STATICS_MODELS:
+        raise f.fail("statics.model", '"kinematic" or "statics"', model)
+    num = {k: f.number(st, k, "statics.", positive=True, default=v)
+           for k, v in STATICS_DEFAULTS.items() if k not in ("model", "base_pretension_n")}
+    pretension = f.number(st, "base_pretension_n", "statics.", nonneg=True,
+                          default=STATICS_DEFAULTS["base_pretension_n"])
+    per_section = [_section_statics(sd, st.get(sd["name"], {}), f) for sd in sections_doc]
+    ei, rate, preload = (tuple(v) for v in zip(*per_section, strict=True))
+    return Statics(model=model, tendon_stiffness_n=num["tendon_stiffness_n"], tension_max_n=num["tension_max_n"],
+                   hinge_width_n=num["hinge_width_n"], solid_stiffness_n_per_m=num["solid_stiffness_n_per_mm"] / MM,
+                   base_pretension_n=pretension, bending_stiffness_nm2=tuple(ei),  # type: ignore[arg-type]
+                   spring_rate_n_per_m=tuple(rate), spring_preload_n=tuple(preload))  # type: ignore[arg-type]
 
 
 def _fmt(v: Any) -> str:
@@ -379,7 +480,8 @@ def _fmt(v: Any) -> str:
 
 
 def _unit_of(key: str) -> str:
-    for suffix, unit in (("_mm", "mm"), ("_deg", "deg"), ("_n_per_mm", "N/mm"), ("_counts_per_s", "counts/s"),
+    for suffix, unit in (("_mm", "mm"), ("_deg", "deg"), ("_n_per_mm", "N/mm"), ("_n_mm2", "N mm^2"), ("_n", "N"),
+                         ("_counts_per_s", "counts/s"),
                          ("_per_mm", "counts/mm"), ("_per_s", "1/s")):
         if key.endswith(suffix):
             return unit
