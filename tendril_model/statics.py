@@ -214,7 +214,7 @@ class StaticsModel:
     def _inverse(self, q_g: ca.SX, P: ca.DM) -> tuple[ca.SX, ca.SX]:
         """Commanded lengths (9, m) and tensions (9, N) that hold the geometric shape q_g.
 
-        Equilibrium: M[:, 1:]^T T = dV_body/dx (springs, stop, bending; 8 equations, 9 tensions).
+        Equilibrium: M[:, 1:]^T T = -dV_body/dx (springs, stop, bending; 8 equations, 9 tensions).
         The middle's and tip's tensions are unique; the base's three carry two moments, so
         their common part is free and set so that the least base tension is the robot's
         ``base_pretension_n``. Then each tendon's stretch from its tension, exactly:
@@ -225,7 +225,7 @@ class StaticsModel:
         A = self.M[:, 1:].T                               # 8 x 9
         null = np.linalg.svd(A)[2][-1]
         null = null / null[np.argmax(np.abs(null))]   # the base tendons' common mode, entries >= 0
-        T0 = ca.DM(np.linalg.pinv(A)) @ F
+        T0 = -ca.DM(np.linalg.pinv(A)) @ F               # dV/dx = M[:, 1:]^T T + F = 0
         base = [i for i in range(NQ) if abs(null[i]) > 1e-9]
         t = ca.mmax(ca.vertcat(*[(self.base_pretension_n - T0[i]) / null[i] for i in base]))
         T = T0 + ca.DM(null) * t
