@@ -41,5 +41,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the random starts (default: 0)")
     p.add_argument("--starts", type=int, default=8, metavar="N",
                    help="starts per handedness; start 0 = base robot (default: 8)")
+    p.add_argument("--model", default="kinematic", choices=("kinematic", "statics"),
+                   help="model to fit: kinematic (the calibration gains) or statics (springs, backbone and tendon "
+                   "stiffness, slack; docs/statics.md), which also reports the kinematic fit beside it "
+                   "(default: kinematic)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plot (default: write it)")
     p.set_defaults(func=cmd_calibrate)

@@ -100,16 +100,23 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
     robot, base_text = load_base(args.robot)
     data = load_measurements(args.data, counts=args.counts)
     holdout = parse_holdout(args.holdout, data.n)
-    params, notes = default_parameters(robot, data)
+    kind = getattr(args, "model", "kinematic")
+    params, notes = default_parameters(robot, data, kind)
     params = apply_options(params, args.free, args.fix, args.start)
-    problem = CalibrationProblem(robot, data, params, args.handedness, notes)
+    problem = CalibrationProblem(robot, data, params, args.handedness, notes, model_kind=kind)
     result = calibrate(problem, holdout, n_starts=args.starts, seed=args.seed)
+    comparison = {kind: result}
+    if kind == "statics":
+        comparison = {"kinematic": _kinematic_fit(args, robot, data, holdout), "statics": result}
     toml_text = fitted_robot_text(result, base_text, data_label=str(Path(args.data)))
     fitted = validate_fitted(toml_text, str(out))
     report = report_dict(result)
     report["robot_out"] = {"path": str(out), "sha256": fitted.sha256()}
     report["plot"] = None if plot_path is None else str(plot_path)
-    report["options"] = {"holdout": args.holdout, "seed": args.seed, "starts": args.starts,
+    report["comparison"] = {k: {"rms_fit_mm": [float(x) for x in r.rms_fit_mm],
+                                "rms_holdout_mm": None if r.rms_holdout_mm is None else
+                                [float(x) for x in r.rms_holdout_mm]} for k, r in comparison.items()}
+    report["options"] = {"model": kind, "holdout": args.holdout, "seed": args.seed, "starts": args.starts,
                          "handedness": args.handedness, "counts": args.counts,
                          "free": args.free or [], "fix": args.fix or [], "start": args.start or []}
     png = None
@@ -118,7 +125,23 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
         png = calibration_png(data.t_s, data.tip_mm, result.predicted_mm, result.fit_mask, result.holdout_mask,
                               result.holdout_predicted_mm, cross_validated=holdout.kind == "kfold",
                               title=f"tendril calibrate: {Path(args.data).name} ({holdout.describe()})")
+    result.comparison = comparison
     return result, fitted, (out, toml_text), (report_path, report), (plot_path, png)
+
+
+def _kinematic_fit(args: argparse.Namespace, robot: RobotDescription, data: Any, holdout: Any) -> CalibrationResult:
+    """The kinematic model's fit of the same data, for the side-by-side RMS of ``--model
+    statics``: its default parameters with the --free/--fix/--start items that name them."""
+    params, notes = default_parameters(robot, data, "kinematic")
+    known = {p.name for p in params}
+
+    def keep(items: list[str] | None) -> list[str]:
+        parts = [x.strip() for item in items or [] for x in item.split(",") if x.strip()]
+        return [x for x in parts if x.partition("=")[0].strip() in known]
+
+    params = apply_options(params, keep(args.free), keep(args.fix), keep(args.start))
+    problem = CalibrationProblem(robot, data, params, args.handedness, notes)
+    return calibrate(problem, holdout, n_starts=args.starts, seed=args.seed)
 
 
 def _fmt(v: float, unit: str) -> str:
@@ -150,13 +173,16 @@ def print_summary(result: CalibrationResult, fitted: RobotDescription, out: Path
     for p, v, se in zip(pr.parameters, result.values, result.standard_errors, strict=True):
         err = _fmt(se, p.unit) if p.free else "-"
         w(f"  {p.name:<{name_w}}  {_fmt(v, p.unit):>12}  {err:>10}  {p.unit:<5} {p.status}\n")
-    w("\n  RMS per axis (mm)                x        y        z\n")
-    w(_rms_line(f"fit ({int(result.fit_mask.sum())} rows)", result.rms_fit_mm))
-    if result.rms_holdout_mm is not None:
-        label = "cross-validated" if result.holdout.kind == "kfold" else "held out"
-        w(_rms_line(f"{label} ({int(result.holdout_mask.sum())} rows)", result.rms_holdout_mm))
-    else:
-        w("  held out                   (none: give --holdout rows:A-B or kfold:K)\n")
+    w("\n  RMS per axis (mm)                  x        y        z\n")
+    comparison = result.comparison or {pr.model_kind: result}
+    for kind, res in comparison.items():
+        tag = f"{kind}: " if len(comparison) > 1 else ""
+        w(_rms_line(f"{tag}fit ({int(res.fit_mask.sum())} rows)", res.rms_fit_mm))
+        if res.rms_holdout_mm is not None:
+            label = "cross-validated" if res.holdout.kind == "kfold" else "held out"
+            w(_rms_line(f"{tag}{label} ({int(res.holdout_mask.sum())} rows)", res.rms_holdout_mm))
+        else:
+            w(f"  {tag}held out (none: give --holdout rows:A-B or kfold:K)\n")
     for title, items in (("notes", result.notes), ("warnings", result.warnings)):
         if items:
             w(f"\n  {title}:\n")
@@ -167,7 +193,7 @@ def print_summary(result: CalibrationResult, fitted: RobotDescription, out: Path
 
 
 def _rms_line(label: str, v: np.ndarray) -> str:
-    return f"  {label:<28} {v[0]:8.3f} {v[1]:8.3f} {v[2]:8.3f}\n"
+    return f"  {label:<30} {v[0]:8.3f} {v[1]:8.3f} {v[2]:8.3f}\n"
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:

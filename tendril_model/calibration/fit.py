@@ -12,7 +12,7 @@ RMS values and predicted tips in mm, measurement frame; costs in mm^2.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -188,6 +188,7 @@ class CalibrationResult:
     warnings: list[str]
     notes: list[str]
     other_handedness_cost: float | None
+    comparison: dict[str, CalibrationResult] = field(default_factory=dict)   # by model, set by the CLI
 
     def value(self, name: str) -> float:
         return float(self.values[self.problem.names.index(name)])

@@ -32,6 +32,7 @@ def report_dict(result: CalibrationResult) -> dict[str, Any]:
 
     return {
         "format": "tendril-calibration/1",
+        "model": pr.model_kind,
         "rms_fit_mm": vec(result.rms_fit_mm),
         "rms_holdout_mm": vec(result.rms_holdout_mm),
         "parameters": {n: float(v) for n, v in zip(names, result.values, strict=True)},
@@ -76,7 +77,7 @@ def _section_updates(result: CalibrationResult) -> dict[str, dict[str, tuple[flo
     """Per section name: robot-file key -> (value, comment) for free or --fix=VALUE parameters."""
     out: dict[str, dict[str, tuple[float, str]]] = {}
     for p, v, se in zip(result.problem.parameters, result.values, result.standard_errors, strict=True):
-        if "." not in p.name or p.name.startswith("frame.") or not (p.free or p.user_value):
+        if "." not in p.name or p.name.startswith(("frame.", "statics.")) or not (p.free or p.user_value):
             continue
         section, key = p.name.split(".", 1)
         unit = f" {p.unit}" if p.unit else ""
@@ -109,10 +110,47 @@ def fitted_robot_text(result: CalibrationResult, base_text: str, data_label: str
             item.comment(note)
             item.trivia.comment_ws = " " * max(2, 32 - len(f"{key} = {item.as_string()}"))  # the file's column
             cal[key] = item
+    if result.problem.model_kind == "statics":
+        _write_statics(doc, result)
     if "calibration_fit" in doc:
         del doc["calibration_fit"]
     doc["calibration_fit"] = _fit_table(result, data_label)
     return tomlkit.dumps(doc)
+
+
+def _commented(value: Any, note: str, key: str) -> Any:
+    item = tomlkit.item(value)
+    item.comment(note)
+    item.trivia.comment_ws = " " * max(2, 32 - len(f"{key} = {item.as_string()}"))
+    return item
+
+
+def _write_statics(doc: Any, result: CalibrationResult) -> None:
+    """Set ``[statics] model = "statics"`` and the fitted (or --fix=VALUE) statics values.
+
+    A fitted spring stack rate is written as the (fractional) number of springs in series
+    that gives it with the section's one-spring rate ([sections.spring]).
+    """
+    if "statics" not in doc:
+        doc["statics"] = tomlkit.table()
+    st = doc["statics"]
+    st["model"] = _commented("statics", "set by tendril calibrate --model statics", "model")
+    one_spring = {str(s["name"]): float(s["spring"]["rate_n_per_mm"]) for s in doc["sections"] if "spring" in s}
+    for p, v, se in zip(result.problem.parameters, result.values, result.standard_errors, strict=True):
+        if not p.name.startswith("statics.") or not (p.free or p.user_value):
+            continue
+        *where, key = p.name.split(".")[1:]
+        value = _rounded(v)
+        if key == "spring_rate_n_per_mm":
+            key, value = "spring_count", _rounded(one_spring[where[0]] / v)
+        note = (f"fitted by tendril calibrate: {p.name} +- {se:.2g} {p.unit}".rstrip() if np.isfinite(se) else
+                "fitted by tendril calibrate (not identified)") if p.free else "fixed by tendril calibrate --fix"
+        table = st
+        for w in where:
+            if w not in table:
+                table[w] = tomlkit.table()
+            table = table[w]
+        table[key] = _commented(value, note, key)
 
 
 def _fit_table(result: CalibrationResult, data_label: str | None) -> Any:
@@ -127,6 +165,7 @@ def _fit_table(result: CalibrationResult, data_label: str | None) -> Any:
     for p, v in zip(pr.parameters, result.values, strict=True):
         if p.name.startswith("frame.") or p.name == "time_offset_s":
             t[p.name.replace(".", "_")] = _rounded(v)
+    t["model"] = pr.model_kind
     t["free"] = [p.name for p in pr.parameters if p.free]
     t["rms_fit_mm"] = [round(float(x), 4) for x in result.rms_fit_mm]
     t["n_fit"] = int(result.fit_mask.sum())

@@ -29,13 +29,16 @@ import numpy as np
 from tendril_model.actuation import Actuation
 from tendril_model.calibration.data import CalibrationDataError, Measurements
 from tendril_model.description import RobotDescription
-from tendril_model.kinematics import NQ, TendrilModel
+from tendril_model.kinematics import NQ, TendrilModel, calibrated_from_geometric
+from tendril_model.statics import N_P, STATICS_FIELDS, StaticsModel, statics_vector
 
 DEG = math.pi / 180.0
 N_CAL = 12
 N_THETA = N_CAL + 6          # cal (12), yaw, tilt_x, tilt_y (rad), x, y, z (m)
 YAW, TILT_X, TILT_Y, OFF_X, OFF_Y, OFF_Z = range(N_CAL, N_THETA)
 HANDEDNESS = {"right": 1.0, "left": -1.0}
+MODELS = ("kinematic", "statics")
+N_THETA_STATICS = N_THETA + N_P   # ... then the statics vector P (tendril_model.statics.STATICS_FIELDS)
 
 
 class CalibrationResultError(RuntimeError):
@@ -115,20 +118,59 @@ def _frame_parameters(duration_s: float) -> list[Parameter]:
     ]
 
 
+def _statics_parameters(robot: RobotDescription, moving: dict[str, bool]) -> list[Parameter]:
+    """The statics layer's parameters (docs/statics.md). Free by default: the tendon EA, the
+    middle's and tip's bending stiffness and spring preload (of moving sections). Fixed: the
+    base's bending stiffness and the spring rates, the scale the rest is measured against
+    (positions alone cannot tell all stiffnesses scaled together)."""
+    st = robot.statics
+    idx = {name: N_THETA + i for i, name in enumerate(STATICS_FIELDS)}
+    out = [Parameter("statics.tendon_stiffness_n", "N", 1.0, 10.0, 1e6, st.tendon_stiffness_n, True,
+                     idx["tendon_stiffness_n"], "tendon EA: tension = EA * stretch / commanded length", "free")]
+    for j, sec in enumerate(robot.sections):
+        name, move = sec.name, moving[sec.name] and sec.extensible
+        status = "free" if move else ("fixed (default)" if sec.extensible else "fixed (section did not move)")
+        out.append(Parameter(f"statics.{name}.bending_stiffness_n_mm2", "N mm^2", 1e-6, 1.0, 1e7,
+                             round(st.bending_stiffness_nm2[j] * 1e6, 9), move,
+                             idx[f"{name}_bending_stiffness_nm2"], f"{name}: backbone bending stiffness EI",
+                             status if sec.extensible else "fixed (default)"))
+        if not sec.extensible:
+            continue
+        out.append(Parameter(f"statics.{name}.spring_preload_n", "N", 1.0, 0.0, 50.0, st.spring_preload_n[j], move,
+                             idx[f"{name}_spring_preload_n"], f"{name}: spring stack push at the minimum length",
+                             status))
+        out.append(Parameter(f"statics.{name}.spring_rate_n_per_mm", "N/mm", 1e3, 1e-4, 10.0,
+                             round(st.spring_rate_n_per_m[j] * 1e-3, 12), False, idx[f"{name}_spring_rate_n_per_m"],
+                             f"{name}: spring stack rate (one spring's rate / springs in series)", "fixed (default)"))
+    return out
+
+
 def moving_sections(robot: RobotDescription, data: Measurements) -> dict[str, bool]:
     """Per section: does any of its own motors' columns vary? (Coupling is not counted.)"""
     moving = data.moving_motors()
     return {s.name: bool(any(moving[m] for m in s.motors)) for s in robot.sections}
 
 
-def default_parameters(robot: RobotDescription, data: Measurements) -> tuple[list[Parameter], list[str]]:
-    """The parameter set with its default free/fixed status, and notes on what was fixed."""
+def default_parameters(robot: RobotDescription, data: Measurements,
+                       model: str = "kinematic") -> tuple[list[Parameter], list[str]]:
+    """The parameter set with its default free/fixed status, and notes on what was fixed.
+
+    ``model="statics"`` adds the statics parameters (free) and fixes the kinematic
+    calibration gains and zero lengths at the base robot's values ("fixed (default)": free
+    them with --free to fit both layers together).
+    """
+    if model not in MODELS:
+        raise CalibrationDataError(f"--model {model!r}: expected kinematic or statics")
     moving = moving_sections(robot, data)
     notes = [f"{name}: none of its motors moved; its calibration parameters are fixed at the base robot's "
              f"values (free them with --free if the data excites it through coupling)"
              for name, move in moving.items() if not move]
     duration = float(data.t_s[-1] - data.t_s[0])
-    return _section_parameters(robot, moving) + _frame_parameters(duration), notes
+    sections = _section_parameters(robot, moving)
+    if model == "kinematic":
+        return sections + _frame_parameters(duration), notes
+    sections = [replace(p, free=False, status="fixed (default)") if p.free else p for p in sections]
+    return sections + _frame_parameters(duration) + _statics_parameters(robot, moving), notes
 
 
 def _split_names(items: list[str] | None) -> list[str]:
@@ -225,6 +267,52 @@ def measurement_function(model: TendrilModel) -> ca.Function:
                        ["payout", "theta", "mirror"], ["m", "dm_dtheta", "dm_dpayout"])
 
 
+def _frame(p: ca.SX, theta: ca.SX, mirror: ca.SX) -> ca.SX:
+    """Tip p (robot frame, m) in the measurement frame, mm."""
+    R = _rot_z(theta[YAW]) @ _rot_x(theta[TILT_X]) @ _rot_y(theta[TILT_Y])
+    return 1e3 * (theta[OFF_X:OFF_Z + 1] + R @ ca.vertcat(p[0], mirror * p[1], p[2]))
+
+
+def statics_lengths(model: TendrilModel, payout: ca.SX, theta: ca.SX) -> ca.SX:
+    """Commanded tendon path lengths (9, m): those of the zero reference of ``theta``'s
+    calibration (each section at its zero length, straight) plus the pay-out."""
+    q_g0 = ca.vertcat(*[v for j in range(3) for v in (theta[4 * j + 3], 0.0, 0.0)])
+    return ca.DM(model.M) @ q_g0 + payout
+
+
+def statics_measurement_function(statics: StaticsModel) -> ca.Function:
+    """``measured_tip_statics(x, payout, theta, mirror) -> (m, m_theta, m_x, H, G_theta, G_payout)``.
+
+    The tip (3, mm, measurement frame) of the statics equilibrium ``x`` (8; solved by
+    :meth:`StaticsModel.solve_numeric` at these lengths and P) and the pieces of its exact
+    derivative by the implicit function theorem: with ``G = dV/dx`` and ``H = dG/dx``,
+    ``dm/dtheta = m_theta - m_x H^-1 G_theta`` and ``dm/dpayout = -m_x H^-1 G_payout``
+    (assembled in NumPy by :func:`statics_jacobians`). ``theta`` (30) appends the statics
+    vector P to the 18 values of :func:`measurement_function`.
+    """
+    model = statics.model
+    x = ca.SX.sym("x", NQ - 1)
+    payout = ca.SX.sym("payout", NQ)
+    theta = ca.SX.sym("theta", N_THETA_STATICS)
+    mirror = ca.SX.sym("mirror")
+    l_cmd, P = statics_lengths(model, payout, theta), theta[N_THETA:]
+    p = model._chain(calibrated_from_geometric(statics.geometric(x), theta[:N_CAL]))[-1][1]
+    m = _frame(p, theta, mirror)
+    G = statics.gradient(x, l_cmd, P)
+    outs = [m, ca.jacobian(m, theta), ca.jacobian(m, x), ca.jacobian(G, x), ca.jacobian(G, theta),
+            ca.jacobian(G, payout)]
+    return ca.Function("measured_tip_statics", [x, payout, theta, mirror], [ca.densify(o) for o in outs],
+                       ["x", "payout", "theta", "mirror"], ["m", "m_theta", "m_x", "H", "G_theta", "G_payout"])
+
+
+def statics_jacobians(m_theta: np.ndarray, m_x: np.ndarray, H: np.ndarray, G_theta: np.ndarray,
+                      G_payout: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(dm/dtheta (n, 3, 30), dm/dpayout (n, 3, 9)) by the implicit function theorem."""
+    sens = np.linalg.solve(H, np.concatenate([G_theta, G_payout], axis=2))   # (n, 8, 39)
+    total = -np.einsum("nij,njk->nik", m_x, sens)
+    return m_theta + total[:, :, :N_THETA_STATICS], total[:, :, N_THETA_STATICS:]
+
+
 def interpolate_payout(t: np.ndarray, payout: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pay-out (n, 9) at ``times`` by linear interpolation in (t, payout), clamped at the ends,
     and its time derivative (n, 9; m/s): the segment slope, 0 outside the data, the mean of
@@ -250,15 +338,24 @@ class CalibrationProblem:
     parameters: list[Parameter]
     handedness: str = "auto"
     notes: list[str] = field(default_factory=list)
+    model_kind: str = "kinematic"   # "kinematic" or "statics" (tendril calibrate --model)
 
     def __post_init__(self) -> None:
         if self.handedness not in ("auto", *HANDEDNESS):
             raise CalibrationDataError(f"--handedness {self.handedness!r}: expected right, left or auto")
+        if self.model_kind not in MODELS:
+            raise CalibrationDataError(f"--model {self.model_kind!r}: expected kinematic or statics")
         self.model = TendrilModel(self.robot)
-        self.function = measurement_function(self.model)
         act = Actuation(self.model)
         self.payout_tendon = self.data.payout_m(act.counts_per_m)[:, act.motor_of_tendon]
         self.theta_base = np.concatenate([self.model.calibration, np.zeros(6)])
+        if self.model_kind == "statics":
+            self.statics = StaticsModel(self.model)
+            self.function = statics_measurement_function(self.statics)
+            self.theta_base = np.concatenate([self.theta_base, statics_vector(self.robot.statics)])
+            self._warm: np.ndarray | None = None
+        else:
+            self.function = measurement_function(self.model)
 
     @property
     def names(self) -> list[str]:
@@ -295,8 +392,13 @@ class CalibrationProblem:
             payout, slope = self.payout_tendon, np.zeros_like(self.payout_tendon)
         else:
             payout, slope = interpolate_payout(self.data.t_s, self.payout_tendon, self.data.t_s - tau)
-        m, j_theta, j_payout = self.model.evaluate_fast(self.function, payout, self.theta(values),
-                                                   [HANDEDNESS[handedness]])
+        theta = self.theta(values)
+        if self.model_kind == "statics":
+            m, *parts = self.model.evaluate(self.function, self._equilibrium(payout, theta), payout, theta,
+                                            [HANDEDNESS[handedness]])
+            j_theta, j_payout = statics_jacobians(*parts)
+        else:
+            m, j_theta, j_payout = self.model.evaluate_fast(self.function, payout, theta, [HANDEDNESS[handedness]])
         J = np.zeros((len(m), 3, len(self.parameters)))
         for k, p in enumerate(self.parameters):
             if p.theta_index is not None:
@@ -304,6 +406,17 @@ class CalibrationProblem:
             else:
                 J[:, :, k] = -np.einsum("nij,nj->ni", j_payout, slope)
         return m, J
+
+    def _equilibrium(self, payout: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """The statics equilibrium x (n, 8) for every row, warm-started from the last solve."""
+        q_g0 = np.array([v for j in range(3) for v in (theta[4 * j + 3], 0.0, 0.0)])
+        L = q_g0 @ self.model.M.T + payout          # statics_lengths, in NumPy
+        warm = self._warm if self._warm is not None and self._warm.shape == (len(L), NQ - 1) else None
+        q_g, res = self.statics.solve_numeric(L, theta[N_THETA:], x0=warm)
+        if not np.all(res < 1e-8):
+            q_g, res = self.statics.solve_numeric(L, theta[N_THETA:])   # cold start from the kinematics
+        self._warm = q_g[:, 1:].copy()
+        return q_g[:, 1:]
 
     def predict(self, values: np.ndarray, handedness: str) -> np.ndarray:
         """Predicted tips (n, 3), mm, measurement frame."""
