@@ -17,14 +17,22 @@ from tendril_model.description import default_robot_text
 def _show(capsys, *extra: str) -> dict[str, str]:
     assert main(["robot", "show", *extra]) == 0
     lines = capsys.readouterr().out.splitlines()
-    section, out = "", {}
+    headers: list[tuple[int, str]] = []  # (indent, name) of the enclosing "name:" lines
+    out = {}
     for ln in lines:
-        m = re.match(r"^section (\w+):$", ln)
-        if m or not ln.startswith(" "):
-            section = m.group(1) + "." if m else ""
-        if "=" in ln:
+        indent = len(ln) - len(ln.lstrip())
+        headers = [(i, h) for i, h in headers if i < indent]
+        m = re.match(r"^\s*(?:section )?(\w+):$", ln)
+        if m:
+            headers.append((indent, m.group(1)))
+        elif "=" in ln:
             key, _, rest = ln.strip().partition(" = ")
-            out[section + key] = rest
+            # a key is named by its section ("middle.rate_n_per_mm", sub-tables left out) or,
+            # in the statics table, by "statics" and its section; other tables are left out
+            names = [h for _, h in headers]
+            sections = [h for h in names if h in ("base", "middle", "tip")][:1]
+            prefix = ["statics", *sections] if names[:1] == ["statics"] else sections
+            out[".".join([*prefix, key])] = rest
     return out
 
 

@@ -130,10 +130,12 @@ def test_schedule_json(plan_dir, plan):
     assert meta["rate_limit_counts_per_s"] == list(robot.motors.rate_limit_counts_per_s)
     assert len(meta["rate_limit_counts_per_s"]) == 9
     assert meta["robot_sha256"] == robot.sha256() == parse_robot(plan["robot"]).sha256()
-    # plan_sha256 hashes plan.json with the wall-clock solve time nulled (independently
-    # recomputed here from the file as written)
+    # plan_sha256 hashes plan.json with the wall-clock figures nulled (the solve time and the
+    # timing table; independently recomputed here from the file as written)
     plan = json.loads((plan_dir / "plan.json").read_text())
     plan["metrics"]["solve_time_s"] = None
+    assert set(plan["timing"]) >= {"acceptance_s", "plan_s", "scene_load_s"}
+    plan["timing"] = None
     canonical = (json.dumps(plan, indent=1, allow_nan=False) + "\n").encode()
     assert meta["plan_sha256"] == hashlib.sha256(canonical).hexdigest()
     assert meta["zero_reference"]
@@ -227,6 +229,7 @@ def test_plan_json_deterministic_apart_from_solve_time(plan_dir, plan_dir_again)
     b = json.loads((plan_dir_again / "plan.json").read_text())
     for p in (a, b):
         p["metrics"].pop("solve_time_s")
+        p.pop("timing")  # wall-clock seconds of each step
     assert a == b
 
 
