@@ -35,8 +35,12 @@ def _as_scheduled(ctx: Context, q: np.ndarray) -> np.ndarray:
 
 
 def attachment_shortfall(attachment: dict) -> str | None:
-    """Why an attach plan did not attach (None when it did): without a release the hooks must
-    hold the feature at the last knot; with one, when the engage ended."""
+    """Why an attach plan did not do what it was asked (None when it did): without a release
+    the hooks must hold the feature at the last knot; with one, when the engage ended, and no
+    longer at the last knot."""
+    if attachment["released"] and attachment["engaged"]:
+        return (f"the release did not free feature {attachment['feature']}: {attachment['prickle']} still holds it, "
+                f"{attachment['hook_distance_m'] * 1e3:.1f} mm from it at {attachment['facing_angle_deg']:.0f} deg")
     if attachment["released"] and not attachment["held_after_engage"]:
         when = "when the engage ended (before the release)"
     elif not attachment["released"] and not attachment["engaged"]:

@@ -10,7 +10,8 @@ the hooks hold the bar best: the position closest to the bar surface at which so
 still holds it (within the capture distance, facing it), or where one seats on it (within
 ``SEAT_DISTANCE_M``). A kinematic plan cannot push a hook through, or drag it past, the bar
 it holds; the hardware's further pull only tensions the hooks. The release reverses the
-stroke. Units: m, s; world frame for features.
+stroke and goes on (at most ``engage_mm`` further) until no hook holds the bar, with
+``RELEASE_CLEARANCE_M`` beyond the capture distance. Units: m, s; world frame for features.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ SEAT_DISTANCE_M = 0.0005  # a hook tip this close to the bar surface sits on it 
 HOLD_FACING_MARGIN_DEG = 2.0
 STROKE_SAMPLES = 201      # stroke positions tried between 0 and engage_mm
 ENGAGE_SPEED_FRACTION = 0.8
+RELEASE_CLEARANCE_M = 0.001  # a released hook ends at least this far beyond the capture distance
 
 
 @dataclass
@@ -86,6 +88,21 @@ def seated_stroke(ctx: Context, q: np.ndarray, feature, engage_m: float) -> floa
     return float(e[seated[0]] if len(seated) else e[int(np.argmin(best))])
 
 
+def release_stroke(ctx: Context, q: np.ndarray, feature, limit_m: float) -> float:
+    """How far (m, at most ``limit_m``) to go on against the engage direction from ``q`` (the
+    configuration where the engage began) until no hook holds ``feature`` any more, with
+    RELEASE_CLEARANCE_M to spare; ``limit_m`` when that is not reached."""
+    lim = ctx.act.planning_limits
+    e = np.linspace(0.0, limit_m, STROKE_SAMPLES)
+    Qs = np.clip(q[None, :] - e[:, None] * engage_direction(ctx)[None, :], lim.q_lower, lim.q_upper)
+    P, D = ctx.rw.prickles(Qs)
+    surface, cos_f = hook_feature_distances(P, D, feature)
+    near = (surface <= ctx.model.robot.prickles.capture_distance_m + RELEASE_CLEARANCE_M) \
+        & (cos_f >= np.cos(np.deg2rad(FACING_ANGLE_DEG)))
+    free = np.flatnonzero(~near.any(axis=1))
+    return float(e[free[0]] if len(free) else limit_m)
+
+
 def _ramp(ctx: Context, q: np.ndarray, goal: np.ndarray, t0: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Knots after ``t0`` moving linearly from q to goal at the engage speed."""
     v = min(ctx.act.rate_limit / np.abs(ctx.act.counts_per_m)) * ENGAGE_SPEED_FRACTION
@@ -106,7 +123,9 @@ def append_engage(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, 
     ts, Qs = [t, t_e], [Q, Q_e]
     release_end = None
     if req.release:
-        t_r, Q_r = _ramp(ctx, goal, q, float(t_e[-1]), dt)
+        away = release_stroke(ctx, q, feature, req.engage_mm * 1e-3)
+        free = np.clip(q - away * engage_direction(ctx), lim.q_lower, lim.q_upper)
+        t_r, Q_r = _ramp(ctx, goal, free, float(t_e[-1]), dt)
         ts.append(t_r)
         Qs.append(Q_r)
         release_end = len(t) + len(t_e) + len(t_r) - 1
