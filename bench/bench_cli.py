@@ -8,6 +8,8 @@ Commands (each in a fresh folder, in a fresh process):
 * ``default --no-report``: the same without report.html and the PNGs
 * ``heuristic``: ``... --method heuristic``
 * ``start-up``: ``tendril plan --help`` (interpreter, CLI import and argument parsing)
+* ``primitive rack circumnutate`` and ``mesh rack circumnutate``: the same rack (seed 0) as
+  primitives and as the mesh ``tendril scene build`` exports, with the ratio of their walls
 
 Wall time is ``time.perf_counter`` around the child; CPU time (user + system) and peak memory
 (``ru_maxrss``, MiB) are the child's own (``os.wait4``); CPU time is the steadier figure when
@@ -40,8 +42,14 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ["plan", "--scene", "builtin:iss-rack", "--task", "attach", "--quiet"]
+RACK_POSE = "0.245,-0.513,0.8,-0.7071068,0,0,0.7071068"  # builtin:iss-rack seed 0's own base pose
 COMMANDS = {"default": BASE, "default --no-report": [*BASE, "--no-report"],
-            "heuristic": [*BASE, "--method", "heuristic"], "start-up": ["plan", "--help"]}
+            "heuristic": [*BASE, "--method", "heuristic"], "start-up": ["plan", "--help"],
+            # the same rack as primitives and as the exported mesh ({GLB}), one circumnutation
+            "primitive rack circumnutate": ["plan", "--scene", "builtin:iss-rack", "--task", "circumnutate",
+                                            "--quiet"],
+            "mesh rack circumnutate": ["plan", "--scene", "{GLB}", f"--base-pose={RACK_POSE}", "--task",
+                                       "circumnutate", "--quiet"]}
 
 
 def run_child(argv: list[str]) -> tuple[float, float, float]:
@@ -177,6 +185,7 @@ def print_results(results: dict[str, Any]) -> None:
         print(f"{name:<24} {r['wall_s']:9.2f} {r['cpu_s']:8.2f} {r['peak_mib']:11.0f}")
         for k, v in r["breakdown_s"].items():
             print(f"    {k:<40} {v:7.3f} s")
+    print(f"mesh rack / primitive rack, circumnutate, wall: {results['mesh_over_primitive_wall']:.2f}x (target <= 1.5)")
     print("report and plots alone (default plan): " + ", ".join(f"{k} {v:.3f}" for k, v in results["visuals"].items()))
     if results.get("browser"):
         b = results["browser"]
@@ -197,8 +206,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     try:
         results: dict[str, Any] = {"python": args.python, "loadavg": [round(x, 2) for x in os.getloadavg()],
                                    "commands": {}}
+        glb = work / "rack0.glb"
+        run_child([tendril, "scene", "build", "--preset", "iss-rack", "--seed", "0", "--out", str(glb)])
         for name, cmd in COMMANDS.items():
+            cmd = [str(glb) if a == "{GLB}" else a for a in cmd]
             results["commands"][name] = bench_command(name, cmd, args.runs, work, tendril)
+        prim, mesh = (results["commands"][k]["wall_s"] for k in ("primitive rack circumnutate",
+                                                                 "mesh rack circumnutate"))
+        results["mesh_over_primitive_wall"] = mesh / prim
         plan_json = work / "default-0" / "plan.json"
         results["visuals"] = bench_visuals(plan_json, args.runs, work, args.python)
         if args.browser:

@@ -23,11 +23,14 @@ RESULTS = Path(__file__).resolve().parent / "results" / "all.json"
 
 
 def _benches(results: dict[str, Any]):
-    from bench import bench_collision, bench_model, bench_ocp, bench_ompl
+    from bench import bench_cli, bench_collision, bench_mesh, bench_model, bench_ocp, bench_ompl, bench_statics
 
     return [
         ("model", bench_model.main),
         ("collision", bench_collision.main),
+        ("mesh", lambda: bench_mesh.main(knots=800, repeats=5, brute_knots=100, brute_repeats=1)),
+        ("cli", lambda: bench_cli.main(["--runs", "5"])),
+        ("statics", bench_statics.main),
         ("ocp", bench_ocp.main),
         ("ompl", lambda: bench_ompl.main(ocp=results.get("ocp") if "error" not in results.get("ocp", {}) else None)),
     ]
