@@ -38,6 +38,8 @@ if TYPE_CHECKING:
 
 METHOD_NAMES = ("optimal", "heuristic")
 TASK_NAMES = ("circumnutate", "attach")
+#: ``--match``: which method's size the other is set to (docs/metrics.md, "Matched size").
+MATCH_RULES = ("optimal", "heuristic", "none")
 BOTH = METHOD_NAMES
 #: The time step when none is given, s (the heuristic's replay; the optimal plan's engage motion).
 DEFAULT_DT_S = 0.1
@@ -238,8 +240,9 @@ OPTIONS: tuple[Option, ...] = (
     Option("release", _flag, False, "attach: release the feature after engaging (the plan then ends detached)",
            kind="flag"),
     # the heuristic method (the paper's staircase)
-    Option("heuristic_sections", _names(_SECTIONS_ALL), ("middle", "tip"), "circumnutating sections, "
-           "comma-separated", group="heuristic", methods=_HEURISTIC, aliases=("--sections",), metavar="SECTIONS"),
+    Option("heuristic_sections", _names(_SECTIONS_ALL), ("tip",), "circumnutating sections, comma-separated "
+           "(the paper's Table 3: the tip alone)", group="heuristic", methods=_HEURISTIC, aliases=("--sections",),
+           metavar="SECTIONS"),
     Option("step_mm", _number("mm"), 5.1, "step delta (paper: 5.1 mm)", unit="mm", group="heuristic",
            methods=_HEURISTIC),
     Option("heuristic_cycles", _integer(1), 7, "number of 3-step cycles", group="heuristic", methods=_HEURISTIC,
@@ -264,6 +267,9 @@ OPTIONS: tuple[Option, ...] = (
     Option("amplitude_mm", _number("mm"), 30.0, "tip loop radius", unit="mm", group="optimal", methods=_OPTIMAL),
     Option("growth_per_cycle_mm", _number("mm", positive=False), 30.0, "growth per loop", unit="mm",
            group="optimal", methods=_OPTIMAL),
+    Option("amplitude_growth_mm", _number("mm", positive=False), 10.0, "widening of the tip loop radius per "
+           "loop (the paper's widening circumnutation; bounded by the bend limits)", unit="mm", group="optimal",
+           methods=_OPTIMAL),
     Option("loop_cycles", _number(), 2.0, "number of loops the tip sweeps", group="optimal", methods=_OPTIMAL,
            aliases=("--opt-cycles",), metavar="CYCLES"),
     Option("loop_direction", _choice("ccw", "cw"), "ccw", "loop sense, ccw or cw", group="optimal",
@@ -275,6 +281,11 @@ OPTIONS: tuple[Option, ...] = (
            methods=_OPTIMAL),
     Option("max_scp_iterations", _integer(1), 12, "collision (SCP) iterations", group="optimal", methods=_OPTIMAL,
            metavar="N"),
+    # compare and batch: how the two methods are sized against each other (docs/metrics.md)
+    Option("match", _choice(*MATCH_RULES), "optimal", "compare/batch: size the methods alike: optimal (scale "
+           "the heuristic's step so its tip sweep equals the optimal loop's radius), heuristic (set the optimal "
+           "loop from the heuristic's measured sweep) or none (the settings as given)", group="compare",
+           methods=_NONE, sweepable=False, metavar="optimal|heuristic|none"),
     Option("expand", _switch, None, "expand the NLP to CasADi SX (about 5 s to build at 200 knots, then each "
            "solve about 1.7x faster) or keep it an MX graph (builds in about 0.3 s)", group="optimal",
            methods=_OPTIMAL, kind="switch",
@@ -398,6 +409,7 @@ def optimal_options(values: Mapping[str, Any], expand_default: bool = True) -> O
     flat = {"knots": values["knots"], "bend_sections": tuple(values["bend_sections"]),
             "grow_sections": tuple(values["grow_sections"]), "period_s": values["period_s"],
             "amplitude_mm": values["amplitude_mm"], "growth_per_cycle_mm": values["growth_per_cycle_mm"],
+            "amplitude_growth_mm": values["amplitude_growth_mm"],
             "cycles": values["loop_cycles"], "direction": values["loop_direction"],
             "initial_guess": values["initial_guess"], "d_safe_mm": values["d_safe_mm"],
             "max_scp_iterations": values["max_scp_iterations"],

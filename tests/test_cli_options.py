@@ -46,6 +46,9 @@ def _lines(err: str) -> list[str]:
 def test_help_shows_every_default_with_its_unit(capsys):
     text = _help(capsys, "plan")
     for opt in OPTIONS:
+        if opt.group == "compare":  # --match sizes two methods against each other: compare and batch only
+            assert opt.flag not in text
+            continue
         assert opt.flag in text
         assert " ".join(opt.default_help().split()) in text, opt.name
     for shown in ("default: 30 mm", "default: 20 s", "default: 8 mm", "default: 5.1 mm", "default: 200",
@@ -53,6 +56,8 @@ def test_help_shows_every_default_with_its_unit(capsys):
         assert shown in text
     batch = _help(capsys, "batch")
     assert "default: 30 mm" in batch and "default: optimal,heuristic" in batch
+    for command in ("compare", "batch"):
+        assert "--match optimal|heuristic|none" in " ".join(_help(capsys, command).split())
 
 
 def test_schedule_export_help_describes_its_options(capsys):

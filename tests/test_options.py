@@ -86,7 +86,7 @@ def test_builders_convert_to_si():
     assert optimal_options(v, expand_default=False).problem.expand is False
     assert optimal_options({**v, "expand": True}, expand_default=False).problem.expand is True
     heur = heuristic_options(v)
-    assert (heur.cycles, heur.step_mm, heur.orders, heur.sections) == (2, 4.0, {"tip": (6, 8, 7)}, ("middle", "tip"))
+    assert (heur.cycles, heur.step_mm, heur.orders, heur.sections) == (2, 4.0, {"tip": (6, 8, 7)}, ("tip",))
 
 
 def test_python_api_builds_the_request_the_cli_builds():

@@ -21,7 +21,7 @@ from planner.options import (
 )
 
 GROUP_TITLES = {"scene": "scene and robot", "plan": "plan", "heuristic": "heuristic method",
-                "optimal": "optimal method"}
+                "optimal": "optimal method", "compare": "comparison (compare, batch)"}
 _SPELLED = "_option_spellings"  # namespace attribute: option name -> the flag as typed
 
 

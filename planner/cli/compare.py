@@ -27,6 +27,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
                              "expected a new or empty folder")
     check_out_dir(out / "optimal")
     requests = prepare(args, values, ("optimal", "heuristic"))
+    from planner.methods import match_requests  # lazy, as above
+
+    match = match_requests(requests, values["match"])  # --match: both at the same size (docs/metrics.md)
     results = {}
     cache = ProblemCache()
     for method, req in requests.items():
@@ -37,7 +40,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     for method, res in results.items():
         write_plan_folder(res, out / method, c_header=args.c_header, report=not args.no_report)
-    table = compare_results(results)
+    table = compare_results(results, match)
     write_comparison(table, results, out)
     print(json.dumps(table["summary"], indent=1))
     print(f"wrote {out}/comparison.json and {out}/comparison.png")

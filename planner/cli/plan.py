@@ -117,7 +117,7 @@ def register(sub) -> None:
     p = sub.add_parser("plan", help="plan a motion and write the plan folder",
                        description="Plan a motion in a scene and write the plan folder (plan.json, schedule, "
                        "report). Lengths in mm and times in s as the option names say.")
-    add_options(p)
+    add_options(p, exclude=("match",))  # --match sizes two methods: compare and batch
     add_options_file(p)
     add_output_options(p)
     p.add_argument("--c-header", action="store_true", help="also write schedule.h for the motor controller "

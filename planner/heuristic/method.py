@@ -13,10 +13,12 @@ import numpy as np
 from planner.core.acceptance import finish
 from planner.core.attachment import attachment_record
 from planner.core.contacts import ContactEvent, detect_contacts, first_contact
+from planner.core.cycles import add_sweep_metrics
 from planner.core.engage import append_engage
 from planner.core.evaluation import AllowedContacts, first_outside, prickle_capsules
 from planner.core.plan_types import Context, PlanRequest, PlanResult
 from planner.core.targets import choose_feature
+from planner.heuristic.cycles import cycle_bounds
 from planner.heuristic.replay import replay_rows
 from planner.heuristic.sequence import HeuristicOptions, heuristic_rows
 from tendril_model import PlanningLimits
@@ -71,7 +73,8 @@ def _heuristic_trajectory(ctx: Context, req: PlanRequest) -> tuple[np.ndarray, n
     opt = req.heuristic or HeuristicOptions()
     ht = heuristic_trajectory(ctx, opt, req.dt)
     info: dict[str, Any] = {"rows_mm": ht.rows_mm.tolist(), "rows_used": ht.rows_used,
-                            "row_knots": ht.row_knots.tolist(), "stopped": ht.stop}
+                            "row_knots": ht.row_knots.tolist(), "stopped": ht.stop,
+                            "cycle_bounds_s": cycle_bounds(ht, opt, len(heuristic_rows(ctx.model, opt)))}
     return ht.t, ht.payout_m, info
 
 
@@ -103,10 +106,11 @@ def plan_heuristic(ctx: Context, req: PlanRequest) -> PlanResult:
             attachment = attachment_record(ctx, feature, eng)
             attachment["first_contact_prickle"] = first.prickle
             contacts = [e for e in contacts if e.knot <= k]
-    return finish(ctx, req, t, Q, lengths, status, message, attachment, contacts, allowed,
-                  time.perf_counter() - t0, extra=info)
-
-
+    circ_end = float(t[first.knot]) if req.task == "attach" and first is not None else float(t[-1])
+    result = finish(ctx, req, t, Q, lengths, status, message, attachment, contacts, allowed,
+                    time.perf_counter() - t0, extra=info)
+    add_sweep_metrics(result.metrics, result.t, result.tip, ctx.rw.entry_direction, info["cycle_bounds_s"], circ_end)
+    return result
 
 
 def heuristic_seed(ctx: Context, req: PlanRequest) -> tuple[np.ndarray, np.ndarray]:

@@ -24,6 +24,7 @@ from planner.core.contacts import (
     first_contact,
     hook_feature_distances,
 )
+from planner.core.cycles import add_sweep_metrics, period_bounds
 from planner.core.engage import append_engage
 from planner.core.evaluation import AllowedContacts, prickle_capsules
 from planner.core.plan_types import Context, PlanRequest, PlanResult
@@ -32,7 +33,7 @@ from planner.optimal.attach import hook_target, solve_ik, standoff_problem
 from planner.optimal.cache import ProblemCache
 from planner.optimal.params import OptimalOptions, SCPResult, SCPStatus, TaskSettings
 from planner.optimal.problem import SLOT_WIDTH, OCProblem, Parameters
-from planner.optimal.references import circumnutation_q, growth_split, smoothstep
+from planner.optimal.references import circumnutation_q, growth_split, nominal_cycle_radii, smoothstep
 from planner.optimal.scp import CollisionLinearizer, solve_scp
 from tendril_model import PlanningLimits
 
@@ -193,6 +194,8 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
         t, Q, status, message, attachment, contacts, allowed = _attach_outcome(ctx, req, goal, grid, Q, status,
                                                                                message, info)
     lengths = model.evaluate(model.tendon_lengths, Q)[0]
+    info["loop"] = {"nominal_cycle_sweep_radius_m": nominal_cycle_radii(opt.task),
+                    "amplitude_growth_per_cycle_m": opt.task.amplitude_growth_per_cycle_m}
     ref_world = ctx.rw.to_world(grid.tip_ref)
     if len(t) > len(ref_world):
         ref_world = np.vstack([ref_world, np.repeat(ref_world[-1:], len(t) - len(ref_world), axis=0)])
@@ -202,6 +205,9 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
         err = np.linalg.norm(result.tip - ref_world, axis=1)
         result.metrics["tracking_rms_m"] = float(np.sqrt(np.mean(err**2)))
         result.metrics["tracking_max_m"] = float(err.max())
+    t_loop = float(grid.t[-1])  # the loop's horizon (an attach plan's engage motion follows it)
+    add_sweep_metrics(result.metrics, result.t, result.tip, ctx.rw.entry_direction,
+                      period_bounds(opt.task.period_s, t_loop), t_loop)
     say(f"{result.status}: {res.iterations} collision iterations, {res.solves} solves, "
         f"solver {res.time_solve_s:.2f} s, queries {res.time_query_s:.2f} s")
     return result

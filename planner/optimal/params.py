@@ -40,7 +40,8 @@ Q_SCALE = np.tile([0.05, 0.5, 0.5], 3)
 class TaskSettings:
     """What to plan: the circumnutation loop and the attach approach.
 
-    The tip sweeps a loop of radius ``amplitude_m`` with period ``period_s`` (sense
+    The tip sweeps a loop of radius ``amplitude_m``, widening by
+    ``amplitude_growth_per_cycle_m`` per loop, with period ``period_s`` (sense
     ``direction`` about the entry direction) for ``cycles`` cycles, while the
     ``grow_sections`` extend by ``growth_per_cycle_m`` per cycle in total (shared in
     proportion to their ranges). The loop is made by bending the ``bend_sections``.
@@ -50,7 +51,9 @@ class TaskSettings:
     grow_sections: tuple[str, ...] = ("middle", "tip")  # sections that extend
     move_base: bool = False                        # the base section may bend too
     period_s: float = 20.0                         # one loop of the tip, s
-    amplitude_m: float = 0.03                      # tip loop radius, m
+    amplitude_m: float = 0.03                      # tip loop radius at the start of the loop, m
+    # the loop radius widens by this much per loop (linearly in time), m; bounded by the bend limits
+    amplitude_growth_per_cycle_m: float = 0.01
     growth_per_cycle_m: float = 0.03               # extension per loop, m (total over the grow sections)
     cycles: float = 2.0                            # loops in a circumnutation
     direction: str = "ccw"                         # loop sense about the entry direction: ccw or cw
@@ -297,7 +300,8 @@ def _sections(values: Mapping[str, Any], name: str, default: tuple[str, ...]) ->
 
 
 OPTION_NAMES = ("knots", "bend_sections", "grow_sections", "period_s", "amplitude_mm", "growth_per_cycle_mm",
-                "cycles", "direction", "initial_guess", "d_safe_mm", "max_scp_iterations", "expand")
+                "amplitude_growth_mm", "cycles", "direction", "initial_guess", "d_safe_mm", "max_scp_iterations",
+                "expand")
 
 
 def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
@@ -308,6 +312,7 @@ def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
       a sequence); the sections that bend to make the loop / that extend.
     * ``period_s`` (> 0), ``amplitude_mm`` (> 0): loop period and tip loop radius.
     * ``growth_per_cycle_mm`` (>= 0), ``cycles`` (> 0): growth per loop, number of loops.
+    * ``amplitude_growth_mm`` (>= 0): widening of the loop radius per loop.
     * ``direction``: "ccw" or "cw"; ``initial_guess``: "reference", "straight" or "heuristic".
     * ``d_safe_mm`` (>= 0): safety distance; ``max_scp_iterations`` (>= 1): collision iterations.
     * ``expand``: build the NLP as CasADi SX (True) or keep it MX (False).
@@ -325,6 +330,8 @@ def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
         period_s=_number(values, "period_s", t.period_s, positive=True),
         amplitude_m=_number(values, "amplitude_mm", t.amplitude_m, positive=True, scale=1e-3),
         growth_per_cycle_m=_number(values, "growth_per_cycle_mm", t.growth_per_cycle_m, positive=False, scale=1e-3),
+        amplitude_growth_per_cycle_m=_number(values, "amplitude_growth_mm", t.amplitude_growth_per_cycle_m,
+                                             positive=False, scale=1e-3),
         cycles=_number(values, "cycles", t.cycles, positive=True),
         direction=_choice(values, "direction", t.direction, ("ccw", "cw")),
         initial_guess=_choice(values, "initial_guess", t.initial_guess, ("reference", "straight", "heuristic")))

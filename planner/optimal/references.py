@@ -4,12 +4,19 @@ The reference is the generalised baseline of docs/model.md section 7.3 written i
 section s(t) (growth), and for the bending sections a bend vector of magnitude gamma(t)
 whose direction phi(t) turns once per period, so that the tip sweeps a loop of the set
 radius. The tip reference is the forward kinematics of that configuration reference.
+
+The loop widens as it grows, as the paper's circumnutation does: its radius is
+A(t) = e(t) (A_0 + g_A t / P) (A_0 ``amplitude_m``, g_A ``amplitude_growth_per_cycle_m``, P
+the period, e the envelope), bounded by the bend limits of the bending sections.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from planner.core.cycles import SAMPLES_PER_CYCLE
 from planner.optimal.params import TaskSettings
 from tendril_model import SECTION_INDEX, TendrilModel
 
@@ -68,16 +75,63 @@ def circumnutation_q(model: TendrilModel, task: TaskSettings, t: np.ndarray, q_s
     else:
         w = smoothstep(t / T)[:, None]
         Q = (1 - w) * q_start[None, :] + w * q_end[None, :]
-    if envelope == "ramp":
-        env = smoothstep(t / (0.5 * task.period_s))
-    else:
-        env = np.sin(np.pi * t / T) ** 2
     bend_sections = [SECTION_INDEX[s] for s in task.bend_sections]
     if bend_sections and task.amplitude_m > 0:
-        gamma = bend_for_amplitude(model, Q, bend_sections, task.amplitude_m * env)
+        gamma = bend_for_amplitude(model, Q, bend_sections, amplitude_schedule(task, t, envelope, T))
         sense = 1.0 if task.direction == "ccw" else -1.0
         phi = sense * 2 * np.pi * t / task.period_s
         for j in bend_sections:
             Q[:, 3 * j + 1] += gamma * np.cos(phi)
             Q[:, 3 * j + 2] += gamma * np.sin(phi)
     return Q
+
+
+def amplitude_schedule(task: TaskSettings, t: np.ndarray, envelope: str = "ramp", T: float | None = None
+                       ) -> np.ndarray:
+    """The loop radius (m) at times ``t`` (s): e(t) (A_0 + g_A t / P). ``envelope`` "ramp":
+    e rises smoothly over the first half period and stays 1; "bell": e = sin^2(pi t / T)."""
+    t = np.asarray(t, float)
+    if envelope == "ramp":
+        env = smoothstep(t / (0.5 * task.period_s))
+    else:
+        span = T if T is not None and T > 0 else float(t[-1]) if len(t) and t[-1] > 0 else 1.0
+        env = np.sin(np.pi * t / span) ** 2
+    return env * (task.amplitude_m + task.amplitude_growth_per_cycle_m * t / task.period_s)
+
+
+def nominal_cycle_radii(task: TaskSettings) -> list[float]:
+    """The sweep radius (m) of each complete loop of the circumnutation reference, from its
+    radius schedule alone (no kinematics, no bend limit): the RMS of A(t) over each period,
+    by the midpoint rule of planner.core.cycles. From the second loop on, consecutive radii
+    differ by g_A; the first is smaller than A_0 + g_A / 2 by the ramp."""
+    n = int(np.floor(task.cycles + 1e-9))
+    P = task.period_s
+    u = (np.arange(SAMPLES_PER_CYCLE) + 0.5) / SAMPLES_PER_CYCLE
+    return [float(np.sqrt(np.mean(amplitude_schedule(task, (c + u) * P) ** 2))) for c in range(n)]
+
+
+def loop_from_sweep(task: TaskSettings, radii_m: list[float], durations_s: list[float],
+                    growth_m: list[float]) -> TaskSettings:
+    """The loop settings sized like a measured sweep (``--match heuristic``): the period is the
+    mean cycle duration, the growth per loop the median axial growth per cycle (the first cycle
+    of the paper's sequence bends the tip back more than it grows it), the widening the
+    mean change of the sweep radius per cycle (at least 0), and A_0 is chosen so that the
+    reference's last complete loop has the measured last cycle's sweep radius (bisection on
+    A_0 >= 0). The number of loops is kept."""
+    if not radii_m:
+        raise ValueError("no complete cycle to match")
+    widen = max((radii_m[-1] - radii_m[0]) / (len(radii_m) - 1), 0.0) if len(radii_m) > 1 else 0.0
+    sized = replace(task, period_s=float(np.mean(durations_s)), growth_per_cycle_m=max(float(np.median(growth_m)), 0.0),
+                    amplitude_growth_per_cycle_m=widen)
+    target = radii_m[-1]
+
+    def last(a0: float) -> float:
+        return nominal_cycle_radii(replace(sized, amplitude_m=a0))[-1]
+
+    lo, hi = 0.0, max(target, 1e-6)
+    while last(hi) < target:
+        hi *= 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if last(mid) < target else (lo, mid)
+    return replace(sized, amplitude_m=max(0.5 * (lo + hi), 1e-6))
