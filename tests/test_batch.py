@@ -345,3 +345,29 @@ def test_summary_breaks_a_sweep_down_per_point():
     text = format_summary(s)
     assert "sweep point" in text and text.count('{"period-s":30.0}') == 2
     assert "per_point" not in summarize(rows[:1], ["optimal"])  # no sweep, no breakdown
+
+
+def test_summary_contact_curve_quartiles_and_rates_by_hand():
+    """Four runs of one method, contacts at 5, 10 and 30 s and none: every new figure by hand."""
+    from planner.batch.summary import CONTACT_WITHIN_S, contact_curve, format_summary, summarize
+
+    def row(status, free, attached, contact, area):
+        return {"method": "heuristic", "options": "{}", "status": status, "solve_time_s": 0.1, "scene": "s",
+                "task": "circumnutate", "seed": 0, "collision_free": free, "attached": attached,
+                "time_to_contact_s": contact, "min_clearance_m": 0.01, "mean_squared_jerk": 2.0,
+                "tip_path_length_m": 1.0, "explored_area_m2": area}
+
+    rows = [row("ok", True, True, 5.0, 1e-4), row("infeasible", False, False, 10.0, 2e-4),
+            row("ok", True, False, 30.0, 3e-4), row("error", None, None, None, None)]
+    s = summarize(rows, ["heuristic"], task="circumnutate")["per_method"]["heuristic"]
+    assert s["ok_and_attached_rate"] == 0.25
+    assert s["collision_rate"] == 0.25  # the error run is not measured, so not a collision
+    assert s["time_to_contact_quartiles_s"] == [7.5, 10.0, 20.0]
+    assert s["median_explored_area_m2"] == pytest.approx(2e-4)
+    assert CONTACT_WITHIN_S == 20.0 and s["contact_probability"] == 0.5
+    curve = contact_curve(rows, 30.0, 5.0)
+    assert curve["t_s"] == [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0]
+    assert curve["fraction"] == [0.0, 0.25, 0.5, 0.5, 0.5, 0.5, 0.75]
+    whole = summarize(rows, ["heuristic"])
+    assert whole["contact_curve"]["heuristic"]["fraction"][-1] == 0.75
+    assert "10 [7.5, 20]" in format_summary(whole)

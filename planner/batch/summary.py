@@ -29,6 +29,12 @@ RATIO_METRICS = ("solve_time_s", "mean_squared_jerk", "time_to_contact_s", "tip_
 RATIO_LABELS = {"solve_time_s": "solve time", "mean_squared_jerk": "mean squared jerk",
                 "time_to_contact_s": "time to contact", "tip_path_length_m": "tip path length"}
 UNMEASURED = ("error", "no_feature")
+#: The contact probability of a sweep point is the fraction of its runs whose first contact
+#: with an attachable feature came within this time, s (the default circumnutation at the
+#: shortest swept period, 2 loops of 10 s, lasts this long).
+CONTACT_WITHIN_S = 20.0
+#: The contact curve's time step, s.
+CURVE_DT_S = 1.0
 
 
 def _median(values: Sequence[float]) -> float | None:
@@ -40,8 +46,36 @@ def _rate(rows: Sequence[dict], pred) -> float | None:
     return sum(1 for r in rows if pred(r)) / len(rows) if rows else None
 
 
+def _quartiles(values: Sequence[float]) -> list[float] | None:
+    """[first quartile, median, third quartile] (statistics.quantiles, inclusive method)."""
+    vals = sorted(v for v in values if v is not None and not math.isnan(v))
+    if not vals:
+        return None
+    if len(vals) == 1:
+        return [vals[0]] * 3
+    q = statistics.quantiles(vals, n=4, method="inclusive")
+    return [float(q[0]), float(q[1]), float(q[2])]
+
+
+def contact_fraction(rows: Sequence[dict], t_s: float) -> float | None:
+    """Fraction of the runs whose first contact came at or before ``t_s`` s (runs without
+    contact, and error or no_feature runs, count as no contact)."""
+    return _rate(rows, lambda r: r.get("time_to_contact_s") is not None and r["time_to_contact_s"] <= t_s + 1e-9)
+
+
+def contact_curve(rows: Sequence[dict], t_max_s: float, dt_s: float = CURVE_DT_S) -> dict[str, list[float]]:
+    """The fraction of runs with a first contact by time t, for t = 0, dt, ..., t_max (s)."""
+    n = int(math.floor(t_max_s / dt_s + 1e-9))
+    times = [k * dt_s for k in range(n + 1)]
+    return {"t_s": times, "fraction": [contact_fraction(rows, t) or 0.0 for t in times]}
+
+
+def _collided(r: dict) -> bool:
+    return r["status"] not in UNMEASURED and r.get("collision_free") is False
+
+
 def method_stats(rows: Sequence[dict]) -> dict[str, Any]:
-    """Rates (fractions 0-1) and medians (SI) over the rows of one method."""
+    """Rates (fractions 0-1), medians and quartiles (SI) over the rows of one method."""
     contact = [r["time_to_contact_s"] for r in rows if r.get("time_to_contact_s") is not None]
     statuses = Counter(r["status"] for r in rows)
     return {
@@ -56,6 +90,12 @@ def method_stats(rows: Sequence[dict]) -> dict[str, Any]:
         "median_solve_time_s": _median([r.get("solve_time_s") for r in rows]),
         "median_min_clearance_m": _median([r.get("min_clearance_m") for r in rows]),
         "median_mean_squared_jerk": _median([r.get("mean_squared_jerk") for r in rows]),
+        "ok_and_attached_rate": _rate(rows, lambda r: r["status"] == "ok" and r.get("attached") is True),
+        "collision_rate": _rate(rows, _collided),
+        "time_to_contact_quartiles_s": _quartiles(contact),
+        "median_explored_area_m2": _median([r.get("explored_area_m2") for r in rows]),
+        "contact_within_s": CONTACT_WITHIN_S,
+        "contact_probability": contact_fraction(rows, CONTACT_WITHIN_S),
     }
 
 
@@ -110,6 +150,8 @@ def summarize(rows: Sequence[dict], methods: Sequence[str], *, task: str = "", t
     out = {"format": SUMMARY_FORMAT, "task": task, "methods": list(methods),
            "tasks": len(rows) if total is None else total, "rows": len(rows),
            "per_method": per_method, "pairs": pairs}
+    t_max = max([r["time_to_contact_s"] for r in rows if r.get("time_to_contact_s") is not None] + [CONTACT_WITHIN_S])
+    out["contact_curve"] = {m: contact_curve([r for r in rows if r["method"] == m], math.ceil(t_max)) for m in methods}
     points = sorted({r["options"] for r in rows})
     if len(points) > 1:  # a sweep: the same figures per sweep point (options JSON -> method -> stats)
         out["per_point"] = {pt: {m: method_stats([r for r in rows if r["method"] == m and r["options"] == pt])
@@ -136,21 +178,42 @@ def _table(head: Sequence[str], body: Sequence[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
+def _quart(q: list[float] | None) -> str:
+    return "-" if q is None else f"{q[1]:.3g} [{q[0]:.3g}, {q[2]:.3g}]"
+
+
+METHOD_HEAD = ("method", "runs", "success", "ok+attached", "collision-free", "collision", "attached",
+               "t contact s median [q1, q3]", "median jerk m2/s6", "median area cm2", "median solve s", "errors")
+
+
+def method_row(m: str, s: dict[str, Any]) -> tuple[str, ...]:
+    """One row of the per-method table (the columns of ``METHOD_HEAD``)."""
+    area = s.get("median_explored_area_m2")
+    return (m, str(s["runs"]), _pct(s["success_rate"]), _pct(s.get("ok_and_attached_rate")),
+            _pct(s["collision_free_rate"]), _pct(s.get("collision_rate")), _pct(s["attach_rate"]),
+            _quart(s.get("time_to_contact_quartiles_s")), _num(s["median_mean_squared_jerk"]),
+            _num(None if area is None else area * 1e4), _num(s["median_solve_time_s"]), str(s["errors"]))
+
+
+def point_rows(summary: dict[str, Any]) -> list[tuple[str, ...]]:
+    """Per sweep point and method: runs, success, collision-free, attached, contact probability
+    within ``contact_within_s`` s, median time to contact."""
+    return [(pt, m, str(s["runs"]), _pct(s["success_rate"]), _pct(s["collision_free_rate"]), _pct(s["attach_rate"]),
+             _pct(s.get("contact_probability")), _num(s["median_time_to_contact_s"]), _num(s["median_solve_time_s"]))
+            for pt, per in summary["per_point"].items() for m, s in per.items()]
+
+
+def point_head(summary: dict[str, Any]) -> tuple[str, ...]:
+    within = next(iter(summary["per_method"].values()), {}).get("contact_within_s", CONTACT_WITHIN_S)
+    return ("sweep point", "method", "runs", "success", "collision-free", "attached",
+            f"P(contact <= {within:g} s)", "median t contact s", "median solve s")
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     """The summary as a plain-text table (what ``tendril batch`` prints at the end)."""
-    head = ("method", "runs", "success", "collision-free", "attached", "median t contact s", "median solve s",
-            "errors")
-    body = [(m, str(s["runs"]), _pct(s["success_rate"]), _pct(s["collision_free_rate"]), _pct(s["attach_rate"]),
-             _num(s["median_time_to_contact_s"]), _num(s["median_solve_time_s"]), str(s["errors"]))
-            for m, s in summary["per_method"].items()]
-    lines = [_table(head, body)]
+    lines = [_table(METHOD_HEAD, [method_row(m, s) for m, s in summary["per_method"].items()])]
     if summary.get("per_point"):
-        lines += ["", _table(("sweep point", "method", "runs", "success", "collision-free", "attached",
-                              "median t contact s", "median solve s"),
-                             [(pt, m, str(s["runs"]), _pct(s["success_rate"]), _pct(s["collision_free_rate"]),
-                               _pct(s["attach_rate"]), _num(s["median_time_to_contact_s"]),
-                               _num(s["median_solve_time_s"]))
-                              for pt, per in summary["per_point"].items() for m, s in per.items()]), ""]
+        lines += ["", _table(point_head(summary), point_rows(summary)), ""]
     for p in summary["pairs"]:
         a, b = p["a"], p["b"]
         lines.append(f"paired {a} / {b}: {p['pairs']} pairs (same scene, seed and options), "
@@ -173,6 +236,10 @@ def write_summary(out: Path, rows: Sequence[dict], methods: Sequence[str], *, ta
     summary = summarize(rows, methods, task=task, total=total)
     write_text_atomic(Path(out) / "summary.json", json.dumps(json_safe(summary), indent=1, allow_nan=False) + "\n")
     write_figure(rows, methods, Path(out) / "summary.png", summary)
+    if summary.get("per_point"):
+        from planner.batch.sweep_figure import write_sweep_figure
+
+        write_sweep_figure(summary, Path(out) / "sweep.png")
     return summary
 
 
@@ -190,14 +257,15 @@ def write_figure(rows: Sequence[dict], methods: Sequence[str], path: Path, summa
     from planner.output.plots import save_figure
 
     summary = summary or summarize(rows, methods)
-    fig = Figure(figsize=(16, 7.5), layout="constrained")
-    axes = fig.subplots(2, 4).ravel()
+    fig = Figure(figsize=(15, 11), layout="constrained")
+    axes = fig.subplots(3, 3).ravel()
     _status_panel(axes[0], rows, methods)
     for ax, (key, label, scale, log) in zip(axes[1:7], PANELS, strict=True):
         data = [[r[key] * scale for r in rows if r["method"] == m and r.get(key) is not None
                  and math.isfinite(r[key]) and (r[key] > 0 or not log)] for m in methods]
         _box_panel(ax, data, methods, label, log)
     _ratio_panel(axes[7], rows, summary)
+    _contact_panel(axes[8], summary)
     n = len(rows)
     fig.suptitle(f"tendril batch{': ' + summary['task'] if summary.get('task') else ''} ({n} runs)")
     return save_figure(fig, Path(path))
@@ -237,6 +305,20 @@ def _box_panel(ax, data: list[list[float]], labels: Sequence[str], title: str, l
     ax.set_xticks(pos, labels)
     ax.set_xlim(0.5, len(labels) + 0.5)
     ax.set_title(title)
+
+
+def _contact_panel(ax, summary: dict) -> None:
+    """The contact curve: the fraction of runs with a first contact by time t, per method."""
+    curves = summary.get("contact_curve") or {}
+    for i, (m, c) in enumerate(curves.items()):
+        ax.step(c["t_s"], [100 * f for f in c["fraction"]], where="post", color=f"C{i}", lw=2, label=m)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("runs with a first contact by t (%)")
+    ax.set_ylim(0, 100)
+    ax.grid(True, alpha=0.3)
+    ax.set_title("contact curve")
+    if curves:
+        ax.legend(fontsize="small", loc="upper left")
 
 
 def _ratio_panel(ax, rows: Sequence[dict], summary: dict) -> None:

@@ -21,6 +21,7 @@ from planner.options import (
     check_values,
     deprecated_names,
     find_option,
+    optimal_options,
     parse_value,
     request_fields,
 )
@@ -30,7 +31,8 @@ if TYPE_CHECKING:
 
 BATCH_FORMAT = "tendril-batch/1"
 RESULTS_NAME, SPEC_NAME, LOCK_NAME, PLANS_NAME = "results.csv", "batch.json", ".batch.lock", "plans"
-BATCH_FILES = frozenset({RESULTS_NAME, SPEC_NAME, LOCK_NAME, PLANS_NAME, "summary.json", "summary.png"})
+BATCH_FILES = frozenset({RESULTS_NAME, SPEC_NAME, LOCK_NAME, PLANS_NAME, "summary.json", "summary.png",
+                         "sweep.png"})
 
 #: plan.json's ``metrics`` keys (interfaces.md), then the optimal circumnutation's tracking errors.
 METRIC_COLUMNS = ("solve_time_s", "min_clearance_m", "collision_free", "tip_path_length_m", "mean_squared_jerk",
@@ -359,11 +361,25 @@ def _point_setup(values, point, sweeps, method, robot, model) -> dict[str, Any]:
     for s in sweeps:
         here[s.dest] = parse_value(BY_NAME[s.dest], point[s.name])
     try:
-        return _method_setup(here, method, robot, model)
+        return _matched_setup(here, _method_setup(here, method, robot, model), method, robot)
     except PlanInputError as exc:
         if not point:
             raise
         raise PlanInputError(f"--sweep point {options_text(point)}: {exc}") from None
+
+
+def _matched_setup(values: Mapping[str, Any], setup: dict[str, Any], method: str, robot) -> dict[str, Any]:
+    """``setup`` at the size ``--match`` gives it against the other method's settings of the
+    same sweep point (planner.methods.match_options): with ``optimal`` the heuristic's step
+    changes, with ``heuristic`` the optimal loop; ``none`` changes nothing."""
+    from planner.methods import match_options  # lazy: the CLI imports this module to parse
+
+    rule = values.get("match", "none")
+    if (rule, method) not in (("optimal", "heuristic"), ("heuristic", "optimal")):
+        return setup
+    other = optimal_options(values, expand_default=True) if setup["optimal"] is None else setup["optimal"]
+    heuristic, optimal, _ = match_options(rule, robot, setup["heuristic"], other, setup["dt"])
+    return {**setup, "heuristic": heuristic} if method == "heuristic" else {**setup, "optimal": optimal}
 
 
 def _json_value(value: Any) -> Any:
