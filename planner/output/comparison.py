@@ -93,9 +93,10 @@ def _run_options(res: PlanResult) -> dict:
 
 def write_comparison(table: dict, results: dict[str, PlanResult], out: Path) -> None:
     """comparison.json and comparison.png into ``out`` (each written atomically)."""
-    from planner.output.plan_folder import plan_json
-    from planner.output.plots import write_comparison_figure
+    from planner.output.compare_figure import write_comparison_png
+    from planner.output.plan_folder import json_safe, plan_json
 
-    write_text_atomic(out / "comparison.json", json.dumps(table, indent=1) + "\n")
+    write_text_atomic(out / "comparison.json", json.dumps(json_safe(table), indent=1) + "\n")
     plans = {m: plan_json(r) for m, r in results.items()}
-    write_comparison_figure(plans, out / "comparison.png")
+    scene = next(iter(results.values())).request.scene
+    write_comparison_png(plans, out / "comparison.png", scene.attachable_features(), table.get("match"))

@@ -159,6 +159,7 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
 
 def write_visuals(plan: dict, res: PlanResult, folder: Path) -> None:
     """PNG plots and report.html into ``folder``."""
+    from planner.output.paper_figures import write_paper_figures
     from planner.output.plots import write_plots
     from planner.output.report import write_report
     from scenes.model import scene_meshes
@@ -167,4 +168,5 @@ def write_visuals(plan: dict, res: PlanResult, folder: Path) -> None:
     features = [{"id": f.id, "p0": f.p0.tolist(), "p1": f.p1.tolist(), "diameter_m": f.diameter_m}
                 for f in res.request.scene.attachable_features()]
     pngs = write_plots(plan, folder, meshes=meshes, features=features)
+    pngs += write_paper_figures(plan, folder, features)
     write_report(plan, folder / "report.html", meshes=meshes, features=features, png_paths=pngs)
