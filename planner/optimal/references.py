@@ -103,7 +103,8 @@ def nominal_cycle_radii(task: TaskSettings) -> list[float]:
     """The sweep radius (m) of each complete loop of the circumnutation reference, from its
     radius schedule alone (no kinematics, no bend limit): the RMS of A(t) over each period,
     by the midpoint rule of planner.core.cycles. From the second loop on, consecutive radii
-    differ by g_A; the first is smaller than A_0 + g_A / 2 by the ramp."""
+    differ by g_A (to within a fraction of a percent: the RMS of a linear rise over a loop
+    is sqrt(mean^2 + g_A^2 / 12)); the first is smaller than A_0 + g_A / 2 by the ramp."""
     n = int(np.floor(task.cycles + 1e-9))
     P = task.period_s
     u = (np.arange(SAMPLES_PER_CYCLE) + 0.5) / SAMPLES_PER_CYCLE
