@@ -32,7 +32,10 @@ cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 ROOT = Path(__file__).resolve().parents[1]
 ONE_BAR = ROOT / "tests" / "data" / "optimal_one_bar.toml"
-SMALL = ["--heuristic-sections", "tip", "--heuristic-cycles", "1", "--knots", "30", "--quiet"]
+# a 30-knot attach: the widening loop (default 10 mm per loop) meets the one-bar scene's bar
+# between knots at this resolution, so these batch mechanics tests keep the loop's radius
+SMALL = ["--heuristic-sections", "tip", "--heuristic-cycles", "1", "--knots", "30", "--amplitude-growth-mm", "0",
+         "--quiet"]
 
 
 @pytest.fixture(scope="module")
@@ -110,10 +113,17 @@ def test_two_workers_produce_the_table(client, tmp_path, capsys):
         (s, m) for s in scenes for m in ("optimal", "heuristic"))
     assert len({r["worker"] for r in rows}) == 2  # both workers ran tasks
 
-    # the heuristic row holds what the planner measures, run here directly
+    # the heuristic row holds what the planner measures, run here directly at the size the
+    # batch matched it to (--match optimal, the default: the step against the optimal loop)
     heu = next(r for r in rows if r["scene"] == str(ONE_BAR) and r["method"] == "heuristic")
+    from planner.methods import match_options
+    from planner.optimal.params import optimal_options
+
+    sized, _, _ = match_options("optimal", load_robot(None), HeuristicOptions(sections=("tip",), cycles=1),
+                                optimal_options({"amplitude_growth_mm": 0}), 0.1)
+    assert sized.step_mm != 5.1
     res = plan(PlanRequest(scene=load_scene(str(ONE_BAR)), robot=load_robot(None), task="attach", method="heuristic",
-                           heuristic=HeuristicOptions(sections=("tip",), cycles=1)))
+                           heuristic=sized))
     assert heu["status"] == res.status and heu["message"] == res.message
     for key in ("min_clearance_m", "tip_path_length_m", "mean_squared_jerk", "max_strain_rate_per_s",
                 "explored_area_m2"):
