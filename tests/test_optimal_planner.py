@@ -46,7 +46,14 @@ BAR_RADIUS = 0.0065
 
 # Circumnutation settings under test (the CLI takes mm).
 PERIOD_S, AMPLITUDE_M, GROWTH_PER_CYCLE_M, CYCLES = 20.0, 0.030, 0.030, 2.0
-CIRC_OPTS = ["--period-s", "20", "--amplitude-mm", "30", "--growth-per-cycle-mm", "30", "--opt-cycles", "2"]
+AMPLITUDE_GROWTH_M = 0.010  # the loop widens by 10 mm per loop (the default)
+CIRC_OPTS = ["--period-s", "20", "--amplitude-mm", "30", "--growth-per-cycle-mm", "30", "--opt-cycles", "2",
+             "--amplitude-growth-mm", "10"]
+
+
+def loop_radius(t: np.ndarray) -> np.ndarray:
+    """The reference loop's radius after its ramp, m: A_0 + g_A t / P."""
+    return AMPLITUDE_M + AMPLITUDE_GROWTH_M * np.asarray(t) / PERIOD_S
 # The intruding box of optimal_loop_intrusion.toml: inner face at x = 25 mm.
 INTRUDER_FACE_X = 0.025
 
@@ -99,8 +106,9 @@ def runs(tmp_path_factory) -> dict[str, Run]:
         "circ_cw": (_plan_args("circumnutate", "optimal_open.toml", base / "circ_cw", 40, "--period-s", "20",
                                "--amplitude-mm", "30", "--growth-per-cycle-mm", "30", "--opt-cycles", "1",
                                "--opt-direction", "cw"), "0"),
+        # a loop of constant radius (the last --amplitude-growth-mm wins): the box intrudes 5 mm into it
         "intrusion": (_plan_args("circumnutate", "optimal_loop_intrusion.toml", base / "intrusion", 60,
-                                 *CIRC_OPTS), "0"),
+                                 *CIRC_OPTS, "--amplitude-growth-mm", "0"), "0"),
         "wall": (_plan_args("attach", "optimal_bar_in_wall.toml", base / "wall", 60), "0"),
         "too_far": (_plan_args("attach", "optimal_bar_too_far.toml", base / "too_far", 60), "0"),
         "too_far_named": (_plan_args("attach", "optimal_bar_too_far.toml", base / "too_far_named", 60,
@@ -392,9 +400,9 @@ def test_circumnutate_loop_radius_is_amplitude(circ):
     tip = tips(circ, circ.Q)
     late = _loop_after_ramp(circ)
     radius = np.hypot(tip[late, 0], tip[late, 1])  # about the entry axis (world z through the origin)
-    np.testing.assert_allclose(radius, AMPLITUDE_M, atol=0.0015)
+    np.testing.assert_allclose(radius, loop_radius(circ.t[late]), atol=0.0015)
     ref = np.asarray(circ.plan["reference_tip_m"])
-    np.testing.assert_allclose(np.hypot(ref[late, 0], ref[late, 1]), AMPLITUDE_M, atol=0.001)
+    np.testing.assert_allclose(np.hypot(ref[late, 0], ref[late, 1]), loop_radius(circ.t[late]), atol=0.001)
     # the loop starts on the axis and opens smoothly
     assert np.hypot(tip[0, 0], tip[0, 1]) < 1e-6
 
@@ -417,8 +425,9 @@ def test_circumnutate_grows_by_set_growth(circ):
     assert s[0, 0] == pytest.approx(s[-1, 0], abs=1e-6)  # the base does not grow
     tip = tips(circ, circ.Q)
     depth = tip[-1, 2] - tip[0, 2]
-    # deeper by the growth minus the foreshortening of a 30 mm bend
-    assert 0.045 < depth < GROWTH_PER_CYCLE_M * CYCLES + 1e-3
+    # deeper by the growth minus the foreshortening of the final 50 mm bend (30 mm widened
+    # by 10 mm per loop over two loops): about 16 mm for the ~0.12 m tip section
+    assert 0.040 < depth < GROWTH_PER_CYCLE_M * CYCLES + 1e-3
     # monotone growth of the backbone length
     assert np.all(np.diff(s[:, 1] + s[:, 2]) > -1e-4)
 
@@ -430,7 +439,7 @@ def test_circumnutate_clockwise_turns_the_other_way(runs):
     late = _loop_after_ramp(f)
     phase = np.unwrap(np.arctan2(tip[late, 1], tip[late, 0]))
     assert np.polyfit(f.t[late], phase, 1)[0] == pytest.approx(-2 * np.pi / PERIOD_S, rel=0.03)
-    np.testing.assert_allclose(np.hypot(tip[late, 0], tip[late, 1]), AMPLITUDE_M, atol=0.0015)
+    np.testing.assert_allclose(np.hypot(tip[late, 0], tip[late, 1]), loop_radius(f.t[late]), atol=0.0015)
 
 
 # --------------------------------------------------------------------------------------
