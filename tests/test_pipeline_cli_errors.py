@@ -136,8 +136,9 @@ quaternion_xyzw = [0.0, 0.0, 0.0, 1.0]
 @pytest.fixture(scope="module")
 def colliding(tmp_path_factory) -> tuple[int, Path]:
     out = tmp_path_factory.mktemp("collide") / "p"
+    # middle and tip together (not the paper's Table 3 default, the tip alone) bend ~100 deg into the rack
     rc = main(["plan", "--method", "heuristic", "--task", "circumnutate", "--scene", "builtin:iss-rack",
-               "--quiet", "--no-report", "--out", str(out)])
+               "--heuristic-sections", "middle,tip", "--quiet", "--no-report", "--out", str(out)])
     return rc, out
 
 
