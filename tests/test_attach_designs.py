@@ -25,6 +25,7 @@ from planner.heuristic.method import heuristic_trajectory
 from planner.heuristic.sequence import HeuristicOptions
 from planner.methods import plan
 from planner.optimal.cache import ProblemCache
+from planner.optimal.params import OptimalOptions
 from planner.output.plan_folder import write_plan_folder
 from scenes.loaders import load_scene
 from tendril_model import Actuation, TendrilModel, parse_robot
@@ -32,6 +33,7 @@ from tendril_model.description import default_robot_text
 
 DATA = Path(__file__).resolve().parent / "data"
 HEURISTIC = HeuristicOptions(sections=("tip",), cycles=3)
+OPTIMAL = OptimalOptions()
 CACHE = ProblemCache(size=2)
 
 
@@ -121,7 +123,7 @@ def test_final_attachment_from_the_schedule(tmp_path: Path, design: str, method:
     for release in releases:
         scene = load_scene(str(scene_path))
         res = plan(PlanRequest(scene=scene, robot=rob, task="attach", method=method, heuristic=HEURISTIC,
-                               release=release), CACHE)
+                               optimal=OPTIMAL, release=release), CACHE)
         assert res.ok, res.message
         folder = write_plan_folder(res, tmp_path / f"{method}-{design}-{release}", report=False)
         check_folder(folder, res, scene, release)

@@ -32,7 +32,10 @@ cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 ROOT = Path(__file__).resolve().parents[1]
 ONE_BAR = ROOT / "tests" / "data" / "optimal_one_bar.toml"
-SMALL = ["--heuristic-sections", "tip", "--heuristic-cycles", "1", "--knots", "30", "--quiet"]
+# a 30-knot attach: the widening loop (default 10 mm per loop) meets the one-bar scene's bar
+# between knots at this resolution, so these batch mechanics tests keep the loop's radius
+SMALL = ["--heuristic-sections", "tip", "--heuristic-cycles", "1", "--knots", "30", "--amplitude-growth-mm", "0",
+         "--quiet"]
 
 
 @pytest.fixture(scope="module")
@@ -111,10 +114,17 @@ def test_two_workers_produce_the_table(client, tmp_path, capsys):
         (s, m) for s in scenes for m in ("optimal", "heuristic"))
     assert len({r["worker"] for r in rows}) == 2  # both workers ran tasks
 
-    # the heuristic row holds what the planner measures, run here directly
+    # the heuristic row holds what the planner measures, run here directly at the size the
+    # batch matched it to (--match optimal, the default: the step against the optimal loop)
     heu = next(r for r in rows if r["scene"] == str(ONE_BAR) and r["method"] == "heuristic")
+    from planner.methods import match_options
+    from planner.optimal.params import optimal_options
+
+    sized, _, _ = match_options("optimal", load_robot(None), HeuristicOptions(sections=("tip",), cycles=1),
+                                optimal_options({"amplitude_growth_mm": 0}), 0.1)
+    assert sized.step_mm != 5.1
     res = plan(PlanRequest(scene=load_scene(str(ONE_BAR)), robot=load_robot(None), task="attach", method="heuristic",
-                           heuristic=HeuristicOptions(sections=("tip",), cycles=1)))
+                           heuristic=sized))
     assert heu["status"] == res.status and heu["message"] == res.message
     for key in ("min_clearance_m", "tip_path_length_m", "mean_squared_jerk", "max_strain_rate_per_s",
                 "explored_area_m2"):
@@ -347,3 +357,29 @@ def test_summary_breaks_a_sweep_down_per_point():
     text = format_summary(s)
     assert "sweep point" in text and text.count('{"period-s":30.0}') == 2
     assert "per_point" not in summarize(rows[:1], ["optimal"])  # no sweep, no breakdown
+
+
+def test_summary_contact_curve_quartiles_and_rates_by_hand():
+    """Four runs of one method, contacts at 5, 10 and 30 s and none: every new figure by hand."""
+    from planner.batch.summary import CONTACT_WITHIN_S, contact_curve, format_summary, summarize
+
+    def row(status, free, attached, contact, area):
+        return {"method": "heuristic", "options": "{}", "status": status, "solve_time_s": 0.1, "scene": "s",
+                "task": "circumnutate", "seed": 0, "collision_free": free, "attached": attached,
+                "time_to_contact_s": contact, "min_clearance_m": 0.01, "mean_squared_jerk": 2.0,
+                "tip_path_length_m": 1.0, "explored_area_m2": area}
+
+    rows = [row("ok", True, True, 5.0, 1e-4), row("infeasible", False, False, 10.0, 2e-4),
+            row("ok", True, False, 30.0, 3e-4), row("error", None, None, None, None)]
+    s = summarize(rows, ["heuristic"], task="circumnutate")["per_method"]["heuristic"]
+    assert s["ok_and_attached_rate"] == 0.25
+    assert s["collision_rate"] == 0.25  # the error run is not measured, so not a collision
+    assert s["time_to_contact_quartiles_s"] == [7.5, 10.0, 20.0]
+    assert s["median_explored_area_m2"] == pytest.approx(2e-4)
+    assert CONTACT_WITHIN_S == 20.0 and s["contact_probability"] == 0.5
+    curve = contact_curve(rows, 30.0, 5.0)
+    assert curve["t_s"] == [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0]
+    assert curve["fraction"] == [0.0, 0.25, 0.5, 0.5, 0.5, 0.5, 0.75]
+    whole = summarize(rows, ["heuristic"])
+    assert whole["contact_curve"]["heuristic"]["fraction"][-1] == 0.75
+    assert "10 [7.5, 20]" in format_summary(whole)

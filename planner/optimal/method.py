@@ -9,6 +9,7 @@ queries and outputs.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,6 +25,7 @@ from planner.core.contacts import (
     first_contact,
     hook_feature_distances,
 )
+from planner.core.cycles import add_sweep_metrics, period_bounds
 from planner.core.engage import append_engage
 from planner.core.evaluation import AllowedContacts, prickle_capsules
 from planner.core.plan_types import Context, PlanRequest, PlanResult
@@ -33,7 +35,7 @@ from planner.optimal.attach import hook_target, solve_ik, standoff_problem
 from planner.optimal.cache import ProblemCache
 from planner.optimal.params import OptimalOptions, SCPResult, SCPStatus, TaskSettings
 from planner.optimal.problem import SLOT_WIDTH, OCProblem, Parameters
-from planner.optimal.references import circumnutation_q, growth_split, smoothstep
+from planner.optimal.references import circumnutation_q, growth_split, nominal_cycle_radii, smoothstep
 from planner.optimal.scp import CollisionLinearizer, solve_scp
 from tendril_model import PlanningLimits
 
@@ -147,7 +149,10 @@ def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal,
     N = opt.problem.knots - 1
     t = np.linspace(0.0, goal.T, N + 1)
     if attach:
-        Qref = circumnutation_q(model, opt.task, t, q0, goal.q_end, envelope="bell")
+        # the approach keeps its loop radius: widened, the loop swept through the very bar it
+        # approaches (9 of 100 racks collided between knots in the attach study, docs/study.md)
+        approach = dataclasses.replace(opt.task, amplitude_growth_per_cycle_m=0.0)
+        Qref = circumnutation_q(model, approach, t, q0, goal.q_end, envelope="bell")
     else:
         Qref = circumnutation_q(model, opt.task, t, q0)
     dt = float(t[1] - t[0])
@@ -200,6 +205,8 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
         t, Q, status, message, attachment, contacts, allowed = _attach_outcome(ctx, req, goal, grid, Q, status,
                                                                                message, info)
     lengths = model.evaluate(model.tendon_lengths, Q)[0]
+    info["loop"] = {"nominal_cycle_sweep_radius_m": nominal_cycle_radii(opt.task),
+                    "amplitude_growth_per_cycle_m": opt.task.amplitude_growth_per_cycle_m}
     ref_world = ctx.rw.to_world(grid.tip_ref)
     if len(t) > len(ref_world):
         ref_world = np.vstack([ref_world, np.repeat(ref_world[-1:], len(t) - len(ref_world), axis=0)])
@@ -209,9 +216,37 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
         err = np.linalg.norm(result.tip - ref_world, axis=1)
         result.metrics["tracking_rms_m"] = float(np.sqrt(np.mean(err**2)))
         result.metrics["tracking_max_m"] = float(err.max())
+    t_loop = float(grid.t[-1])  # the loop's horizon (an attach plan's engage motion follows it)
+    add_sweep_metrics(result.metrics, result.t, result.tip, ctx.rw.entry_direction,
+                      period_bounds(opt.task.period_s, t_loop), t_loop)
+    if req.task == "circumnutate":
+        _report_shortfall(result, opt, say)
     say(f"{result.status}: {res.iterations} collision iterations, {res.solves} solves, "
         f"solver {res.time_solve_s:.2f} s, queries {res.time_query_s:.2f} s")
     return result
+
+
+# A loop that reaches less than this fraction of what was asked is reported as a shortfall.
+ACHIEVED_FRACTION = 0.9
+
+
+def _report_shortfall(result: PlanResult, opt: OptimalOptions, say) -> None:
+    """Record the requested and achieved loop size (last loop's sweep radius, m) and growth
+    (the growing sections' total extension, m) in ``details.achieved``; a shortfall becomes a
+    warning in the message (the status stays what the acceptance made it: a smaller loop is
+    still a safe one)."""
+    m, task = result.metrics, opt.task
+    requested = {"sweep_radius_m": (nominal_cycle_radii(task) or [task.amplitude_m])[-1],
+                 "growth_m": task.growth_per_cycle_m * task.cycles}
+    achieved = {"sweep_radius_m": (m.get("cycle_sweep_radius_m") or [m.get("sweep_radius_m") or 0.0])[-1],
+                "growth_m": float(np.sum(result.Q[-1, 0::3] - result.Q[0, 0::3]))}
+    result.extra["achieved"] = {k: {"requested": requested[k], "achieved": achieved[k]} for k in requested}
+    short = [f"{k.removesuffix('_m').replace('_', ' ')} {achieved[k] * 1e3:.1f} mm of the {requested[k] * 1e3:.1f} mm "
+             "asked" for k in requested if requested[k] > 0 and achieved[k] < ACHIEVED_FRACTION * requested[k]]
+    if short:
+        warning = "warning: the loop fell short (bend limits or clearance): " + ", ".join(short)
+        result.message = "; ".join(x for x in (result.message, warning) if x)
+        say(warning)
 
 
 def _attach_outcome(ctx: Context, req: PlanRequest, goal: Goal, grid: Grid, Q: np.ndarray, status: str,

@@ -161,6 +161,7 @@ def write_visuals(plan: dict, res: PlanResult, folder: Path) -> dict[str, float]
     """PNG plots and report.html into ``folder``; returns their wall times (s) as
     ``plots_s`` and ``report_s``. The scene is drawn with primitives tessellated in
     :data:`DISPLAY_SECTIONS` segments (enough for pictures; collision checks use their own)."""
+    from planner.output.paper_figures import write_paper_figures
     from planner.output.plots import write_plots
     from planner.output.report import write_report
     from scenes.model import scene_meshes
@@ -170,6 +171,7 @@ def write_visuals(plan: dict, res: PlanResult, folder: Path) -> dict[str, float]
                 for f in res.request.scene.attachable_features()]
     t0 = time.perf_counter()
     pngs = write_plots(plan, folder, meshes=meshes, features=features)
+    pngs += write_paper_figures(plan, folder, features)
     t1 = time.perf_counter()
     write_report(plan, folder / "report.html", meshes=meshes, features=features, png_paths=pngs)
     return {"plots_s": t1 - t0, "report_s": time.perf_counter() - t1}
