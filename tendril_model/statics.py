@@ -271,13 +271,22 @@ class StaticsModel:
         tiny = -np.einsum("ki,ki->k", g, d) < ROUNDING * (1 + np.abs(V0))
         return np.where(tiny, 1.0, np.where(ok.any(axis=0), a[first], 0.0))
 
-    def equilibrium_numeric(self, l_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q (K, 9) calibrated shape, T (K, 9) N, residual (K,)) for K commanded length rows."""
-        q_g, res = self.solve_numeric(l_cmd)
+    def equilibrium_numeric(self, l_cmd: np.ndarray, x0: np.ndarray | None = None
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q (K, 9) calibrated shape, T (K, 9) N, residual (K,)) for K commanded length rows;
+        ``x0`` (K, 8) an optional warm start (geometric unknowns, see :meth:`solve_numeric`)."""
+        q, T, res, _ = self.equilibrium_state(l_cmd, x0)
+        return q, T, res
+
+    def equilibrium_state(self, l_cmd: np.ndarray, x0: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """As :meth:`equilibrium_numeric`, plus the solved unknowns x = q_g[1:] (K, 8), the warm
+        start of a neighbouring solve."""
+        q_g, res = self.solve_numeric(l_cmd, x0=x0)
         m = self.model
         q = m.evaluate(self._effective, q_g)[0]
         T = m.evaluate(self.tensions_generic, q_g, np.atleast_2d(l_cmd), self.params)[0]
-        return q, T, res
+        return q, T, res, q_g[:, 1:]
 
     def tension_violations(self, T: np.ndarray) -> list[str]:
         """Messages for tensions (K, 9, N) above the robot's ``tension_max_n``; empty when none."""

@@ -340,7 +340,8 @@ def test_fine_check_refines_only_where_the_robot_moves():
     payout = np.zeros((6, 9))
     payout[3:, [7, 8]] = 15e-3                # the tip swings between knots 2 and 3
     L = ctx.act.lengths_from_payout(payout)
-    tf, Qf = fine_configurations(ctx, t, L)
+    tf, fine = fine_configurations(ctx, t, L)
+    Qf = fine.Q
     assert len(Qf) == len(tf) and set(t) <= set(tf)
     still = np.sum((tf > t[0] + 1e-9) & (tf < t[2] - 1e-9))   # inside the two still intervals 0-1, 1-2
     assert still <= 2 * 4 + 1, f"{still} configurations checked where nothing moves"

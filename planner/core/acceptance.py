@@ -30,6 +30,7 @@ from planner.core.evaluation import (
 from planner.core.metrics import compute_metrics
 from planner.core.plan_types import Context, PlanRequest, PlanResult
 from planner.core.schedule import Schedule, discretise, violations
+from planner.core.shape_map import Shapes, lengths_for_shapes, shapes_for_lengths, tendon_name
 
 FINE_FACTOR = 4
 MAX_FINE_CONFIGURATIONS = 200_000
@@ -50,22 +51,62 @@ def _fine_times(t: np.ndarray, motion: np.ndarray, r_min: float, factor: int) ->
     return np.append(np.concatenate(parts), t[-1]) if parts else t.copy()
 
 
-def fine_configurations(ctx: Context, t: np.ndarray, lengths: np.ndarray, factor: int = FINE_FACTOR
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """Times (F,) and shapes (F, 9) at ``factor`` x the rows' resolution, tendon lengths
-    interpolated linearly between rows as the motors move; an interval where a backbone
-    point moves more than the smallest capsule radius between checks is subdivided further,
-    on its own. Every row time is among the returned times. Raises Unverifiable above
-    MAX_FINE_CONFIGURATIONS."""
+def fine_configurations(ctx: Context, t: np.ndarray, lengths: np.ndarray, factor: int = FINE_FACTOR,
+                        rows: Shapes | None = None) -> tuple[np.ndarray, Shapes]:
+    """Times (F,) and the shapes there (planner/core/shape_map.py) at ``factor`` x the rows'
+    resolution, tendon lengths interpolated linearly between rows as the motors move; an
+    interval where a backbone point moves more than the smallest capsule radius between checks
+    is subdivided further, on its own. Every row time is among the returned times. ``rows``:
+    the rows' shapes when already known; a statics robot's fine solves are warm-started from
+    them. Raises Unverifiable above MAX_FINE_CONFIGURATIONS."""
     if len(t) > 1:
         r_min = min(s.outer_radius_m for s in ctx.model.robot.sections)
-        Q = ctx.model.evaluate_fast(ctx.model.q_from_lengths, lengths)[0]
+        rows = rows if rows is not None else shapes_for_lengths(ctx, lengths, t=t)
         # bound the motion of a sub-interval by the row-to-row motion (near-linear map)
-        tf = _fine_times(t, max_point_motion(ctx.rw, Q), r_min, factor)
+        tf = _fine_times(t, max_point_motion(ctx.rw, rows.Q), r_min, factor)
     else:
         tf = t.copy()
     Lf = np.column_stack([np.interp(tf, t, lengths[:, i]) for i in range(lengths.shape[1])])
-    return tf, ctx.model.evaluate_fast(ctx.model.q_from_lengths, Lf)[0]
+    x0 = None
+    if rows is not None and rows.x is not None:
+        x0 = np.column_stack([np.interp(tf, t, rows.x[:, i]) for i in range(rows.x.shape[1])])
+    return tf, shapes_for_lengths(ctx, Lf, x0, t=tf)
+
+
+def stop_tolerance(ctx: Context) -> float | None:
+    """How far (m) a statics robot's section may sit below its minimum length, None for a
+    kinematic robot. The minimum length is the spring stack's solid length: the statics model
+    holds a shape planned on it with the stop just touching, and its stop is a stiff contact
+    (``solid_stiffness_n_per_mm``), so rounding the commanded lengths to whole counts can press
+    it in by a fraction of a count (the zero-reference row sits there). Allowed: half a count
+    of tendon length at the finest motor, the rounding itself."""
+    if ctx.statics is None:
+        return None
+    return 0.5 / float(np.min(np.abs(ctx.act.counts_per_m)))
+
+
+def tension_check(ctx: Context, t: np.ndarray, T: np.ndarray) -> tuple[list[str], dict]:
+    """The tensions (F, 9, N, tendon order) at the checked configurations at times ``t`` (s):
+    problems (a tendon above ``tension_max_n``, or a negative tension) and the figures
+    (largest tension, least middle/tip tension, slack tendons: below ``hinge_width_n``, fine
+    for the shape, reported)."""
+    st = ctx.model.robot.statics
+    problems: list[str] = []
+    for i in range(T.shape[1]):
+        for bad, words in ((T[:, i] > st.tension_max_n, f"above tension_max_n {st.tension_max_n:g} N"),
+                           (T[:, i] < 0.0, "negative")):
+            k = np.nonzero(bad)[0]
+            if len(k):
+                problems.append(f"tension: {tendon_name(ctx.model, i)} {T[k[0], i]:.4g} N at t = {t[k[0]]:.3f} s "
+                                f"{words} ({len(k)} checked configurations)")
+    slack = T < st.hinge_width_n
+    facts: dict = {"max_tension_n": round(float(T.max()), 4), "min_tension_n": round(float(T[:, 3:].min()), 4),
+                   "tension_max_n": st.tension_max_n, "slack_configurations": int(slack.any(axis=1).sum()),
+                   "first_slack": None}
+    if slack.any():
+        k, i = (int(v) for v in np.argwhere(slack)[0])
+        facts["first_slack"] = f"{tendon_name(ctx.model, i)} at t = {t[k]:.3f} s ({T[k, i]:.2g} N)"
+    return problems, facts
 
 
 @dataclass
@@ -75,7 +116,9 @@ class Acceptance:
     ``min_clearance_m`` is the smallest signed clearance over every checked configuration
     (allowed contacts excluded), ``limit_margin`` the smallest distance of any moving
     section's length (m) and bend (rad) from its limit over the configurations after the
-    first row (the zero reference sits on the length limits by definition).
+    first row (the zero reference sits on the length limits by definition). A statics robot
+    also has ``tension`` (the figures of :func:`tension_check`) and ``row_tension_n`` (rows, 9,
+    N, tendon order: the tensions the statics model predicts at the schedule's rows).
     """
 
     ok: bool
@@ -85,6 +128,8 @@ class Acceptance:
     limit_margin: dict[str, float] = field(default_factory=dict)
     t_fine: np.ndarray | None = None
     clearance: Clearance | None = None
+    tension: dict | None = None
+    row_tension_n: np.ndarray | None = None
 
     def facts(self) -> dict:
         """The figures ``verify`` prints and plan.json records (mm and deg for people)."""
@@ -94,27 +139,38 @@ class Acceptance:
             # + 0.0 turns a rounded -0.0 into 0.0
             out["min_length_margin_mm"] = round(self.limit_margin["length_m"] * 1e3, 4) + 0.0
             out["min_bend_margin_deg"] = round(float(np.rad2deg(self.limit_margin["bend_rad"])), 4) + 0.0
+        if self.tension is not None:
+            out["shape_model"] = "statics"
+            out.update(self.tension)
         return out
 
 
 def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, factor: int = FINE_FACTOR
                     ) -> Acceptance:
     """The acceptance check of a schedule (counts as written): limits in counts, then shape
-    limits and clearance of the shapes the counts command, densely between rows."""
+    limits, clearance (and for a statics robot the tensions) of the shapes the counts
+    command (planner/core/shape_map.py), densely between rows."""
     problems = violations(ctx.act, sched)
     lengths = ctx.act.lengths_from_counts(sched.counts)
+    rows = shapes_for_lengths(ctx, lengths, t=sched.t_s)
+    problems += rows.problems
     if any("rate limit" in p or "does not increase" in p for p in problems):
         # a schedule that jumps is already refused; checking its jumps densely could need
         # millions of configurations, so its clearance is reported at the rows only
-        Q = ctx.model.evaluate_fast(ctx.model.q_from_lengths, lengths)[0]
-        rows = clearance(ctx.rw, ctx.world, Q, allowed)
-        return Acceptance(False, problems, len(Q), float(rows.distance.min()), limit_margins(ctx.model, Q),
-                          sched.t_s, rows)
+        cl = clearance(ctx.rw, ctx.world, rows.Q, allowed)
+        return Acceptance(False, problems, len(rows.Q), float(cl.distance.min()), limit_margins(ctx.model, rows.Q),
+                          sched.t_s, cl, row_tension_n=rows.tension_n)
     try:
-        tf, Qf = fine_configurations(ctx, sched.t_s, lengths, factor)
+        tf, fine = fine_configurations(ctx, sched.t_s, lengths, factor, rows)
     except Unverifiable as exc:
         return Acceptance(False, [*problems, f"unverifiable: {exc}"])
-    problems += [f"limit: {p}" for p in within_limits(ctx.model, Qf, times=tf)]
+    Qf = fine.Q
+    problems += fine.problems
+    problems += [f"limit: {p}" for p in within_limits(ctx.model, Qf, times=tf, stop_tol=stop_tolerance(ctx))]
+    tension = None
+    if fine.tension_n is not None:
+        found, tension = tension_check(ctx, tf, fine.tension_n)
+        problems += found
     fine_allowed = AllowedContacts(allowed.pairs, int(np.searchsorted(tf, sched.t_s[allowed.start]))
                                    if allowed.pairs else 0)
     clear = clearance(ctx.rw, ctx.world, Qf, fine_allowed)
@@ -125,19 +181,26 @@ def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, fac
                         f"{clear.object_id[k]} by {-dmin * 1e3:.2f} mm")
     # the zero reference (the first row) sits on the length limits by definition
     moving = Qf[tf > tf[0]] if len(tf) > 1 else Qf
-    return Acceptance(not problems, problems, len(tf), dmin, limit_margins(ctx.model, moving), tf, clear)
+    return Acceptance(not problems, problems, len(tf), dmin, limit_margins(ctx.model, moving), tf, clear,
+                      tension, rows.tension_n)
 
 
-def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths: np.ndarray, status: str,
+def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths: np.ndarray | None, status: str,
            message: str, attachment: dict | None, contacts: list[ContactEvent], allowed: AllowedContacts,
            solve_time: float, reference_tip: np.ndarray | None = None, extra: dict | None = None) -> PlanResult:
-    """Discretise a trajectory, accept it on its counts, and assemble the result: ``ok`` only
-    when the method succeeded and :func:`accept_schedule` passes the schedule; otherwise no
-    schedule is kept and the message says why."""
+    """Turn the planned shapes ``Q`` into commanded lengths (planner/core/shape_map.py;
+    ``lengths``: the kinematic lengths a method commands directly, or None), discretise them,
+    accept the schedule on its counts, and assemble the result: ``ok`` only when the method
+    succeeded, every shape is reachable and :func:`accept_schedule` passes the schedule;
+    otherwise no schedule is kept and the message says why."""
     extra = dict(extra or {})
     shortfall = attachment_shortfall(attachment) if attachment is not None else None
     if shortfall and status == "ok":
         status, message = "infeasible", "; ".join(m for m in (shortfall, message) if m)
+    lengths, tension, unreachable = lengths_for_shapes(ctx, Q, t, kinematic_lengths=lengths)
+    if unreachable:
+        status = "infeasible"
+        message = "; ".join(m for m in (*unreachable, message) if m)
     sched = discretise(ctx.act, t, lengths)
     t_accept = time.perf_counter()
     verdict = accept_schedule(ctx, sched, allowed)
@@ -162,4 +225,5 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
     return PlanResult(request=req, t=t, Q=Q, status=status, message=message, rw=ctx.rw, lengths=lengths,
                       tip=ctx.rw.tip(Q), backbone=ctx.rw.backbone(Q), clearance=clear, metrics=metrics,
                       attachment=attachment, contacts=contacts, schedule=sched if status == "ok" else None,
-                      allowed=allowed, reference_tip=reference_tip, extra=extra)
+                      allowed=allowed, reference_tip=reference_tip, extra=extra, tension_n=tension,
+                      schedule_tension_n=verdict.row_tension_n if status == "ok" else None)

@@ -104,9 +104,12 @@ def max_point_motion(rw: RobotInWorld, Q: np.ndarray) -> np.ndarray:
 LIMIT_TOLERANCE = 1e-9
 
 
-def within_limits(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, times: np.ndarray | None = None) -> list[str]:
+def within_limits(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, times: np.ndarray | None = None,
+                  stop_tol: float | None = None) -> list[str]:
     """Shape-limit violations (section lengths and bend magnitudes) of shapes Q (K, 9): the
-    first per section and kind, located by knot index, or by time (s) when ``times`` is given."""
+    first per section and kind, located by knot index, or by time (s) when ``times`` is given.
+    ``stop_tol`` (m, default ``tol``): the tolerance below an extensible section's minimum
+    length, its solid stop (planner/core/acceptance.py explains the statics robot's)."""
     out: list[str] = []
 
     def where(k: int) -> str:
@@ -115,7 +118,8 @@ def within_limits(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, times: np.
     for j, sec in enumerate(model.robot.sections):
         s = Q[:, 3 * j]
         bend = np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2])
-        bad = np.nonzero((s < sec.length_min_m - tol) | (s > sec.length_max_m + tol))[0]
+        below = tol if stop_tol is None or not sec.extensible else max(tol, stop_tol)
+        bad = np.nonzero((s < sec.length_min_m - below) | (s > sec.length_max_m + tol))[0]
         if len(bad):
             k = int(bad[0])
             out.append(f"{where(k)}: {sec.name} length {s[k] * 1e3:.3f} mm outside "

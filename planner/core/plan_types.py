@@ -15,6 +15,7 @@ from planner.core.errors import PlanInputError
 from planner.core.evaluation import AllowedContacts, Clearance
 from planner.core.robot_world import RobotInWorld
 from planner.core.schedule import Schedule
+from planner.core.shape_map import statics_model
 from scenes.collision import CollisionWorld
 from tendril_model import Actuation, RobotDescription, TendrilModel
 
@@ -41,7 +42,8 @@ class PlanRequest:
 
 @dataclass
 class PlanResult:
-    """A planned trajectory and its evaluation. Q is (K, 9) SI; lengths (K, 9) m."""
+    """A planned trajectory and its evaluation. Q is (K, 9) SI; lengths (K, 9) m: the commanded
+    tendon lengths (planner/core/shape_map.py)."""
 
     request: PlanRequest
     t: np.ndarray
@@ -60,6 +62,10 @@ class PlanResult:
     allowed: AllowedContacts
     reference_tip: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
+    # statics robots only (else None), N, tendon order: the tensions holding the planned
+    # shapes (K, 9) and those the statics model predicts from the schedule's counts (rows, 9)
+    tension_n: np.ndarray | None = None
+    schedule_tension_n: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -72,6 +78,7 @@ class Context:
     def __init__(self, request: PlanRequest) -> None:
         self.model = TendrilModel(request.robot)
         self.act = Actuation(self.model)
+        self.statics = statics_model(self.model)   # None unless the robot file says model = "statics"
         pose = request.scene.base_pose
         self.rw = RobotInWorld.from_pose(self.model, pose.position_m, pose.quaternion_xyzw)
         self.world = CollisionWorld(request.scene)

@@ -155,11 +155,13 @@ def assumed_metadata(robot: RobotDescription) -> dict[str, dict[str, str]] | Non
             if src in marks}
 
 
-def metadata(robot: RobotDescription, plan_bytes: bytes) -> dict:
+def metadata(robot: RobotDescription, plan_bytes: bytes, tension_n: np.ndarray | None = None) -> dict:
     """schedule.json (interfaces.md): counts per mm, count sign, zero reference (mm), rate
-    limits (counts/s), the robot's and the plan's SHA-256, and ``assumed_values``."""
+    limits (counts/s), the robot's and the plan's SHA-256, and ``assumed_values``; with
+    ``tension_n`` (rows, 9, N, tendon order: a statics robot's predicted tensions) also
+    :func:`tension_metadata`."""
     zero = {s.name: s.calibration.zero_length_m * 1e3 for s in robot.sections}
-    return {
+    meta = {
         "format": SCHEDULE_FORMAT,
         "units": {"t_s": "s", "motor_k": "encoder counts relative to zero_reference"},
         "counts_per_mm": list(robot.motors.counts_per_mm),
@@ -173,6 +175,27 @@ def metadata(robot: RobotDescription, plan_bytes: bytes) -> dict:
         "plan_sha256": hashlib.sha256(plan_bytes).hexdigest(),
         "assumed_values": assumed_metadata(robot),
     }
+    if tension_n is not None:   # statics robots only: a kinematic schedule.json is as before
+        meta.update(tension_metadata(robot, tension_n))
+        meta["units"]["tension_n"] = "N, per row and motor (motor order), predicted by the statics model"
+    return meta
+
+
+def motor_tensions(robot: RobotDescription, tension_n: np.ndarray) -> np.ndarray:
+    """Tensions (rows, 9) from tendon order to motor order (column m: the tendon motor m drives)."""
+    T = np.atleast_2d(np.asarray(tension_n, dtype=float))
+    out = np.empty_like(T)
+    out[:, list(robot.motor_of_tendon())] = T
+    return out
+
+
+def tension_metadata(robot: RobotDescription, tension_n: np.ndarray) -> dict:
+    """schedule.json's tension keys: ``tension_n`` (rows x 9, N, motor order, 4 decimals), the
+    tensions the statics model predicts at each row's counts (a controller can compare them
+    with the load cells), and ``tension_max_n``, the robot's (ASSUMED) limit."""
+    T = np.round(motor_tensions(robot, tension_n), 4) + 0.0
+    return {"tension_model": "statics", "tension_max_n": robot.statics.tension_max_n,
+            "tension_n": T.tolist()}
 
 
 def read_schedule_csv(path: Path) -> Schedule:

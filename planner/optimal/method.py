@@ -186,7 +186,7 @@ def _loop_outcome(res: SCPResult, cnt_tolerance_m: float) -> tuple[str, str]:
 def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, grid: Grid, info: dict,
             t_start: float, say) -> PlanResult:
     """Evaluate the solved grid (for attach: contacts, the engage motion) into the plan result."""
-    model, res = ctx.model, grid.result
+    res = grid.result
     X, _, _ = grid.problem.lay.split(res.z)
     t, Q = grid.t, X.T.copy()
     info["scp"] = {"status": res.status.value, "iterations": res.iterations, "solves": res.solves,
@@ -199,11 +199,10 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
     if req.task == "attach":
         t, Q, status, message, attachment, contacts, allowed = _attach_outcome(ctx, req, goal, grid, Q, status,
                                                                                message, info)
-    lengths = model.evaluate(model.tendon_lengths, Q)[0]
     ref_world = ctx.rw.to_world(grid.tip_ref)
     if len(t) > len(ref_world):
         ref_world = np.vstack([ref_world, np.repeat(ref_world[-1:], len(t) - len(ref_world), axis=0)])
-    result = finish(ctx, req, t, Q, lengths, status, message, attachment, contacts, allowed, solve_time,
+    result = finish(ctx, req, t, Q, None, status, message, attachment, contacts, allowed, solve_time,
                     reference_tip=ref_world, extra=info)
     if req.task == "circumnutate":
         err = np.linalg.norm(result.tip - ref_world, axis=1)
@@ -284,6 +283,5 @@ def _infeasible(ctx: Context, req: PlanRequest, q0: np.ndarray, message: str, t_
                 ) -> PlanResult:
     t = np.array([0.0])
     Q = q0[None, :]
-    lengths = ctx.model.evaluate(ctx.model.tendon_lengths, Q)[0]
-    return finish(ctx, req, t, Q, lengths, "infeasible", message, None, [], AllowedContacts(),
+    return finish(ctx, req, t, Q, None, "infeasible", message, None, [], AllowedContacts(),
                   time.perf_counter() - t_start, extra=info)

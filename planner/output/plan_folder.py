@@ -34,14 +34,15 @@ def _round(x, digits: int = 9):
 
 
 def plan_json(res: PlanResult) -> dict:
-    """The plan.json object (units in key names; world frame = the scene's)."""
+    """The plan.json object (units in key names; world frame = the scene's). A statics robot's
+    plan also has ``tension_n`` (K, 9, N, tendon order): the tensions holding the planned shapes."""
     req = res.request
     scene = req.scene
     Q = res.Q
     section_q = Q.reshape(len(Q), 3, 3).copy()
     section_q[:, :, 0] *= 1e3
     pose = scene.base_pose
-    return {
+    plan = {
         "format": PLAN_FORMAT,
         "method": req.method,
         "task": req.task,
@@ -70,6 +71,9 @@ def plan_json(res: PlanResult) -> dict:
         # report); left out of plan_sha256 like every wall-clock figure
         "timing": dict(res.extra.get("timing", {})),
     }
+    if res.tension_n is not None:   # absent for a kinematic robot: its plan.json is as before
+        plan["tension_n"] = _round(res.tension_n, 6)
+    return plan
 
 
 def json_safe(x):
@@ -140,7 +144,8 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
         (tmp / "plan.json").write_bytes(plan_bytes(plan))
         if res.ok and res.schedule is not None:
             (tmp / "schedule.csv").write_text(csv_text(res.schedule))
-            (tmp / "schedule.json").write_text(schedule_json_text(metadata(res.request.robot, plan_identity(plan))))
+            meta = metadata(res.request.robot, plan_identity(plan), res.schedule_tension_n)
+            (tmp / "schedule.json").write_text(schedule_json_text(meta))
             if c_header:
                 (tmp / "schedule.h").write_text(c_header_text(res.schedule, res.request.robot))
         os.chmod(tmp, folder_mode())  # mkdtemp makes it 0700; a plan folder is the user's like any other
