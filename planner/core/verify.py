@@ -20,7 +20,7 @@ from planner.core.acceptance import accept_schedule
 from planner.core.errors import PlanInputError
 from planner.core.evaluation import AllowedContacts
 from planner.core.plan_types import Context, PlanRequest
-from planner.core.schedule import SCHEDULE_FORMAT, read_schedule_csv
+from planner.core.schedule import SCHEDULE_FORMAT, motor_tensions, read_schedule_csv
 from tendril_model import parse_robot
 
 
@@ -96,5 +96,33 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
         raise PlanInputError(f"{plan_path}: allowed_contacts.start_knot: expected a knot index below {len(sched.t_s)}")
     verdict = accept_schedule(ctx, sched, allowed, factor=factor)
     problems += verdict.problems
+    problems += tension_record_problems(robot, meta, verdict.row_tension_n)
     facts = {"rows": len(sched.t_s), "duration_s": float(sched.t_s[-1] - sched.t_s[0]), **verdict.facts()}
     return Verdict(not problems, problems, facts)
+
+
+#: schedule.json's tensions are written to 4 decimals; this much (N) more is a different prediction.
+TENSION_RECORD_TOL_N = 1e-3
+
+
+def tension_record_problems(robot, meta: dict, row_tension_n: np.ndarray | None) -> list[str]:
+    """A statics robot's schedule.json must carry the tensions (N, motor order) the statics
+    model predicts from the counts, as recomputed by the acceptance check (``row_tension_n``,
+    tendon order); a kinematic robot's has none to check."""
+    if row_tension_n is None:
+        return []
+    recorded = meta.get("tension_n")
+    expected = motor_tensions(robot, row_tension_n)
+    try:
+        rec = np.asarray(recorded, dtype=float)
+    except (TypeError, ValueError):
+        rec = None
+    if rec is None or rec.shape != expected.shape:
+        return [f"schedule.json tension_n: expected {expected.shape[0]} rows of 9 tensions (N), the statics "
+                "model's prediction from the counts"]
+    worst = np.abs(rec - expected)
+    if not worst.max() <= TENSION_RECORD_TOL_N:
+        k, m = (int(v) for v in np.unravel_index(np.nanargmax(np.nan_to_num(worst, nan=np.inf)), worst.shape))
+        return [f"schedule.json tension_n row {k} motor_{m}: {rec[k, m]:g} N recorded, the counts give "
+                f"{expected[k, m]:.4f} N"]
+    return []
