@@ -15,9 +15,9 @@ from planner.core.errors import PlanInputError
 from planner.core.evaluation import AllowedContacts, Clearance
 from planner.core.robot_world import RobotInWorld
 from planner.core.schedule import Schedule
-from planner.core.shape_map import statics_model
 from scenes.collision import CollisionWorld
 from tendril_model import Actuation, RobotDescription, TendrilModel
+from tendril_model.statics import StaticsModel
 
 TASKS = ("circumnutate", "attach")
 
@@ -78,7 +78,8 @@ class Context:
     def __init__(self, request: PlanRequest) -> None:
         self.model = TendrilModel(request.robot)
         self.act = Actuation(self.model)
-        self.statics = statics_model(self.model)   # None unless the robot file says model = "statics"
+        # the statics layer (planner/core/shape_map.py), None unless the robot file says model = "statics"
+        self.statics = StaticsModel(self.model) if request.robot.statics.enabled else None
         pose = request.scene.base_pose
         self.rw = RobotInWorld.from_pose(self.model, pose.position_m, pose.quaternion_xyzw)
         self.world = CollisionWorld(request.scene)

@@ -47,11 +47,6 @@ class Shapes:
     problems: list[str] = field(default_factory=list)
 
 
-def statics_model(model: TendrilModel) -> StaticsModel | None:
-    """The robot's statics layer when its robot file switches it on, else None."""
-    return StaticsModel(model) if model.robot.statics.enabled else None
-
-
 def tendon_name(model: TendrilModel, i: int) -> str:
     """'tendon 4 (middle, motor 4)': a tendon by its index, section and motor."""
     section = model.robot.sections[i // 3].name
