@@ -12,13 +12,11 @@ softer backbones. Units: milliseconds. Prints a table.
 
 from __future__ import annotations
 
-import statistics
-import time
 import tomllib
-from collections.abc import Callable
 
 import numpy as np
 
+from bench.timing import median_ms
 from tendril_model import TendrilModel, parse_robot
 from tendril_model.description import default_robot_text
 from tendril_model.statics import StaticsModel
@@ -44,16 +42,6 @@ def robot_and_lengths() -> tuple[StaticsModel, np.ndarray]:
     return StaticsModel(m), L
 
 
-def median_ms(fn: Callable[[], object]) -> float:
-    fn()
-    times = []
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
-
-
 def main() -> None:
     sm, L = robot_and_lengths()
     m = sm.model
@@ -72,7 +60,7 @@ def main() -> None:
     ]
     print(f"statics benchmark: {N_KNOTS} knots, median of {REPEATS} (ms)")
     for label, fn in rows:
-        print(f"  {label:<50} {median_ms(fn):9.3f}")
+        print(f"  {label:<50} {median_ms(fn, REPEATS):9.3f}")
     res = m.evaluate(sm.equilibrium, L)[2]
     print(f"  largest |dV/dx| after the unrolled solve: {res.max():.2g}")
 

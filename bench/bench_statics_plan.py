@@ -19,10 +19,11 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from bench.timing import median_ms
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = ROOT / "tests" / "data" / "statics_robot.toml"
@@ -39,16 +40,6 @@ def plan_once(out: Path, statics: bool) -> tuple[float, dict]:
     subprocess.run(args, check=True, cwd=ROOT, capture_output=True)
     wall = time.perf_counter() - t0
     return wall, json.loads((out / "plan.json").read_text())
-
-
-def median_ms(fn: Callable[[], object]) -> float:
-    fn()
-    times = []
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
 
 
 def plan_times(tmp: Path) -> dict:
@@ -102,7 +93,7 @@ def pieces(plan: dict, folder: Path) -> None:
     ]
     print("statics pieces on the demo plan: median of", REPEATS, "(ms; per solve in us)")
     for label, n, fn in items:
-        ms = median_ms(fn)
+        ms = median_ms(fn, REPEATS)
         per = f"{ms / n * 1e3:8.1f} us each" if n > 1 else ""
         print(f"  {label:<58} {ms:9.2f}  {per}")
     T = np.array(plan["tension_n"])

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.core.contacts import FACING_ANGLE_DEG, hook_feature_distances, point_segment_closest
+from planner.core.contacts import holds, hook_feature_distances, point_segment_closest
 from planner.core.engage import EngagedTrajectory
 from planner.core.plan_types import Context
+from planner.core.shape_map import lengths_for_shapes, shapes_for_lengths
 
 
 def prickle_set(hook_name: str) -> str:
@@ -25,13 +26,15 @@ def hooks_on_feature(ctx: Context, q: np.ndarray, feature) -> tuple[np.ndarray, 
     surface, cos_f = hook_feature_distances(P, D, feature)
     surface, cos_f = surface[0], np.clip(cos_f[0], -1.0, 1.0)
     facing = np.rad2deg(np.arccos(cos_f))
-    holds = (surface <= ctx.model.robot.prickles.capture_distance_m) & (facing <= FACING_ANGLE_DEG)
-    return surface, facing, holds
+    return surface, facing, holds(surface, cos_f, ctx.model.robot.prickles.capture_distance_m)
 
 
 def _as_scheduled(ctx: Context, q: np.ndarray) -> np.ndarray:
-    """The shape (9,) the schedule commands for q: its tendon lengths rounded to counts."""
-    return ctx.act.q_from_counts(ctx.act.counts_from_q(q[None, :]))[0]
+    """The shape (9,) the schedule commands for q: the lengths that hold q (the robot's shape
+    map, kinematic or statics), rounded to counts, and the shape those counts give."""
+    lengths = lengths_for_shapes(ctx, q[None, :])[0]
+    counts = ctx.act.counts_from_lengths(lengths)
+    return shapes_for_lengths(ctx, ctx.act.lengths_from_counts(counts)).Q[0]
 
 
 def attachment_shortfall(attachment: dict) -> str | None:
@@ -57,19 +60,19 @@ def attachment_record(ctx: Context, feature, eng: EngagedTrajectory) -> dict:
     plan says ``engaged: false``), plus when the engage and release ran."""
     names = ctx.model.prickle_names
     q_end = _as_scheduled(ctx, eng.Q[-1])
-    surface, facing, holds = hooks_on_feature(ctx, q_end, feature)
+    surface, facing, held = hooks_on_feature(ctx, q_end, feature)
     held_after_engage = bool(hooks_on_feature(ctx, _as_scheduled(ctx, eng.Q[eng.engage_end]), feature)[2].any())
-    candidates = np.flatnonzero(holds) if holds.any() else np.arange(len(names))
+    candidates = np.flatnonzero(held) if held.any() else np.arange(len(names))
     best = int(candidates[np.argmin(surface[candidates])])
     P, _ = ctx.rw.prickles(q_end[None, :])
     t = eng.t
     return {
         "feature": feature.id,
-        "engaged": bool(holds.any()),
+        "engaged": bool(held.any()),
         "held_after_engage": held_after_engage,
         "prickle": names[best],
-        "prickle_sets": sorted({prickle_set(names[h]) for h in np.flatnonzero(holds)}),
-        "engaged_prickles": [names[h] for h in np.flatnonzero(holds)],
+        "prickle_sets": sorted({prickle_set(names[h]) for h in np.flatnonzero(held)}),
+        "engaged_prickles": [names[h] for h in np.flatnonzero(held)],
         "hook_distance_m": float(surface[best]),
         "facing_angle_deg": float(facing[best]),
         "point_m": point_segment_closest(P[0, best], feature.p0, feature.p1).tolist(),

@@ -45,22 +45,25 @@ def hook_feature_distances(hooks: np.ndarray, dirs: np.ndarray, feature) -> tupl
     return surface, cos_facing
 
 
+def holds(surface: np.ndarray, cos_facing: np.ndarray, capture_m: float,
+          facing_angle_deg: float = FACING_ANGLE_DEG) -> np.ndarray:
+    """Whether each hook holds a feature: its tip within ``capture_m`` of the surface and facing
+    it within ``facing_angle_deg`` (inputs from :func:`hook_feature_distances`)."""
+    return (surface <= capture_m) & (cos_facing >= np.cos(np.deg2rad(facing_angle_deg)))
+
+
 def detect_contacts(t: np.ndarray, hooks: np.ndarray, dirs: np.ndarray, features, hook_names: list[str],
                     capture_m: float, facing_angle_rad: float = np.deg2rad(FACING_ANGLE_DEG)
                     ) -> list[ContactEvent]:
     """Every (knot, hook, feature) in contact, ordered by knot, then feature, then hook."""
-    events: list[ContactEvent] = []
-    cos_min = np.cos(facing_angle_rad)
-    per_feature = []
-    for f in features:
+    facing_deg = float(np.rad2deg(facing_angle_rad))
+    found = []  # (knot, feature order, hook, event)
+    for i, f in enumerate(features):
         surface, cosf = hook_feature_distances(hooks, dirs, f)
-        per_feature.append((f, surface, cosf))
-    for k in range(len(t)):
-        for f, surface, cosf in per_feature:
-            for h in range(hooks.shape[1]):
-                if surface[k, h] <= capture_m and cosf[k, h] >= cos_min:
-                    events.append(ContactEvent(k, float(t[k]), f.id, hook_names[h], float(surface[k, h])))
-    return events
+        for k, h in zip(*np.nonzero(holds(surface, cosf, capture_m, facing_deg)), strict=True):
+            found.append((int(k), i, int(h), ContactEvent(int(k), float(t[k]), f.id, hook_names[h],
+                                                          float(surface[k, h]))))
+    return [e for *_, e in sorted(found, key=lambda x: x[:3])]
 
 
 def first_contact(events: list[ContactEvent]) -> ContactEvent | None:

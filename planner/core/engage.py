@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.core.contacts import FACING_ANGLE_DEG, hook_feature_distances
+from planner.core.contacts import FACING_ANGLE_DEG, holds, hook_feature_distances
 from planner.core.plan_types import Context, PlanRequest
 from tendril_model import SECTION_INDEX
 
@@ -79,11 +79,11 @@ def seated_stroke(ctx: Context, q: np.ndarray, feature, engage_m: float) -> floa
     P, D = ctx.rw.prickles(Qs)
     hooks = engaging_hooks(ctx.model)
     surface, cos_f = hook_feature_distances(P[:, hooks], D[:, hooks], feature)
-    cos_min = np.cos(np.deg2rad(FACING_ANGLE_DEG - HOLD_FACING_MARGIN_DEG))
-    holds = (surface <= ctx.model.robot.prickles.capture_distance_m) & (cos_f >= cos_min)
-    if not holds.any():
+    held = holds(surface, cos_f, ctx.model.robot.prickles.capture_distance_m,
+                 FACING_ANGLE_DEG - HOLD_FACING_MARGIN_DEG)
+    if not held.any():
         return float(engage_m)
-    best = np.where(holds, surface, np.inf).min(axis=1)  # (S,) closest holding hook per stroke
+    best = np.where(held, surface, np.inf).min(axis=1)  # (S,) closest holding hook per stroke
     seated = np.flatnonzero(best <= SEAT_DISTANCE_M)
     return float(e[seated[0]] if len(seated) else e[int(np.argmin(best))])
 
@@ -97,8 +97,7 @@ def release_stroke(ctx: Context, q: np.ndarray, feature, limit_m: float) -> floa
     Qs = np.clip(q[None, :] - e[:, None] * engage_direction(ctx)[None, :], lim.q_lower, lim.q_upper)
     P, D = ctx.rw.prickles(Qs)
     surface, cos_f = hook_feature_distances(P, D, feature)
-    near = (surface <= ctx.model.robot.prickles.capture_distance_m + RELEASE_CLEARANCE_M) \
-        & (cos_f >= np.cos(np.deg2rad(FACING_ANGLE_DEG)))
+    near = holds(surface, cos_f, ctx.model.robot.prickles.capture_distance_m + RELEASE_CLEARANCE_M)
     free = np.flatnonzero(~near.any(axis=1))
     return float(e[free[0]] if len(free) else limit_m)
 

@@ -104,17 +104,13 @@ def max_point_motion(rw: RobotInWorld, Q: np.ndarray) -> np.ndarray:
 LIMIT_TOLERANCE = 1e-9
 
 
-def within_limits(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, times: np.ndarray | None = None,
-                  stop_tol: float | None = None) -> list[str]:
-    """Shape-limit violations (section lengths and bend magnitudes) of shapes Q (K, 9): the
-    first per section and kind, located by knot index, or by time (s) when ``times`` is given.
+def limit_violations(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, stop_tol: float | None = None
+                     ) -> list[tuple[int, str]]:
+    """Shape-limit violations (section lengths and bend magnitudes) of shapes Q (K, 9): for each
+    section and kind, its first knot and what it breaks in words, ordered by knot.
     ``stop_tol`` (m, default ``tol``): the tolerance below an extensible section's minimum
     length, its solid stop (planner/core/acceptance.py explains the statics robot's)."""
-    out: list[str] = []
-
-    def where(k: int) -> str:
-        return f"knot {k}" if times is None else f"t = {times[k]:.3f} s"
-
+    out: list[tuple[int, str]] = []
     for j, sec in enumerate(model.robot.sections):
         s = Q[:, 3 * j]
         bend = np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2])
@@ -122,35 +118,22 @@ def within_limits(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, times: np.
         bad = np.nonzero((s < sec.length_min_m - below) | (s > sec.length_max_m + tol))[0]
         if len(bad):
             k = int(bad[0])
-            out.append(f"{where(k)}: {sec.name} length {s[k] * 1e3:.3f} mm outside "
-                       f"[{sec.length_min_m * 1e3:g}, {sec.length_max_m * 1e3:g}] mm")
+            out.append((k, f"{sec.name} length {s[k] * 1e3:.3f} mm outside "
+                           f"[{sec.length_min_m * 1e3:g}, {sec.length_max_m * 1e3:g}] mm"))
         bad = np.nonzero(bend > sec.bend_max_rad + tol)[0]
         if len(bad):
             k = int(bad[0])
-            out.append(f"{where(k)}: {sec.name} bend {np.rad2deg(bend[k]):.2f} deg above the limit "
-                       f"{np.rad2deg(sec.bend_max_rad):g} deg")
-    return out
+            out.append((k, f"{sec.name} bend {np.rad2deg(bend[k]):.2f} deg above the limit "
+                           f"{np.rad2deg(sec.bend_max_rad):g} deg"))
+    return sorted(out, key=lambda v: v[0])
 
 
-def first_outside(model, limits, Q: np.ndarray) -> tuple[int, str] | None:
-    """The first shape of Q (K, 9) outside ``limits`` (a tendril_model PlanningLimits), with
-    what it breaks in words, or None when every shape is inside."""
-    lo, hi, bmax = limits.q_lower, limits.q_upper, limits.bend_max_rad
-    first: tuple[int, str] | None = None
-    for j, sec in enumerate(model.robot.sections):
-        s = Q[:, 3 * j]
-        bend = np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2])
-        checks = (((s < lo[3 * j] - LIMIT_TOLERANCE) | (s > hi[3 * j] + LIMIT_TOLERANCE),
-                   lambda k, s=s, sec=sec: f"{sec.name} length {s[k] * 1e3:.2f} mm, limits "
-                                           f"[{sec.length_min_m * 1e3:g}, {sec.length_max_m * 1e3:g}] mm"),
-                  (bend > bmax[j] + LIMIT_TOLERANCE,
-                   lambda k, b=bend, sec=sec: f"{sec.name} bend {np.rad2deg(b[k]):.1f} deg, limit "
-                                              f"{np.rad2deg(sec.bend_max_rad):g} deg"))
-        for bad, words in checks:
-            idx = np.flatnonzero(bad)
-            if len(idx) and (first is None or idx[0] < first[0]):
-                first = (int(idx[0]), words(int(idx[0])))
-    return first
+def within_limits(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, times: np.ndarray | None = None,
+                  stop_tol: float | None = None) -> list[str]:
+    """:func:`limit_violations` as messages, located by knot index, or by time (s) when
+    ``times`` is given."""
+    return [f"knot {k}: {words}" if times is None else f"t = {times[k]:.3f} s: {words}"
+            for k, words in limit_violations(model, Q, tol, stop_tol)]
 
 
 def limit_margins(model, Q: np.ndarray) -> dict[str, float]:

@@ -89,13 +89,11 @@ def motor_speed_m_per_s(act: Actuation, dt: float) -> np.ndarray:
     """Per-motor pay-out speed (m/s, motor order) that a schedule with row step ``dt`` (s) may
     use: the count-rate limit less one count per step (the margin that keeps the rounded
     schedule inside the limit). Raises PlanInputError when ``dt`` leaves no count per step."""
-    counts_per_step = np.floor(act.rate_limit * dt) - 1.0
-    if np.any(counts_per_step <= 0):
-        rate = float(np.min(act.rate_limit))
-        raise PlanInputError(f"the time step dt = {dt:.4g} s is too short for the motor rate limits: expected at "
-                             f"least 2 counts per step at the slowest motor's {rate:g} counts/s, a step of "
-                             f"{2 / rate:.4g} s or more (fewer --knots, a longer --period-s, or a longer --dt)")
-    return counts_per_step / dt / np.abs(act.counts_per_m)
+    rates = act.rate_limit
+    if step_is_too_short(rates, dt):
+        raise PlanInputError(f"the time step dt = {dt:.4g} s is too short for the motor rate limits: expected "
+                             f"{step_needed(rates)} (fewer --knots, a longer --period-s, or a longer --dt)")
+    return (np.floor(rates * dt) - 1.0) / dt / np.abs(act.counts_per_m)
 
 
 def violations(act: Actuation, sched: Schedule) -> list[str]:

@@ -15,13 +15,12 @@ from planner.core.attachment import attachment_record
 from planner.core.contacts import ContactEvent, detect_contacts, first_contact
 from planner.core.cycles import add_sweep_metrics
 from planner.core.engage import append_engage
-from planner.core.evaluation import AllowedContacts, first_outside, prickle_capsules
+from planner.core.evaluation import AllowedContacts, limit_violations, prickle_capsules
 from planner.core.plan_types import Context, PlanRequest, PlanResult
 from planner.core.targets import choose_feature
 from planner.heuristic.cycles import cycle_bounds
 from planner.heuristic.replay import replay_rows
 from planner.heuristic.sequence import HeuristicOptions, heuristic_rows
-from tendril_model import PlanningLimits
 
 
 @dataclass
@@ -43,11 +42,6 @@ class HeuristicTrajectory:
     stop: str | None
 
 
-def robot_limits(model) -> PlanningLimits:
-    """The robot's own shape limits, in the PlanningLimits form."""
-    return PlanningLimits(model.q_lower, model.q_upper, np.array([s.bend_max_rad for s in model.robot.sections]))
-
-
 def heuristic_trajectory(ctx: Context, opt: HeuristicOptions, dt: float) -> HeuristicTrajectory:
     """Replay the sequence at the motors' rate and stop it at the last row before any knot's
     actual shape would leave the robot's limits: the shape the knot's rounded counts command
@@ -58,13 +52,13 @@ def heuristic_trajectory(ctx: Context, opt: HeuristicOptions, dt: float) -> Heur
     traj = replay_rows(ctx.act, rows, dt)
     counts = ctx.act.counts_from_lengths(ctx.act.lengths_from_payout(traj.payout_m))
     Q = ctx.model.evaluate_fast(ctx.model.q_from_lengths, ctx.act.lengths_from_counts(counts))[0]
-    bad = first_outside(ctx.model, robot_limits(ctx.model), Q)
-    if bad is None:
+    bad = limit_violations(ctx.model, Q)
+    if not bad:
         return HeuristicTrajectory(rows, len(rows), traj.t, traj.payout_m, traj.row_knots, None)
-    k, words = bad
+    k, words = bad[0]
     used = max(1, int(np.searchsorted(traj.row_knots, k)))  # rows fully reached before knot k
     kept = replay_rows(ctx.act, rows[:used], dt)
-    stop = (f"heuristic stopped after row {used - 1} of {len(rows) - 1}: the next row would take the {words} "
+    stop = (f"heuristic stopped after row {used - 1} of {len(rows) - 1}: the next row would break a limit, {words}, "
             f"at t = {traj.t[k]:.1f} s")
     return HeuristicTrajectory(rows, used, kept.t, kept.payout_m, kept.row_knots, stop)
 

@@ -9,7 +9,6 @@ queries and outputs.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -149,10 +148,7 @@ def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal,
     N = opt.problem.knots - 1
     t = np.linspace(0.0, goal.T, N + 1)
     if attach:
-        # the approach keeps its loop radius: widened, the loop swept through the very bar it
-        # approaches (9 of 100 racks collided between knots in the attach study, docs/study.md)
-        approach = dataclasses.replace(opt.task, amplitude_growth_per_cycle_m=0.0)
-        Qref = circumnutation_q(model, approach, t, q0, goal.q_end, envelope="bell")
+        Qref = circumnutation_q(model, opt.task, t, q0, goal.q_end, envelope="bell")
     else:
         Qref = circumnutation_q(model, opt.task, t, q0)
     dt = float(t[1] - t[0])

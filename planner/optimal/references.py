@@ -88,15 +88,19 @@ def circumnutation_q(model: TendrilModel, task: TaskSettings, t: np.ndarray, q_s
 
 def amplitude_schedule(task: TaskSettings, t: np.ndarray, envelope: str = "ramp", T: float | None = None
                        ) -> np.ndarray:
-    """The loop radius (m) at times ``t`` (s): e(t) (A_0 + g_A t / P). ``envelope`` "ramp":
-    e rises smoothly over the first half period and stays 1; "bell": e = sin^2(pi t / T)."""
+    """The loop radius (m) at times ``t`` (s): e(t) (A_0 + g_A t / P). ``envelope`` "ramp"
+    (circumnutation): e rises smoothly over the first half period and stays 1; "bell" (the
+    attach approach): e = sin^2(pi t / T) and no widening (g_A = 0): a widened approach loop
+    swept through the very bar it approached (9 of 100 racks, docs/study.md)."""
     t = np.asarray(t, float)
     if envelope == "ramp":
         env = smoothstep(t / (0.5 * task.period_s))
+        widening = task.amplitude_growth_per_cycle_m * t / task.period_s
     else:
         span = T if T is not None and T > 0 else float(t[-1]) if len(t) and t[-1] > 0 else 1.0
         env = np.sin(np.pi * t / span) ** 2
-    return env * (task.amplitude_m + task.amplitude_growth_per_cycle_m * t / task.period_s)
+        widening = 0.0
+    return env * (task.amplitude_m + widening)
 
 
 def nominal_cycle_radii(task: TaskSettings) -> list[float]:
