@@ -7,22 +7,25 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from planner.core.errors import PlanInputError
 from planner.core.plan_types import Context, PlanRequest, PlanResult, validate_request
 from planner.heuristic.method import heuristic_seed, plan_heuristic
 from planner.heuristic.sequence import HeuristicOptions
 from planner.heuristic.sizing import heuristic_sweep, match_step
-from planner.optimal.cache import ProblemCache
-from planner.optimal.method import plan_optimal
-from planner.optimal.params import OptimalOptions
-from planner.optimal.references import loop_from_sweep, nominal_cycle_radii
 from tendril_model import Actuation, RobotDescription, TendrilModel
 
-Method = Callable[[Context, PlanRequest, ProblemCache | None], PlanResult]
+if TYPE_CHECKING:  # the optimal method is imported when it runs: it loads scipy.sparse (~0.4 s)
+    from planner.optimal.cache import ProblemCache
+    from planner.optimal.params import OptimalOptions
+
+Method = Callable[[Context, PlanRequest, "ProblemCache | None"], PlanResult]
 
 
 def _optimal(ctx: Context, req: PlanRequest, cache: ProblemCache | None) -> PlanResult:
+    from planner.optimal.method import plan_optimal  # lazy: see the imports
+
     return plan_optimal(ctx, req, cache=cache, heuristic_seed=heuristic_seed)
 
 
@@ -55,6 +58,8 @@ MATCH_TEXT = {
 
 
 def _loop_record(opt: OptimalOptions) -> dict:
+    from planner.optimal.references import nominal_cycle_radii  # lazy: see the imports
+
     task = opt.task
     return {"amplitude_mm": task.amplitude_m * 1e3, "amplitude_growth_mm": task.amplitude_growth_per_cycle_m * 1e3,
             "period_s": task.period_s, "growth_per_cycle_mm": task.growth_per_cycle_m * 1e3,
@@ -67,6 +72,8 @@ def match_options(rule: str, robot: RobotDescription, heuristic: HeuristicOption
     none; docs/metrics.md "Matched size") on ``robot``, and the record of what was chosen
     (comparison.json ``match``). ``dt``: the heuristic's replay step, s. The sizes depend on
     the robot and the options only (the sequence is open-loop; the loop a reference)."""
+    from planner.optimal.references import loop_from_sweep, nominal_cycle_radii  # lazy: see the imports
+
     model = TendrilModel(robot)
     act = Actuation(model)
     given = {"heuristic_step_mm": heuristic.step_mm, "optimal": _loop_record(optimal)}

@@ -8,7 +8,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from .errors import SceneInputError
 from .meshes import EXTRAS_KEY
@@ -22,6 +21,8 @@ def scene_bytes(scene: Scene, ext: str, mesh_dir: Path | None = None, stem: str 
                 extras: bool = True) -> bytes:
     """Serialised scene for an export extension (metres).  ``extras``: write our object
     metadata (:func:`object_extras`) into the GLB (False: names and geometry only)."""
+    import trimesh  # lazy: exporting meshes is the only use (it costs ~1 s to import)
+
     ext = ext.lower()
     if ext == ".toml":
         return scene_to_toml_bytes(scene, mesh_dir, stem)

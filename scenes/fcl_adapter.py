@@ -8,10 +8,13 @@ normal from obstacle to robot, unit.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import fcl
 import numpy as np
-import trimesh
+
+if TYPE_CHECKING:  # trimesh costs ~1 s to import; a primitive scene needs none
+    import trimesh
 
 from .geometry import rotation_between
 

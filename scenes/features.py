@@ -23,12 +23,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
-from scipy.optimize import least_squares
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+
+if TYPE_CHECKING:  # trimesh and scipy are imported where a mesh is fitted (they cost ~1 s)
+    import trimesh
 
 from .errors import SceneInputError
 
@@ -70,6 +70,9 @@ def smooth_regions(mesh: trimesh.Trimesh, max_angle: float = SMOOTH_ANGLE_RAD) -
     nf = len(mesh.faces)
     adj = mesh.face_adjacency
     keep = adj[mesh.face_adjacency_angles < max_angle] if len(adj) else np.zeros((0, 2), int)
+    from scipy.sparse import coo_matrix  # lazy: see the imports
+    from scipy.sparse.csgraph import connected_components
+
     g = coo_matrix((np.ones(len(keep)), (keep[:, 0], keep[:, 1])), shape=(nf, nf))
     _, labels = connected_components(g, directed=False)
     order = np.argsort(labels, kind="stable")
@@ -133,6 +136,8 @@ def fit_cylinder_region(mesh: trimesh.Trimesh, faces: np.ndarray) -> CylinderFit
     if not np.isfinite(r0) or r0 <= 0:
         return None
     p_init = np.array([0.0, 0.0, sol[0], sol[1], r0])
+    from scipy.optimize import least_squares  # lazy: see the imports
+
     res = least_squares(_radial, p_init, args=(pts, a, u, v, c0), x_scale=[1, 1, r0, r0, r0], method="lm")
     t1, t2, cx, cy, r = res.x
     a = a + t1 * u + t2 * v

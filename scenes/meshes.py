@@ -4,9 +4,12 @@ and convex pieces.  All lengths in metres, world frame unless said otherwise."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
+
+if TYPE_CHECKING:  # trimesh is imported where a mesh file is read (it costs ~1 s)
+    import trimesh
 
 from .errors import SceneInputError
 from .features import FEATURE_DIAMETER_RANGE_M, FEATURE_MIN_ASPECT, detect_bar
@@ -25,6 +28,8 @@ def read_mesh_file(path: Path, factor: float, source: str | None = None) -> list
     through the scene graph and OBJ files split by their ``o``/``g`` names; names are the node
     (object, group) names, ``extras`` our glTF metadata of that mesh ({} when absent, lengths
     still in file units).  Raises SceneInputError for unreadable, empty or non-finite meshes."""
+    import trimesh  # lazy: see the imports
+
     src = source or str(path)
     if not path.is_file():
         raise SceneInputError(src, "file", f"mesh file not found: {path}")
@@ -102,6 +107,7 @@ def _split_by_plane(m: trimesh.Trimesh, normal: np.ndarray, offset: float) -> li
     (manifold3d ``split_by_plane``).  Returns [] on failure."""
     try:
         import manifold3d
+        import trimesh
 
         mm = manifold3d.Manifold(
             manifold3d.Mesh(

@@ -8,12 +8,15 @@ and provenance (source, sha256).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import trimesh
 
+from . import tessellate
 from .geometry import Pose
+
+if TYPE_CHECKING:  # trimesh is imported where a mesh is made (it costs ~1 s; primitives need none)
+    import trimesh
 
 SHAPES = ("box", "cylinder", "capsule", "sphere", "cone", "mesh")
 
@@ -91,6 +94,8 @@ class SceneObject:
 
     def view_mesh(self, sections: int = 32) -> trimesh.Trimesh:
         """Triangle mesh of the object in the world frame (primitives tessellated)."""
+        import trimesh  # lazy: see the imports
+
         T = self.pose.matrix()
         if self.shape == "box":
             return trimesh.creation.box(extents=self.size, transform=T)
@@ -113,6 +118,20 @@ class SceneObject:
             assert self.mesh is not None
             return self.mesh.copy()
         raise ValueError(f"unknown shape {self.shape}")
+
+    def picture_mesh(self, sections: int = 32) -> tessellate.TriangleMesh:
+        """The triangles of :meth:`view_mesh` (the same vertices and faces, world frame, m) as
+        a :class:`~scenes.tessellate.TriangleMesh`, made without trimesh for a box, cylinder
+        or capsule (pictures of a primitive scene then need no mesh library)."""
+        T = self.pose.matrix()
+        if self.shape == "box":
+            return tessellate.box(self.size, T)
+        if self.shape == "cylinder":
+            return tessellate.cylinder(float(self.radius), float(self.length), sections, T)
+        if self.shape == "capsule":
+            return tessellate.capsule(float(self.length), float(self.radius), (sections, sections), T)
+        m = self.mesh if self.shape == "mesh" and self.mesh is not None else self.view_mesh(sections)
+        return tessellate.TriangleMesh(np.array(m.vertices, dtype=float), np.array(m.faces, dtype=np.int64))
 
     def bounds(self) -> np.ndarray:
         """Exact world AABB (2, 3) of the object, metres."""
@@ -196,3 +215,9 @@ class Scene:
 def scene_meshes(scene: Scene, sections: int = 32) -> list[tuple[str, str, trimesh.Trimesh]]:
     """(id, kind, world-frame mesh) per object, primitives tessellated with ``sections`` segments."""
     return [(o.id, o.kind, o.view_mesh(sections)) for o in scene.objects]
+
+
+def picture_meshes(scene: Scene, sections: int = 32) -> list[tuple[str, str, tessellate.TriangleMesh]]:
+    """:func:`scene_meshes` for pictures: the same triangles (world frame, m) as
+    :class:`~scenes.tessellate.TriangleMesh` objects, without trimesh for primitive scenes."""
+    return [(o.id, o.kind, o.picture_mesh(sections)) for o in scene.objects]

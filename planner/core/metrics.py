@@ -12,14 +12,16 @@ Definitions (docs/metrics.md repeats them):
 * ``attached``: the plan ends with a prickle engaged on an attachable feature.
 * ``time_to_contact_s``: time of the first prickle contact, or null.
 * ``explored_area_m2``: area of the convex hull of the tip positions projected on the
-  plane normal to the entry direction.
+  plane normal to the entry direction (monotone chain hull, shoelace area summed with
+  ``math.fsum``; numpy only: scipy.spatial would cost ~0.5 s to import on every plan).
 * ``solve_time_s``: wall-clock time of planning (not reproducible; not in the schedule).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 JERK_DT = 0.1
 
@@ -52,12 +54,31 @@ def explored_area(tip: np.ndarray, entry_direction: np.ndarray) -> float:
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(n, e1)
     uv = np.column_stack([tip @ e1, tip @ e2])
-    if len(uv) < 3:
+    return convex_hull_area(uv)
+
+
+def convex_hull_area(points: np.ndarray) -> float:
+    """Area of the convex hull of 2-D ``points`` (N, 2), in their unit squared; 0 for fewer
+    than three points or collinear ones. Andrew's monotone chain, then the shoelace sum."""
+    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 2), axis=0)  # sorted by (u, v)
+    if len(pts) < 3:
         return 0.0
-    try:
-        return float(ConvexHull(uv).volume)
-    except QhullError:  # collinear points: no area
+    P = [(float(u), float(v)) for u, v in pts]
+
+    def chain(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        h: list[tuple[float, float]] = []
+        for p in seq:
+            while len(h) >= 2 and ((h[-1][0] - h[-2][0]) * (p[1] - h[-2][1])
+                                   - (h[-1][1] - h[-2][1]) * (p[0] - h[-2][0])) <= 0.0:
+                h.pop()
+            h.append(p)
+        return h
+
+    hull = chain(P)[:-1] + chain(P[::-1])[:-1]
+    if len(hull) < 3:
         return 0.0
+    terms = [a[0] * b[1] - b[0] * a[1] for a, b in zip(hull, hull[1:] + hull[:1], strict=True)]
+    return 0.5 * abs(math.fsum(terms))
 
 
 def compute_metrics(t: np.ndarray, tip: np.ndarray, lengths: np.ndarray, clearance: np.ndarray,
