@@ -296,6 +296,21 @@ OPTIONS: tuple[Option, ...] = (
            "plans per worker)"),
 )
 
+#: How the PNG plots are written (``--plots``): in a detached process once the rest of the
+#: folder is on disk, drawn before the command returns, or not at all (docs/interfaces-additions.md).
+PLOT_MODES = ("background", "wait", "none")
+
+#: Options of the output files rather than of the plan (``tendril plan`` and ``compare``): the
+#: same schema, parsed and shown the same way, but no plan option, so neither a sweep, an options
+#: file nor batch.json's ``plan_options`` carries them (a plan does not depend on them).
+OUTPUT_OPTIONS: tuple[Option, ...] = (
+    Option("plots", _choice(*PLOT_MODES), "background", "PNG plots: background (drawn by a detached process "
+           "after plan.json, the schedule and report.html are written; plots.done appears beside them when "
+           "they are, plots.error if they fail; report.html is then rewritten with them), wait (drawn before "
+           "the command returns) or none; --no-report skips them too", group="output",
+           methods=_NONE, sweepable=False, metavar="background|wait|none"),
+)
+
 BY_NAME: dict[str, Option] = {o.name: o for o in OPTIONS}
 _ALIASES: dict[str, Option] = {a[2:].replace("-", "_"): o for o in OPTIONS for a in o.aliases}
 

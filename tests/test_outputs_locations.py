@@ -82,7 +82,7 @@ def test_a_file_in_the_way_of_a_parent_folder_is_refused(tmp_path, capsys):
 
 def test_plan_folder_and_files_follow_the_umask(tmp_path, umask_027):
     out = tmp_path / "new" / "deeper" / "p"  # missing parents are created
-    assert main([*PLAN, "--out", str(out)]) == 0
+    assert main([*PLAN, "--out", str(out), "--plots", "wait"]) == 0
     assert _mode(out) == 0o750
     assert _mode(out.parent) == 0o750
     files = [p for p in out.iterdir()]

@@ -30,7 +30,7 @@ PNGS = ("tip_trace_top.png", "tip_trace_3d.png", "backbone_stopmotion.png", "ten
 @pytest.fixture(scope="module")
 def plan_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("plan") / "p"
-    assert main([*PLAN_ARGS, "--out", str(out)]) == 0
+    assert main([*PLAN_ARGS, "--out", str(out), "--plots", "wait"]) == 0  # the PNGs are checked: drawn first
     return out
 
 
@@ -131,11 +131,13 @@ def test_schedule_json(plan_dir, plan):
     assert len(meta["rate_limit_counts_per_s"]) == 9
     assert meta["robot_sha256"] == robot.sha256() == parse_robot(plan["robot"]).sha256()
     # plan_sha256 hashes plan.json with the wall-clock figures nulled (the solve time and the
-    # timing table; independently recomputed here from the file as written)
+    # timing table) and without ``outputs`` (how the files were written); independently
+    # recomputed here from the file as written
     plan = json.loads((plan_dir / "plan.json").read_text())
     plan["metrics"]["solve_time_s"] = None
     assert set(plan["timing"]) >= {"acceptance_s", "plan_s", "scene_load_s"}
     plan["timing"] = None
+    assert plan.pop("outputs")["plots"]["state"] == "written"
     canonical = (json.dumps(plan, indent=1, allow_nan=False) + "\n").encode()
     assert meta["plan_sha256"] == hashlib.sha256(canonical).hexdigest()
     assert meta["zero_reference"]
@@ -230,6 +232,7 @@ def test_plan_json_deterministic_apart_from_solve_time(plan_dir, plan_dir_again)
     for p in (a, b):
         p["metrics"].pop("solve_time_s")
         p.pop("timing")  # wall-clock seconds of each step
+        p.pop("outputs")  # which files were written (report and plots here, none there)
     assert a == b
 
 

@@ -12,16 +12,18 @@ from typing import Any
 
 from planner.options import (
     OPTIONS,
+    OUTPUT_OPTIONS,
     Option,
     deprecated_names,
     find_option,
+    parse_value,
     parse_values,
     read_options_file,
     resolve,
 )
 
 GROUP_TITLES = {"scene": "scene and robot", "plan": "plan", "heuristic": "heuristic method",
-                "optimal": "optimal method", "compare": "comparison (compare, batch)"}
+                "optimal": "optimal method", "compare": "comparison (compare, batch)", "output": "output files"}
 _SPELLED = "_option_spellings"  # namespace attribute: option name -> the flag as typed
 
 
@@ -51,9 +53,10 @@ def _flags(opt: Option) -> list[str]:
 
 
 def add_options(parser: argparse.ArgumentParser, names: Iterable[str] | None = None,
-                exclude: Sequence[str] = ()) -> None:
-    """Add the schema's options (all, or ``names``, minus ``exclude``) in titled groups."""
-    wanted = [o for o in OPTIONS if (names is None or o.name in names) and o.name not in exclude]
+                exclude: Sequence[str] = (), schema: Sequence[Option] = OPTIONS) -> None:
+    """Add the schema's options (all, or ``names``, minus ``exclude``) in titled groups;
+    ``schema``: the plan options (default) or :data:`~planner.options.OUTPUT_OPTIONS`."""
+    wanted = [o for o in schema if (names is None or o.name in names) and o.name not in exclude]
     groups: dict[str, argparse._ArgumentGroup] = {}
     for opt in wanted:
         group = groups.get(opt.group) or groups.setdefault(opt.group,
@@ -79,6 +82,13 @@ def given_values(args: argparse.Namespace) -> dict[str, Any]:
     spelled = getattr(args, _SPELLED, {})
     labels = {name: _label(spelled.get(name)) for name in raw}
     return parse_values(raw, {k: v for k, v in labels.items() if v})
+
+
+def output_values(args: argparse.Namespace) -> dict[str, Any]:
+    """The output options (:data:`~planner.options.OUTPUT_OPTIONS`): given, parsed, else defaults."""
+    spelled = getattr(args, _SPELLED, {})
+    return {o.name: parse_value(o, getattr(args, o.name), spelled.get(o.name)) if hasattr(args, o.name)
+            else o.default for o in OUTPUT_OPTIONS}
 
 
 def _label(spelling: str | None) -> str | None:

@@ -7,8 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
-from planner.cli.arguments import add_options, add_options_file, option_values
-from planner.cli.plan import add_output_options, prepare, run_plan
+from planner.cli.arguments import add_options, add_options_file, option_values, output_values
+from planner.cli.plan import add_output_options, plots_line, prepare, run_plan
 from planner.core.errors import PlanInputError
 
 EXIT_OK, EXIT_REJECTED = 0, 1
@@ -22,6 +22,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     values = option_values(args)
+    plots = output_values(args)["plots"]
     if out.exists() and any(out.iterdir()) and not (out / "comparison.json").exists():
         raise PlanInputError(f"--out {out}: folder exists and is not a comparison folder; "
                              "expected a new or empty folder")
@@ -39,11 +40,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
         results[method] = res
     out.mkdir(parents=True, exist_ok=True)
     for method, res in results.items():
-        write_plan_folder(res, out / method, c_header=args.c_header, report=not args.no_report)
+        write_plan_folder(res, out / method, c_header=args.c_header, report=not args.no_report, plots=plots)
     table = compare_results(results, match)
     write_comparison(table, results, out)
     print(json.dumps(table["summary"], indent=1))
     print(f"wrote {out}/comparison.json and {out}/comparison.png")
+    if not args.no_report:
+        for method in results:
+            print(plots_line(out / method, plots), end="")
     return EXIT_OK if results["optimal"].ok else EXIT_REJECTED
 
 

@@ -16,19 +16,28 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from planner.cli.arguments import add_options, add_options_file, deprecation_lines, option_values, warn_line
+from planner.cli.arguments import (
+    add_options,
+    add_options_file,
+    deprecation_lines,
+    option_values,
+    output_values,
+    warn_line,
+)
 from planner.cli.startup import STARTUP
-from planner.options import BY_NAME, check_values, load_plan_scene, request_from_values
+from planner.options import BY_NAME, OUTPUT_OPTIONS, check_values, load_plan_scene, request_from_values
 
 EXIT_OK, EXIT_REJECTED = 0, 1
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:
-    """--out and the plan folder's optional files (plan and compare)."""
+    """--out and the plan folder's optional files (plan and compare): --plots from the schema's
+    output options (planner.options.OUTPUT_OPTIONS)."""
     p.add_argument("--out", required=True, help="folder to write (new, empty, or an earlier one of the same kind)")
     p.add_argument("--quiet", action="store_true", help="no progress display (default: progress on stderr)")
     p.add_argument("--no-report", action="store_true", help="skip report.html and the PNG plots (default: write "
                    "them)")
+    add_options(p, schema=OUTPUT_OPTIONS)
 
 
 def prepare(args: argparse.Namespace, values: dict[str, Any], methods: Sequence[str],
@@ -89,6 +98,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     values = option_values(args)
+    plots = output_values(args)["plots"]
     check_out_dir(out)
     t0 = time.perf_counter()
     req = prepare(args, values, [values["method"]])[values["method"]]
@@ -99,13 +109,22 @@ def cmd_plan(args: argparse.Namespace) -> int:
         return EXIT_REJECTED
     res.extra.setdefault("timing", {}).update(startup_s=STARTUP["startup_s"], scene_load_s=scene_load_s,
                                               plan_s=time.perf_counter() - t1)
-    write_plan_folder(res, out, c_header=args.c_header, report=not args.no_report)
-    summary(res, out, report=not args.no_report)
+    write_plan_folder(res, out, c_header=args.c_header, report=not args.no_report, plots=plots)
+    summary(res, out, report=not args.no_report, plots=plots)
     return EXIT_OK if res.ok else EXIT_REJECTED
 
 
-def summary(res, out: Path, report: bool = True) -> None:
-    """The result in three lines: status, metrics, what was written (stdout; stderr if not ok)."""
+def plots_line(out: Path, plots: str) -> str:
+    """Where the PNG plots are (``--plots``), for the summary."""
+    if plots == "background":
+        return (f"  plots: being drawn in the background into {out}/; {out}/plots.done appears when they are "
+                f"(and report.html is rewritten with them), {out}/plots.error if they fail\n")
+    return ""
+
+
+def summary(res, out: Path, report: bool = True, plots: str = "wait") -> None:
+    """The result in three lines (four with background plots): status, metrics, what was
+    written (stdout; stderr if not ok)."""
     m = res.metrics
     stream = sys.stdout if res.ok else sys.stderr
     stream.write(f"{res.request.method} {res.request.task}: {res.status}"
@@ -113,9 +132,11 @@ def summary(res, out: Path, report: bool = True) -> None:
     stream.write(f"  knots {len(res.t)}, duration {res.t[-1]:.1f} s, "
                  f"min clearance {m['min_clearance_m'] * 1e3:.1f} mm, "
                  f"tip path {m['tip_path_length_m']:.3f} m, attached {m['attached']}\n")
-    written = "plan.json" + (", report.html, plots" if report else "")
+    plots = plots if report else "none"
+    written = "plan.json" + (", report.html" if report else "") + (", plots" if plots == "wait" else "")
     written += ", schedule.csv/json" if res.ok else " (no schedule: the plan is not safe)"
     stream.write(f"  wrote {out}/ ({written})" + (f"; report: {out / 'report.html'}" if report else "") + "\n")
+    stream.write(plots_line(out, plots))
 
 
 def register(sub) -> None:

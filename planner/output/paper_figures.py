@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from planner.output.plot_files import PAPER_FILES
 from planner.output.plots import feature_dicts, frame_indices, plan_array, plan_backbone, save_figure, to_base
 
-PAPER_FILES = ("paper_fig8.png", "paper_fig5.png")
 #: Cycle styles in order: (colour, marker, label); the paper's first two, then more.
 CYCLE_STYLES = (("tab:red", "o", "red circles"), ("tab:blue", "x", "blue crosses"), ("tab:green", "^", ""),
                 ("tab:purple", "s", ""), ("tab:orange", "D", ""), ("tab:brown", "v", ""), ("tab:pink", "P", ""),

@@ -1,10 +1,11 @@
 """Writing the plan folder (interfaces.md): plan.json, schedule.csv/json, report, plots.
 
 The folder is assembled in a temporary sibling directory and renamed into place, so a
-failed run leaves nothing half-written, and an existing folder is replaced only when it
-is a plan folder (it holds plan.json and nothing but plan-folder files); anything else is
-refused rather than overwritten. A plan that is not ``ok`` gets plan.json, the report and
-the plots (so it can be inspected) but never a schedule.
+failed run leaves nothing half-written (with ``plots="background"`` the PNGs follow from a
+detached writer, planner/output/plot_writer.py, each written atomically), and an existing
+folder is replaced only when it is a plan folder (it holds plan.json and nothing but
+plan-folder files); anything else is refused rather than overwritten. A plan that is not
+``ok`` gets plan.json, the report and the plots (so it can be inspected) but never a schedule.
 """
 
 from __future__ import annotations
@@ -22,10 +23,14 @@ from planner.core.errors import PlanInputError
 from planner.core.plan_types import PlanResult
 from planner.core.schedule import c_header_text, csv_text, metadata, schedule_json_text
 from planner.output.atomic import check_output_path, folder_mode
+from planner.output.plot_files import PLOTS_DONE, PLOTS_ERROR, PNG_FILES, WRITER_PREFIX
 
 PLAN_FORMAT = "tendril-plan/1"
 DISPLAY_SECTIONS = 12  # segments of tessellated primitives in the report and plots
-PLAN_FILES = {"plan.json", "schedule.csv", "schedule.json", "report.html", "schedule.h"}
+PLAN_FILES = {"plan.json", "schedule.csv", "schedule.json", "report.html", "schedule.h", PLOTS_DONE, PLOTS_ERROR}
+PLOT_MODES = ("background", "wait", "none")
+#: plan.json keys about how the folder was written, not about the plan: left out of plan_sha256.
+OUTPUT_KEYS = ("outputs",)
 
 
 def _round(x, digits: int = 9):
@@ -106,8 +111,21 @@ def _without_wall_clock(x):
 def plan_identity(plan: dict) -> bytes:
     """The bytes that schedule.json's ``plan_sha256`` hashes: plan.json with its
     non-reproducible wall-clock timings (``WALL_CLOCK_KEYS``, wherever they occur) set to
-    null, so that the same inputs give byte-identical schedule files."""
-    return plan_bytes(_without_wall_clock(plan))
+    null and without ``outputs`` (which files were written how: ``--plots``, ``--no-report``),
+    so that the same inputs give byte-identical schedule files."""
+    return plan_bytes(_without_wall_clock({k: v for k, v in plan.items() if k not in OUTPUT_KEYS}))
+
+
+def outputs_record(report: bool, plots: str) -> dict:
+    """plan.json's ``outputs``: the report, and the PNG plots with their state when plan.json
+    was written (``written``; ``pending``: the background writer draws them, ``plots.done``
+    appears when it has, ``plots.error`` if it failed; ``none``)."""
+    files = list(PNG_FILES) if plots != "none" else []
+    state = {"wait": "written", "background": "pending", "none": "none"}[plots]
+    rec: dict = {"mode": plots, "state": state, "files": files}
+    if plots == "background":
+        rec.update(done_marker=PLOTS_DONE, error_file=PLOTS_ERROR)
+    return {"report": "report.html" if report else None, "plots": rec}
 
 
 def check_out_dir(out: Path) -> None:
@@ -118,7 +136,8 @@ def check_out_dir(out: Path) -> None:
         raise PlanInputError(f"--out {out}: expected a folder, found a file")
     if out.is_dir():
         entries = {p.name for p in out.iterdir()}
-        ours = {n for n in entries if n in PLAN_FILES or n.endswith(".png")}
+        ours = {n for n in entries if n in PLAN_FILES or n.endswith(".png") or n.startswith(WRITER_PREFIX)
+                or (n.startswith(".") and n.endswith(".tmp"))}  # a background writer's files
         if entries and ("plan.json" not in entries or entries - ours):
             raise PlanInputError(f"--out {out}: folder exists and is not a plan folder; expected a new or empty "
                                  "folder (nothing was changed)")
@@ -128,8 +147,15 @@ def check_out_dir(out: Path) -> None:
 _check_out_dir = check_out_dir  # old private name, kept until its last caller is gone
 
 
-def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, report: bool = True) -> Path:
-    """Write the plan folder atomically; returns the folder path."""
+def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, report: bool = True,
+                      plots: str = "wait") -> Path:
+    """Write the plan folder atomically; returns the folder path. ``report``: report.html and
+    the PNGs (False: neither). ``plots``: ``wait`` (drawn before this returns), ``background``
+    (drawn by a detached writer started once the folder is in place; see
+    planner/output/plot_writer.py) or ``none``."""
+    if plots not in PLOT_MODES:
+        raise ValueError(f"plots: expected one of {', '.join(PLOT_MODES)}, got {plots!r}")
+    plots = plots if report else "none"
     out = Path(out)
     check_out_dir(out)
     try:
@@ -137,10 +163,18 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
     except OSError as exc:
         raise PlanInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    token = None
     try:
         plan = plan_json(res)
+        plan["outputs"] = outputs_record(report, plots)
         if report:
-            plan["timing"].update(write_visuals(plan, res, tmp))
+            plan["timing"].update(write_visuals(plan, res, tmp, pngs=plots == "wait"))
+        if plots == "background":
+            from planner.output import plot_writer
+
+            token = plot_writer.new_token()
+            meshes, features = picture_inputs(res)
+            plot_writer.write_job(tmp / plot_writer.job_name(token), meshes, features)
         (tmp / "plan.json").write_bytes(plan_bytes(plan))
         if res.ok and res.schedule is not None:
             (tmp / "schedule.csv").write_text(csv_text(res.schedule))
@@ -159,24 +193,38 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    if token is not None:
+        from planner.output import plot_writer
+
+        plot_writer.start(out, token)
     return out
 
 
-def write_visuals(plan: dict, res: PlanResult, folder: Path) -> dict[str, float]:
-    """PNG plots and report.html into ``folder``; returns their wall times (s) as
-    ``plots_s`` and ``report_s``. The scene is drawn with primitives tessellated in
-    :data:`DISPLAY_SECTIONS` segments (enough for pictures; collision checks use their own)."""
-    from planner.output.paper_figures import write_paper_figures
-    from planner.output.plots import write_plots
-    from planner.output.report import write_report
-    from scenes.model import scene_meshes
+def picture_inputs(res: PlanResult) -> tuple[list, list[dict]]:
+    """The scene's picture meshes (primitives tessellated in :data:`DISPLAY_SECTIONS` segments,
+    without trimesh; world frame, m) and the attachable features as dicts (world, m)."""
+    from scenes.model import picture_meshes
 
-    meshes = scene_meshes(res.request.scene, sections=DISPLAY_SECTIONS)
+    scene = res.request.scene
     features = [{"id": f.id, "p0": f.p0.tolist(), "p1": f.p1.tolist(), "diameter_m": f.diameter_m}
-                for f in res.request.scene.attachable_features()]
+                for f in scene.attachable_features()]
+    return picture_meshes(scene, sections=DISPLAY_SECTIONS), features
+
+
+def write_visuals(plan: dict, res: PlanResult, folder: Path, pngs: bool = True) -> dict[str, float]:
+    """PNG plots (unless ``pngs`` is False) and report.html into ``folder``; returns their wall
+    times (s) as ``plots_s`` and ``report_s``. The scene is drawn with primitives tessellated in
+    :data:`DISPLAY_SECTIONS` segments (enough for pictures; collision checks use their own)."""
+    from planner.output.report import write_report
+
+    meshes, features = picture_inputs(res)
     t0 = time.perf_counter()
-    pngs = write_plots(plan, folder, meshes=meshes, features=features)
-    pngs += write_paper_figures(plan, folder, features)
+    paths = []
+    if pngs:
+        from planner.output.plot_writer import draw_pngs
+
+        paths = draw_pngs(plan, folder, meshes, features)
     t1 = time.perf_counter()
-    write_report(plan, folder / "report.html", meshes=meshes, features=features, png_paths=pngs)
-    return {"plots_s": t1 - t0, "report_s": time.perf_counter() - t1}
+    write_report(plan, folder / "report.html", meshes=meshes, features=features, png_paths=paths)
+    times = {"plots_s": t1 - t0} if pngs else {}
+    return {**times, "report_s": time.perf_counter() - t1}

@@ -15,22 +15,23 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import trimesh
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection
-from matplotlib.figure import Figure
 
 from planner.output.atomic import atomic_open
+from planner.output.plot_files import PLOT_FILES
 from scenes.geometry import quat_to_matrix
+
+if TYPE_CHECKING:
+    import trimesh
+    from matplotlib.figure import Figure
+
+    from scenes.tessellate import TriangleMesh
 
 DPI = 110
 SECTION_NAMES = ("base", "middle", "tip")
-PLOT_FILES = ("tip_trace_top.png", "tip_trace_3d.png", "backbone_stopmotion.png",
-              "tendon_lengths.png", "clearance.png")
-MeshList = Sequence[tuple[str, str, trimesh.Trimesh]]
+MeshList = Sequence[tuple[str, str, "trimesh.Trimesh | TriangleMesh"]]
 FeatureList = Sequence[Mapping[str, Any]]
 # Figures pass no timestamp / software metadata so the same plan gives the same bytes.
 _PNG_METADATA = {"Software": None}
@@ -125,8 +126,18 @@ def contact_knot(plan: Mapping[str, Any], t: np.ndarray) -> int | None:
 
 
 # ----------------------------------------------------------------------------- figure helpers
+def new_figure(**kwargs: Any) -> Figure:
+    """A :class:`matplotlib.figure.Figure` (imported here: the helpers above, which the report
+    uses, need no plotting library)."""
+    from matplotlib.figure import Figure
+
+    return Figure(**kwargs)
+
+
 def save_figure(fig: Figure, path: Path) -> Path:
     """Write ``fig`` as PNG at ``path`` atomically (temp file in the same folder + os.replace)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     FigureCanvasAgg(fig)
     with atomic_open(path, "wb") as fh:
         fig.savefig(fh, format="png", dpi=DPI, metadata=_PNG_METADATA)
@@ -181,6 +192,8 @@ def _mesh_triangles_near(plan: Mapping[str, Any], meshes: MeshList | None, lo: n
 
 
 def _time_colored_line(ax: Any, xy: np.ndarray, t: np.ndarray, cmap: str = "viridis") -> Any:
+    from matplotlib.collections import LineCollection
+
     segs = np.stack([xy[:-1], xy[1:]], axis=1)
     lc = LineCollection(segs, cmap=cmap, linewidths=2.0)
     lc.set_array(0.5 * (t[:-1] + t[1:]))
@@ -191,7 +204,7 @@ def _time_colored_line(ax: Any, xy: np.ndarray, t: np.ndarray, cmap: str = "viri
 # ----------------------------------------------------------------------------- the plots
 def plot_tip_trace_top(plan: Mapping[str, Any], features: FeatureList | None = None) -> Figure:
     """Tip trace projected on the base plane (base-frame x/y, mm), coloured by time."""
-    fig = Figure(figsize=(6.4, 6.0))
+    fig = new_figure(figsize=(6.4, 6.0))
     ax = fig.add_subplot()
     t = plan_array(plan, "t_s", ()).ravel()
     tip = to_base(plan, plan_array(plan, "tip_m", (3,))) * 1e3
@@ -231,7 +244,7 @@ def plot_tip_trace_top(plan: Mapping[str, Any], features: FeatureList | None = N
 def plot_tip_trace_3d(plan: Mapping[str, Any], meshes: MeshList | None = None,
                       features: FeatureList | None = None) -> Figure:
     """Tip trace in 3-D in the robot base frame (mm), with nearby scene triangles and features."""
-    fig = Figure(figsize=(6.8, 6.0))
+    fig = new_figure(figsize=(6.8, 6.0))
     ax = fig.add_subplot(projection="3d")
     t = plan_array(plan, "t_s", ()).ravel()
     tip = to_base(plan, plan_array(plan, "tip_m", (3,))) * 1e3
@@ -278,7 +291,7 @@ def plot_backbone_stopmotion(plan: Mapping[str, Any], meshes: MeshList | None = 
     projection on the base plane (z_base = 0) drawn thin and dashed."""
     import matplotlib
 
-    fig = Figure(figsize=(7.2, 6.4))
+    fig = new_figure(figsize=(7.2, 6.4))
     ax = fig.add_subplot(projection="3d")
     t = plan_array(plan, "t_s", ()).ravel()
     bb_w = plan_backbone(plan)
@@ -311,7 +324,7 @@ def plot_backbone_stopmotion(plan: Mapping[str, Any], meshes: MeshList | None = 
 
 def plot_tendon_lengths(plan: Mapping[str, Any]) -> Figure:
     """The 9 tendon path lengths (mm) over time (s), one panel per section (3 tendons each)."""
-    fig = Figure(figsize=(7.6, 7.0))
+    fig = new_figure(figsize=(7.6, 7.0))
     axes = fig.subplots(3, 1, sharex=True)
     t = plan_array(plan, "t_s", ()).ravel()
     L = plan_array(plan, "tendon_length_mm", (9,))
@@ -334,7 +347,7 @@ def plot_tendon_lengths(plan: Mapping[str, Any]) -> Figure:
 
 def plot_clearance(plan: Mapping[str, Any]) -> Figure:
     """Minimum signed clearance robot-scene (mm) over time (s), with zero line and safety margin."""
-    fig = Figure(figsize=(7.6, 4.2))
+    fig = new_figure(figsize=(7.6, 4.2))
     ax = fig.add_subplot()
     t = plan_array(plan, "t_s", ()).ravel()
     c = plan_array(plan, "clearance_m", ()).ravel() * 1e3
@@ -402,7 +415,7 @@ def write_comparison_figure(plans: dict[str, dict], out_path: Path) -> Path:
     """
     names = list(plans)
     n = max(len(names), 1)
-    fig = Figure(figsize=(11.0, 3.6 * n + 3.0))
+    fig = new_figure(figsize=(11.0, 3.6 * n + 3.0))
     gs = fig.add_gridspec(n + 1, len(COMPARISON_METRICS), height_ratios=[3.6] * n + [2.6])
     half = len(COMPARISON_METRICS) // 2
     colors = {name: f"C{i}" for i, name in enumerate(names)}
