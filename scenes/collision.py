@@ -27,7 +27,7 @@ import fcl
 import numpy as np
 
 from . import kernels as K
-from .aabb import AabbTable, capsule_boxes
+from .aabb import AabbTable, box_gap, capsule_boxes
 from .fcl_adapter import mesh_to_bvh, mesh_to_convex, sanitize
 from .fcl_world import FclPairs, FclScene
 from .model import Scene
@@ -37,6 +37,15 @@ _PRIM = ("box", "sphere", "capsule", "cylinder")
 NARROW_BLOCK = 1 << 14
 #: First search distance beyond a knot's AABB lower bound in ``min_distance`` (m); grown x4.
 MIN_DISTANCE_START_M = 0.05
+#: ``min_distance`` over many knots: every this many knots (and the last) is searched as
+#: above; the nearest pairs found there bound the other knots' distances from above (they
+#: are real pairs), and each knot then needs only the pairs within that bound.
+SEED_STRIDE = 16
+#: Fewer knots than this are searched directly (seeding would not pay).
+SEED_MIN_KNOTS = 64
+#: Relative and absolute slack (m) on a seeded bound: the box gap of the pair that realises a
+#: distance may round a little above it; a larger bound only admits more pairs.
+_SEED_SLACK = (1e-9, 1e-12)
 
 
 @dataclass
@@ -281,44 +290,154 @@ class CollisionWorld:
         """Per-knot minimum over the primitive entries: (best (K,), object (K,), capsule (K,)).
         Each knot's search distance starts MIN_DISTANCE_START_M beyond its AABB lower bound
         and grows x4 until a pair closer than it is found (or ``cutoff`` is reached), so the
-        work does not depend on how far the robot is from the scene."""
-        best = np.full(Kn, np.inf)
-        bo = np.full(Kn, -1)
-        bc = np.full(Kn, -1)
-        if len(self._ptab) == 0 or Kn == 0:
-            return best, bo, bc
+        work does not depend on how far the robot is from the scene. Over many knots without a
+        cutoff, :meth:`_prim_min_seeded` gives the same result with fewer pairs."""
+        if len(self._ptab) and Kn >= SEED_MIN_KNOTS and not np.isfinite(cutoff):
+            return self._prim_min_seeded(P0, P1, r, Kn, C)
+        return self._prim_min_grow(P0, P1, r, Kn, C, cutoff)[:3]
+
+    def _best_pairs(self, P0, P1, r, C, margin, knots, best, bo, bc, be, tie=None) -> None:
+        """Fold every pair within ``margin`` (per knot, m) of the ``knots`` into the per-knot
+        minimum (best, object, capsule, entry; in place). Ties go to the pair found first
+        (the lower entry, then the lower capsule, as the pair blocks come). ``tie`` (K,), if
+        given: set to a knot's distance where two pairs were found at that distance (a tie
+        at the end when it equals ``best``)."""
         lo, hi = capsule_boxes(P0, P1, r)
-        klo = lo.reshape(Kn, C, 3).min(axis=1)
-        khi = hi.reshape(Kn, C, 3).max(axis=1)
+        for seg, ent in self._ptab.pairs(lo, hi, C, margin, knots):
+            d, _wr, _ws, _nn, obj = self._narrow(P0, P1, r, seg, ent)
+            d = np.where(np.isfinite(d), d, -r[seg])
+            k = seg // C
+            order = np.lexsort((d, k))
+            k_s, d_s = k[order], d[order]
+            first = np.ones(len(k_s), bool)
+            first[1:] = k_s[1:] != k_s[:-1]
+            kk = k_s[first]
+            if tie is not None:
+                at = np.nonzero(first)[0]
+                twin = at[(at + 1 < len(k_s))]
+                twin = twin[(k_s[np.minimum(twin + 1, len(k_s) - 1)] == k_s[twin])
+                            & (d_s[np.minimum(twin + 1, len(k_s) - 1)] == d_s[twin])]
+                tie[k_s[twin]] = d_s[twin]
+                again = d_s[first] == best[kk]
+                tie[kk[again]] = best[kk[again]]
+            better = d_s[first] < best[kk]
+            best[kk[better]] = d_s[first][better]
+            bo[kk[better]] = obj[order][first][better]
+            bc[kk[better]] = (seg[order][first] % C)[better]
+            be[kk[better]] = ent[order][first][better]
+
+    def _prim_min_seeded(self, P0, P1, r, Kn, C):
+        """:meth:`_prim_min_grow` without a cutoff, the same result: the knots every
+        :data:`SEED_STRIDE` are searched as there; each knot's distance is then at most that
+        of the nearest pair (entry, capsule) of the seeded knots on either side, evaluated at
+        this knot; with that bound (a little slack added) as its margin, one pass over the
+        pairs within it finds the minimum and its pair; where pairs tie at the minimum, the
+        one the growing search meets first (:meth:`_break_ties`). A knot the pass leaves
+        unresolved is searched the growing way."""
+        seeds = np.unique(np.r_[np.arange(0, Kn, SEED_STRIDE), Kn - 1])
+        rows = (seeds[:, None] * C + np.arange(C)[None, :]).ravel()
+        _, _, s_cap, s_ent = self._prim_min_grow(P0[rows], P1[rows], r[rows], len(seeds), C, np.inf)
+        # each knot's bound: the seed pairs of the seeded knots at or before and at or after it
+        ks = np.arange(Kn)
+        before = np.searchsorted(seeds, ks, side="right") - 1
+        after = np.searchsorted(seeds, ks, side="left")
+        knot = np.repeat(ks, 2)
+        pick = np.stack([before, after], axis=1).ravel()
+        ok = s_ent[pick] >= 0
+        knot, pick = knot[ok], pick[ok]
+        bound = np.full(Kn, np.inf)
+        if len(knot):
+            seg = knot * C + s_cap[pick]
+            d = self._narrow(P0, P1, r, seg, s_ent[pick])[0]
+            d = np.where(np.isfinite(d), d, -r[seg])
+            np.minimum.at(bound, knot, d)
+        rel, abs_ = _SEED_SLACK
+        margin = bound + rel * np.abs(bound) + abs_
+        best, tie = np.full(Kn, np.inf), np.full(Kn, np.nan)
+        bo, bc, be = np.full(Kn, -1), np.full(Kn, -1), np.full(Kn, -1)
+        known = np.nonzero(np.isfinite(margin))[0]
+        self._best_pairs(P0, P1, r, C, margin, known, best, bo, bc, be, tie)
+        tied = np.nonzero((tie == best) & (best <= margin))[0]
+        if len(tied):
+            self._break_ties(P0, P1, r, C, margin, tied, best, bo, bc)
+        left = np.nonzero(~(best <= margin))[0]  # no bound, or (never expected) nothing within it
+        if len(left):
+            rows = (left[:, None] * C + np.arange(C)[None, :]).ravel()
+            b2, o2, c2, _ = self._prim_min_grow(P0[rows], P1[rows], r[rows], len(left), C, np.inf)
+            best[left], bo[left], bc[left] = b2, o2, c2
+        return best, bo, bc
+
+    def _lower_bound(self, lo, hi, klo, khi, C):
+        """Per knot, the AABB lower bound of its distance to the primitives (m): its box's gap,
+        and for a knot farther than MIN_DISTANCE_START_M its capsules' boxes' smallest gap."""
         lb = self._ptab.nearest_gap(klo, khi)
         far = np.nonzero(lb > MIN_DISTANCE_START_M)[0]
         if len(far):
             # a knot's box is loose around a long robot: bound far knots capsule by capsule
             rows = (far[:, None] * C + np.arange(C)[None, :]).ravel()
             lb[far] = self._ptab.nearest_gap(lo[rows], hi[rows]).reshape(len(far), C).min(axis=1)
+        return lb
+
+    def _break_ties(self, P0, P1, r, C, margin, knots, best, bo, bc) -> None:
+        """For ``knots`` where several pairs are at the minimum distance ``best``: the pair the
+        growing search reports (in place in bo, bc). It meets them in the order of its steps
+        (a pair enters the first step whose margin, the knot's lower bound + 0.05 m x 4^i,
+        holds its box gap), then of its pair blocks (entry, then capsule), and keeps the first."""
+        lo, hi = capsule_boxes(P0, P1, r)
+        lo3, hi3 = lo.reshape(-1, C, 3)[knots], hi.reshape(-1, C, 3)[knots]
+        rows = (knots[:, None] * C + np.arange(C)[None, :]).ravel()
+        lb = np.full(len(best), np.nan)
+        lb[knots] = self._lower_bound(lo[rows], hi[rows], lo3.min(axis=1), hi3.max(axis=1), C)
+        key = np.full(len(best), np.inf)  # (step, entry, capsule) of the kept pair, as one number
+        n_ent = len(self._ptab)
+        for seg, ent in self._ptab.pairs(lo, hi, C, margin, knots):
+            d, _wr, _ws, _nn, obj = self._narrow(P0, P1, r, seg, ent)
+            d = np.where(np.isfinite(d), d, -r[seg])
+            k = seg // C
+            hit = np.nonzero(d == best[k])[0]
+            seg, ent, obj, k = seg[hit], ent[hit], obj[hit], k[hit]
+            gap = box_gap(lo[seg], hi[seg], self._ptab.lo[ent], self._ptab.hi[ent])
+            step = np.full(len(seg), -1)
+            delta = np.full(len(seg), MIN_DISTANCE_START_M)
+            i = 0
+            while (step < 0).any():
+                step[(step < 0) & (gap <= lb[k] + delta)] = i
+                delta *= 4.0
+                i += 1
+            kval = (step * n_ent + ent) * C + seg % C
+            order = np.lexsort((kval, k))
+            k_s = k[order]
+            first = np.ones(len(k_s), bool)
+            first[1:] = k_s[1:] != k_s[:-1]
+            kk, kv = k_s[first], kval[order][first]
+            better = kv < key[kk]
+            key[kk[better]] = kv[better]
+            bo[kk[better]] = obj[order][first][better]
+            bc[kk[better]] = (seg[order][first] % C)[better]
+
+    def _prim_min_grow(self, P0, P1, r, Kn, C, cutoff):
+        """The growing search of :meth:`_prim_min`: (best, object, capsule, entry), per knot."""
+        best = np.full(Kn, np.inf)
+        bo = np.full(Kn, -1)
+        bc = np.full(Kn, -1)
+        be = np.full(Kn, -1)
+        if len(self._ptab) == 0 or Kn == 0:
+            return best, bo, bc, be
+        lo, hi = capsule_boxes(P0, P1, r)
+        klo = lo.reshape(Kn, C, 3).min(axis=1)
+        khi = hi.reshape(Kn, C, 3).max(axis=1)
+        lb = self._lower_bound(lo, hi, klo, khi, C)
         ext = np.linalg.norm(khi - klo, axis=1)
         delta = np.full(Kn, MIN_DISTANCE_START_M)
         unresolved = lb < cutoff
         while unresolved.any():
             m = np.minimum(lb + delta, cutoff)
             knots = np.nonzero(unresolved)[0]
-            for seg, ent in self._ptab.pairs(lo, hi, C, m, knots):
-                d, _wr, _ws, _nn, obj = self._narrow(P0, P1, r, seg, ent)
-                d = np.where(np.isfinite(d), d, -r[seg])
-                k = seg // C
-                order = np.lexsort((d, k))
-                k_s, d_s = k[order], d[order]
-                first = np.ones(len(k_s), bool)
-                first[1:] = k_s[1:] != k_s[:-1]
-                kk = k_s[first]
-                better = d_s[first] < best[kk]
-                best[kk[better]] = d_s[first][better]
-                bo[kk[better]] = obj[order][first][better]
-                bc[kk[better]] = (seg[order][first] % C)[better]
+            self._best_pairs(P0, P1, r, C, m, knots, best, bo, bc, be)
             done = (best < m) | (m >= cutoff) | (delta > self._diag + ext + 1.0)
             unresolved &= ~done
             delta *= 4.0
-        return best, bo, bc
+        return best, bo, bc, be
 
     # ------------------------------------------------------------------ public API
     def query(
