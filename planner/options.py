@@ -499,14 +499,13 @@ def check_request(req: PlanRequest, model: Any = None) -> None:
     step (against the motor rate limits, :func:`check_time_steps`), the heuristic's sections
     and motor orders (against the robot; ``model``: a TendrilModel of ``req.robot`` to
     reuse), and the feature id (when the scene is loaded)."""
-    from planner.core.plan_types import validate_request  # lazy: see the comment above
+    from planner.core.plan_types import robot_model, validate_request  # lazy: see the comment above
     from planner.heuristic.sequence import heuristic_rows
-    from tendril_model import TendrilModel
 
     validate_request(req)
     check_time_steps(req)
     if req.method == "heuristic" or (req.optimal is not None and req.optimal.task.initial_guess == "heuristic"):
-        heuristic_rows(model or TendrilModel(req.robot), req.heuristic)
+        heuristic_rows(model or robot_model(req.robot), req.heuristic)
     if req.feature is not None and req.scene is not None and req.scene.attachable_features():
         from planner.core.targets import check_feature  # lazy: see the comment above
 

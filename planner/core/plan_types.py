@@ -4,6 +4,7 @@ robot-in-world, collision world). SI inside (m, rad, s); world frame for outputs
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -72,11 +73,29 @@ class PlanResult:
         return self.status == "ok"
 
 
+_MODELS: OrderedDict[str, TendrilModel] = OrderedDict()
+_MODELS_KEPT = 4
+
+
+def robot_model(robot: RobotDescription) -> TendrilModel:
+    """The :class:`TendrilModel` of ``robot``, built once per description (by content,
+    ``robot.sha256()``; the last few kept): building one takes ~0.3 s, and the request checks
+    and the plan of one command need the same model (it is not changed after it is built)."""
+    key = robot.sha256()
+    model = _MODELS.get(key)
+    if model is None:
+        model = _MODELS[key] = TendrilModel(robot)
+        while len(_MODELS) > _MODELS_KEPT:
+            _MODELS.popitem(last=False)
+    _MODELS.move_to_end(key)
+    return model
+
+
 class Context:
     """Model, actuation, robot-in-world and collision world for one request."""
 
     def __init__(self, request: PlanRequest) -> None:
-        self.model = TendrilModel(request.robot)
+        self.model = robot_model(request.robot)
         self.act = Actuation(self.model)
         # the statics layer (planner/core/shape_map.py), None unless the robot file says model = "statics"
         self.statics = StaticsModel(self.model) if request.robot.statics.enabled else None
