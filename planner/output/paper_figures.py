@@ -109,7 +109,9 @@ def set_box_3d(ax, pts: np.ndarray) -> None:
 
 def figure8(plan: Mapping[str, Any]) -> Figure:
     """Figure 8a/8b style: top view (scaled to the tip's motion) and 3-D trace, per cycle."""
-    fig = Figure(figsize=(13.0, 5.8), layout="constrained")
+    fig = Figure(figsize=(13.0, 5.8))
+    # fixed margins (inches from the constrained layout's result): no layout pass at save time
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.09, top=0.9, wspace=0.12)
     ax = fig.add_subplot(1, 2, 1)
     draw_cycles_top(ax, plan)
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
@@ -130,7 +132,8 @@ def figure5(plan: Mapping[str, Any], n_shapes: int = 12) -> Figure:
     sideways motion (a metre-long, centimetre-wide motion is unreadable at one scale)."""
     import matplotlib
 
-    fig = Figure(figsize=(13.0, 6.6), layout="constrained")
+    fig = Figure(figsize=(13.0, 6.6))
+    fig.subplots_adjust(left=0.02, right=0.97, bottom=0.08, top=0.9, wspace=0.12)  # fixed: no layout pass
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     top = fig.add_subplot(1, 2, 2)
     t = plan_array(plan, "t_s", ()).ravel()
