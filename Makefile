@@ -15,8 +15,8 @@ $(STAMP): $(BIN)/python pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/tendril plan --scene builtin:iss-rack --task attach --method optimal --out out/demo
-	@echo "demo outputs: out/demo/ (open out/demo/report.html in a browser)"
+	$(BIN)/tendril plan --scene builtin:iss-rack --task attach --method optimal --plots wait --out out/demo
+	@echo "demo outputs: out/demo/ (open out/demo/report.html in a browser; the PNGs are there too)"
 
 test: $(STAMP)
 	$(BIN)/ruff check .

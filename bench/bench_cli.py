@@ -4,7 +4,9 @@
 
 Commands (each in a fresh folder, in a fresh process):
 
-* ``default``: ``tendril plan --scene builtin:iss-rack --task attach --out DIR`` (report and PNGs included)
+* ``default``: ``tendril plan --scene builtin:iss-rack --task attach --out DIR`` (report and PNGs included;
+  the PNGs by the background writer, ``--plots background``, the default)
+* ``default --plots wait``: the same, the PNGs drawn before the command returns
 * ``default --no-report``: the same without report.html and the PNGs
 * ``heuristic``: ``... --method heuristic``
 * ``start-up``: ``tendril plan --help`` (interpreter, CLI import and argument parsing)
@@ -21,9 +23,13 @@ median of N). ``--browser`` also opens the default plan's report.html in headles
 harness of tests/test_report_browser.py, software WebGL, offline) N times, each in a fresh
 browser: load (``tendrilReport.readyMs``: the figure drawn, ms after navigation start) and
 the animation's frame interval during one full play (median), against its intended frame time.
-The machine is shared: compare numbers within one run; the load average is printed. To time
-another checkout with this interpreter: ``PYTHONPATH=OTHER python -m bench.bench_cli`` (without
-``--browser`` for a report from before report.js).
+With background PNGs each run waits for the folder's ``plots.done`` before the next starts (so
+one run's writer does not slow the next); ``plots_ready_s`` is the median time from the
+command's exit to ``plots.done``, and the writer's own times (``plots.done`` ``timing``) join the
+breakdown as ``plots_done.*``. The machine is shared: compare numbers within one run; the load
+average is printed. To time another checkout with this interpreter:
+``PYTHONPATH=OTHER python -m bench.bench_cli`` (without ``--browser`` for a report from before
+report.js).
 """
 
 from __future__ import annotations
@@ -43,7 +49,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ["plan", "--scene", "builtin:iss-rack", "--task", "attach", "--quiet"]
 RACK_POSE = "0.245,-0.513,0.8,-0.7071068,0,0,0.7071068"  # builtin:iss-rack seed 0's own base pose
-COMMANDS = {"default": BASE, "default --no-report": [*BASE, "--no-report"],
+COMMANDS = {"default": BASE, "default --plots wait": [*BASE, "--plots", "wait"],
+            "default --no-report": [*BASE, "--no-report"],
             "heuristic": [*BASE, "--method", "heuristic"], "start-up": ["plan", "--help"],
             # the same rack as primitives and as the exported mesh ({GLB}), one circumnutation
             "primitive rack circumnutate": ["plan", "--scene", "builtin:iss-rack", "--task", "circumnutate",
@@ -80,9 +87,25 @@ def plan_timings(plan: dict[str, Any]) -> dict[str, float]:
     return out
 
 
+def wait_for_background_plots(out: Path, timeout_s: float = 300.0) -> float | None:
+    """If ``out``'s plan.json says its PNGs are pending (``--plots background``), wait for
+    ``plots.done`` (or ``plots.error``, raised); the seconds waited, else None."""
+    plan = json.loads((out / "plan.json").read_text())
+    if ((plan.get("outputs") or {}).get("plots") or {}).get("state") != "pending":
+        return None
+    t0 = time.perf_counter()
+    while not (out / "plots.done").exists():
+        if (out / "plots.error").exists():
+            raise RuntimeError(f"{out}: {(out / 'plots.error').read_text()[-2000:]}")
+        if time.perf_counter() - t0 > timeout_s:
+            raise RuntimeError(f"{out}: no plots.done after {timeout_s:.0f} s")
+        time.sleep(0.02)
+    return time.perf_counter() - t0
+
+
 def bench_command(name: str, args: list[str], runs: int, work: Path, tendril: str) -> dict[str, Any]:
     """Median wall (s) and peak memory (MiB) of ``runs`` runs, and the median plan timings."""
-    walls, cpus, mems, timings = [], [], [], []
+    walls, cpus, mems, timings, ready = [], [], [], [], []
     for i in range(runs):
         out = work / f"{name.replace(' ', '_')}-{i}"
         argv = [tendril, *args] + ([] if "--help" in args else ["--out", str(out)])
@@ -91,12 +114,21 @@ def bench_command(name: str, args: list[str], runs: int, work: Path, tendril: st
         cpus.append(cpu)
         mems.append(mem)
         if (out / "plan.json").exists():
-            timings.append(plan_timings(json.loads((out / "plan.json").read_text())))
+            timing = plan_timings(json.loads((out / "plan.json").read_text()))
+            waited = wait_for_background_plots(out)
+            if waited is not None:
+                ready.append(waited)
+                done = json.loads((out / "plots.done").read_text())
+                timing.update({f"plots_done.{k}": float(v) for k, v in (done.get("timing") or {}).items()})
+            timings.append(timing)
     keys = sorted({k for t in timings for k in t})
-    return {"command": "tendril " + " ".join(args), "runs": runs, "wall_s": statistics.median(walls),
-            "wall_all_s": walls, "cpu_s": statistics.median(cpus),
-            "peak_mib": statistics.median(mems), "peak_max_mib": max(mems),
-            "breakdown_s": {k: statistics.median(t[k] for t in timings if k in t) for k in keys}}
+    result = {"command": "tendril " + " ".join(args), "runs": runs, "wall_s": statistics.median(walls),
+              "wall_all_s": walls, "cpu_s": statistics.median(cpus),
+              "peak_mib": statistics.median(mems), "peak_max_mib": max(mems),
+              "breakdown_s": {k: statistics.median(t[k] for t in timings if k in t) for k in keys}}
+    if ready:
+        result["plots_ready_s"] = statistics.median(ready)
+    return result
 
 
 VISUALS = """
