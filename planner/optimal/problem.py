@@ -31,7 +31,8 @@ import casadi as ca
 import numpy as np
 
 from planner.core.schedule import motor_speed_m_per_s
-from planner.optimal.hessian import reference_hessian, stagewise_hessian
+from planner.optimal.hessian import linear_gauss_newton, reference_hessian, stagewise_hessian
+from planner.optimal.jacobian import constraint_vector, stagewise_gradient, stagewise_jacobian
 from planner.optimal.layout import Block, Stack
 from planner.optimal.params import Q_SCALE, ProblemSettings
 from tendril_model import Actuation, TendrilModel
@@ -125,9 +126,7 @@ class OCProblem:
         # the engaging hook at the last knot vs its target: (6,) point (m), lever * direction
         hook_err = self.hook_fn(v["x"][:, N], par["q0"]) @ par["hook_select"] - par["target"]
         residuals, r_clear = self._objective_terms(v, par, tip, margins, hook_err)
-        g = {"gap": self._dynamics(v, par), **self._path_constraints(v, par),
-             "collision": self._collision_rows(v, margins), "terminal": self._terminal_row(par, hook_err)}
-        self._solvers(residuals, r_clear, v, par, g, margins)
+        self._solvers(residuals, r_clear, v, par, margins)
 
     # ---------------------------------------------------------------- stage kinematics
     def _slots(self, par: dict[str, ca.MX]) -> ca.MX:
@@ -184,33 +183,9 @@ class OCProblem:
         r_clear = np.sqrt(w.clearance / (M * (N + 1))) * ca.vec(ca.fmax(0, buf - margins) / buf)
         return residuals, r_clear
 
-    # ---------------------------------------------------------------- dynamics
-    def _dynamics(self, v: dict, par: dict) -> ca.MX:
-        """Multiple-shooting gaps x_{k+1} - step(x_k, u_k, dt), (9, N); = 0."""
-        N = self.lay.N
-        X = v["x"]
-        return X[:, 1:] - self.model.step.map(N)(X[:, :N], v["u"], par["dt"])
-
-    # ---------------------------------------------------------------- path constraints
-    def _path_constraints(self, v: dict, par: dict) -> dict[str, ca.MX]:
-        """Bend magnitudes squared per bending section (1, N+1), and the motor rate: the exact
-        tendon length change over each step (9, N), bounded per solve (constraint_bounds)."""
-        X, N = v["x"], self.lay.N
-        out = {name: X[3 * j + 1, :] ** 2 + X[3 * j + 2, :] ** 2 for j, name in self.lay.bend_blocks}
-        L = self.model.tendon_lengths.map(N)(X[:, :N])
-        out["rate"] = L * (ca.exp(v["u"] * par["dt"]) - 1)
-        return out
-
-    # ---------------------------------------------------------------- collision slots
-    def _collision_rows(self, v: dict, margins: ca.MX) -> ca.MX:
-        """Linearised margin plus slack, (M, N+1); >= 0."""
-        return margins + v["slack"]
-
-    # ---------------------------------------------------------------- boundary conditions
-    def _terminal_row(self, par: dict, hook_err: ca.MX) -> ca.MX:
-        """Attach: the hook point within target_tol of its target; <= 0. (The initial state is
-        a bound: ``bounds``.)"""
-        return par["terminal_active"] * ca.sumsqr(hook_err[0:3]) - par["target_tol"] ** 2
+    # ---------------------------------------------------------------- constraints
+    # The rows (dynamics gaps, bends, motor rates, collision slots, terminal) are defined once,
+    # per knot, in planner.optimal.jacobian (constraint_vector, stagewise_jacobian).
 
     def _constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """lbg, ubg of every block; the motor-rate rows are set per solve (constraint_bounds)."""
@@ -244,7 +219,7 @@ class OCProblem:
                 "ipopt.warm_start_slack_bound_push": ip.warm_start_push}
         return cold, warm
 
-    def _solvers(self, residuals: dict, r_clear: ca.MX, v: dict, par: dict, g: dict, margins: ca.MX) -> None:
+    def _solvers(self, residuals: dict, r_clear: ca.MX, v: dict, par: dict, margins: ca.MX) -> None:
         """The objective, the two IPOPT solvers and the evaluation functions (``margins``: the
         linearised collision margins (M, N+1), m)."""
         z, p, lay = self.z, self.p, self.lay
@@ -252,8 +227,9 @@ class OCProblem:
         J_cost = functools.reduce(operator.add, terms.values())
         J_clear = ca.sumsqr(r_clear)
         J_slack = par["mu"] * ca.sum1(ca.sum2(v["slack"])) / self.settings.slack_scale_m
-        g_all = lay.constraints.stack(g)
-        nlp = {"x": z, "p": p, "f": J_cost + J_clear + J_slack, "g": g_all}
+        g_all = constraint_vector(self)
+        f = J_cost + J_clear + J_slack
+        nlp = {"x": z, "p": p, "f": f, "g": g_all}
         self.lbg, self.ubg = self._constraint_bounds()
         cold, warm = self._ipopt_options()
         if self.settings.hessian == "gauss-newton":
@@ -266,6 +242,12 @@ class OCProblem:
                                                        g_all, lay.curved_rows)
             self.hessian_stagewise = stagewise_hessian(self, lam_f, lam_g)
             cold["hess_lag"] = warm["hess_lag"] = self.hessian_stagewise
+        # the constraint Jacobian and the objective gradient, knot by knot (planner.optimal.jacobian)
+        self.jacobian_stagewise = stagewise_jacobian(self)
+        fixed, jerk = linear_gauss_newton(self)
+        self.gradient_stagewise = stagewise_gradient(self, fixed.diagonal(), jerk)
+        cold["jac_g"] = warm["jac_g"] = self.jacobian_stagewise
+        cold["grad_f"] = warm["grad_f"] = self.gradient_stagewise
         self.solver_cold = ca.nlpsol("ocp_cold", "ipopt", nlp, cold)
         self.solver_warm = ca.nlpsol("ocp_warm", "ipopt", nlp, warm)
         self.objective = ca.Function("objective", [z, p], [J_cost, J_clear, J_slack])
