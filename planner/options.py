@@ -289,11 +289,10 @@ OPTIONS: tuple[Option, ...] = (
            "the heuristic's step so its tip sweep equals the optimal loop's radius), heuristic (set the optimal "
            "loop from the heuristic's measured sweep) or none (the settings as given)", group="compare",
            methods=_NONE, sweepable=False, metavar="optimal|heuristic|none"),
-    Option("expand", _switch, None, "expand the NLP to CasADi SX (about 5 s to build at 200 knots, then each "
-           "solve about 1.7x faster) or keep it an MX graph (builds in about 0.3 s)", group="optimal",
-           methods=_OPTIMAL, kind="switch",
-           default_text="--no-expand for plan and compare (one plan per process), --expand for batch (many "
-           "plans per worker)"),
+    Option("expand", _switch, None, "expand the NLP's objective and constraints to CasADi SX (seconds to build "
+           "at 200 knots) or keep them an MX graph (builds in about 0.4 s; its derivatives are assembled knot by "
+           "knot, so it solves as fast: docs/ocp.md)", group="optimal",
+           methods=_OPTIMAL, kind="switch", default_text="--no-expand"),
 )
 
 BY_NAME: dict[str, Option] = {o.name: o for o in OPTIONS}
@@ -406,7 +405,7 @@ def heuristic_options(values: Mapping[str, Any]) -> HeuristicOptions:
                             variant=values["variant"])
 
 
-def optimal_options(values: Mapping[str, Any], expand_default: bool = True) -> OptimalOptions:
+def optimal_options(values: Mapping[str, Any], expand_default: bool = False) -> OptimalOptions:
     """The optimal method's options from option values; ``expand_default`` applies when
     ``expand`` is None (neither --expand nor --no-expand)."""
     flat = {"knots": values["knots"], "bend_sections": tuple(values["bend_sections"]),
@@ -500,7 +499,7 @@ def check_request(req: PlanRequest, model: Any = None) -> None:
 
 def request_from_values(values: Mapping[str, Any], *, method: str | None = None, scene: Any = None,
                         robot: Any = None, progress: Callable[[str], None] | None = None,
-                        expand_default: bool = True) -> PlanRequest:
+                        expand_default: bool = False) -> PlanRequest:
     """A checked PlanRequest from resolved option values (:func:`resolve`). ``method``
     overrides ``values["method"]``; ``scene``/``robot``: loaded objects that replace the
     ``scene``/``robot`` options."""

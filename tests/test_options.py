@@ -82,9 +82,10 @@ def test_builders_convert_to_si():
     opt = optimal_options(v)
     assert opt.task.amplitude_m == pytest.approx(0.025) and opt.solver.d_safe_m == pytest.approx(0.006)
     assert (opt.task.cycles, opt.task.direction, opt.task.growth_per_cycle_m, opt.problem.expand) == (1.5, "cw", 0.0,
-                                                                                                        True)
-    assert optimal_options(v, expand_default=False).problem.expand is False
+                                                                                                        False)
+    assert optimal_options(v, expand_default=True).problem.expand is True
     assert optimal_options({**v, "expand": True}, expand_default=False).problem.expand is True
+    assert optimal_options({**v, "expand": False}, expand_default=True).problem.expand is False
     heur = heuristic_options(v)
     assert (heur.cycles, heur.step_mm, heur.orders, heur.sections) == (2, 4.0, {"tip": (6, 8, 7)}, ("tip",))
 

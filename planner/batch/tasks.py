@@ -280,7 +280,7 @@ def _method_setup(values: Mapping[str, Any], method: str, robot, model) -> dict[
     from planner.core.plan_types import PlanRequest  # lazy: the CLI imports this module to parse
 
     # a worker runs many plans: the expanded NLP's one-off build pays for itself
-    fields = request_fields(values, method, expand_default=True)
+    fields = request_fields(values, method)
     check_request(PlanRequest(scene=None, robot=robot, **fields), model)
     return {k: fields[k] for k in ("seed", "dt", "feature", "engage_mm", "release", "heuristic", "optimal")}
 
@@ -380,7 +380,7 @@ def _matched_setup(values: Mapping[str, Any], setup: dict[str, Any], method: str
     rule = values.get("match", "none")
     if (rule, method) not in (("optimal", "heuristic"), ("heuristic", "optimal")):
         return setup
-    other = optimal_options(values, expand_default=True) if setup["optimal"] is None else setup["optimal"]
+    other = optimal_options(values) if setup["optimal"] is None else setup["optimal"]
     heuristic, optimal, _ = match_options(rule, robot, setup["heuristic"], other, setup["dt"])
     return {**setup, "heuristic": heuristic} if method == "heuristic" else {**setup, "optimal": optimal}
 

@@ -134,9 +134,10 @@ class ProblemSettings:
     # "gauss-newton": the stage-wise Gauss-Newton + cheap-curvature Hessian (planner.optimal.hessian);
     # anything else: CasADi's exact Hessian of the Lagrangian
     hessian: str = "gauss-newton"
-    # expand the NLP to CasADi SX: about 5 s to build at 200 knots, then each solve about 1.7x
-    # faster; the MX graph builds in about 0.3 s
-    expand: bool = True
+    # expand the NLP's objective and constraints to CasADi SX (seconds to build at 200 knots);
+    # the MX graph builds in about 0.4 s and, with the stage-wise derivatives
+    # (planner.optimal.jacobian, hessian), solves as fast (docs/ocp.md)
+    expand: bool = False
     weights: CostWeights = field(default_factory=CostWeights)
     contacts_per_knot: int = 2           # collision slots per knot and moving section
     # the clearance reward acts on margins up to this far beyond the safety distance, m; the
