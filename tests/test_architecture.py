@@ -6,7 +6,8 @@ relative imports resolved. An import names the most specific project module it r
 Rules: (a) no import cycle; (b) argparse and ``planner.cli`` only inside ``planner/cli/``;
 (c) the model and the scenes import nothing of the other packages; (d) the method rooms
 stay apart (only ``planner.methods`` brings them together); (e) ``planner.output`` imports
-no method. No units: the quantities here are module names and line numbers.
+no method; (f) ``planner.core``, the base the rest stands on, imports none of the rooms built on
+it (output, batch, cli, methods, options). No units: the quantities here are module names and line numbers.
 """
 
 from __future__ import annotations
@@ -162,6 +163,14 @@ def rule_output_imports_no_method(modules: set[str], imports: list[Import]) -> l
             and any(in_room(i.target, r) for r in (*METHOD_ROOMS, "planner.methods"))]
 
 
+CORE_ABOVE = ("planner.output", "planner.batch", "planner.cli", "planner.methods", "planner.options")
+
+
+def rule_core_is_the_base(modules: set[str], imports: list[Import]) -> list[str]:
+    return [str(i) for i in imports if in_room(i.module, "planner.core")
+            and any(in_room(i.target, r) for r in CORE_ABOVE)]
+
+
 Rule = Callable[[set[str], list[Import]], list[str]]
 RULES: dict[str, Rule] = {
     "a_no_cycle": rule_no_cycle,
@@ -169,6 +178,7 @@ RULES: dict[str, Rule] = {
     "c_model_and_scenes_standalone": rule_model_and_scenes_standalone,
     "d_method_rooms_apart": rule_method_rooms_apart,
     "e_output_imports_no_method": rule_output_imports_no_method,
+    "f_core_is_the_base": rule_core_is_the_base,
 }
 # Rules that code in flight elsewhere still breaks (see the issue 15 report); strict, so the
 # mark fails the suite once the code is fixed and must then be removed.
@@ -211,6 +221,7 @@ def test_checker_catches_a_cycle_and_forbidden_imports(tmp_path: Path) -> None:
         "planner/__init__.py": "",
         "planner/core/__init__.py": "",
         "planner/core/x.py": "from ..optimal import y\n",
+        "planner/core/w.py": "def f():\n    from planner.output.plan_folder import plan_identity\n",
         "planner/optimal/__init__.py": "",
         "planner/optimal/y.py": "import argparse\n",
         "planner/output/__init__.py": "",
@@ -228,6 +239,8 @@ def test_checker_catches_a_cycle_and_forbidden_imports(tmp_path: Path) -> None:
     assert rule_method_rooms_apart(modules, imports) == ["planner/core/x.py:1: import of planner.optimal.y"]
     assert rule_output_imports_no_method(modules, imports) == [
         "planner/output/z.py:2: function-local import of planner.methods"]
+    assert rule_core_is_the_base(modules, imports) == [
+        "planner/core/w.py:2: function-local import of planner.output.plan_folder"]
 
 
 def test_checker_passes_a_clean_tree(tmp_path: Path) -> None:

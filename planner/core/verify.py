@@ -19,6 +19,7 @@ import numpy as np
 from planner.core.acceptance import accept_schedule
 from planner.core.errors import PlanInputError
 from planner.core.evaluation import AllowedContacts
+from planner.core.plan_identity import plan_identity
 from planner.core.plan_types import Context, PlanRequest
 from planner.core.schedule import SCHEDULE_FORMAT, motor_tensions, read_schedule_csv
 from tendril_model import parse_robot
@@ -70,7 +71,6 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
         problems.append(f"schedule.json format {meta.get('format')!r}, expected {SCHEDULE_FORMAT!r}")
     if meta.get("robot_sha256") != robot.sha256():
         problems.append("schedule.json robot_sha256 does not match plan.json's robot")
-    from planner.output.plan_folder import plan_identity
 
     if meta.get("plan_sha256") != hashlib.sha256(plan_identity(plan)).hexdigest():
         problems.append("schedule.json plan_sha256 does not match plan.json")

@@ -9,7 +9,6 @@ the plots (so it can be inspected) but never a schedule.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import tempfile
@@ -19,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.core.errors import PlanInputError
+from planner.core.plan_identity import json_safe, plan_bytes, plan_identity  # noqa: F401 (re-exported)
 from planner.core.plan_types import PlanResult
 from planner.core.schedule import c_header_text, csv_text, metadata, schedule_json_text
 from planner.output.atomic import check_output_path, folder_mode
@@ -74,40 +74,6 @@ def plan_json(res: PlanResult) -> dict:
     if res.tension_n is not None:   # absent for a kinematic robot: its plan.json is as before
         plan["tension_n"] = _round(res.tension_n, 6)
     return plan
-
-
-def json_safe(x):
-    """JSON has no inf/nan: non-finite numbers become null."""
-    if isinstance(x, float):
-        return x if np.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [json_safe(v) for v in x]
-    return x
-
-
-def plan_bytes(plan: dict) -> bytes:
-    """plan.json as written: indented JSON, non-finite numbers as null."""
-    return (json.dumps(json_safe(plan), indent=1, allow_nan=False) + "\n").encode()
-
-
-WALL_CLOCK_KEYS = frozenset({"solve_time_s", "time_build_s", "time_query_s", "time_solve_s", "timing"})
-
-
-def _without_wall_clock(x):
-    if isinstance(x, dict):
-        return {k: (None if k in WALL_CLOCK_KEYS else _without_wall_clock(v)) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_without_wall_clock(v) for v in x]
-    return x
-
-
-def plan_identity(plan: dict) -> bytes:
-    """The bytes that schedule.json's ``plan_sha256`` hashes: plan.json with its
-    non-reproducible wall-clock timings (``WALL_CLOCK_KEYS``, wherever they occur) set to
-    null, so that the same inputs give byte-identical schedule files."""
-    return plan_bytes(_without_wall_clock(plan))
 
 
 def check_out_dir(out: Path) -> None:

@@ -1,0 +1,46 @@
+"""plan.json's bytes and identity: what schedule.json's ``plan_sha256`` hashes.
+
+Kept in the core because both the plan folder writer (planner.output) and ``verify``
+(planner.core.verify) need the same bytes. No units: these functions move JSON, whose
+quantities carry their units in their key names (interfaces.md).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+
+def json_safe(x):
+    """JSON has no inf/nan: non-finite numbers become null."""
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    return x
+
+
+def plan_bytes(plan: dict) -> bytes:
+    """plan.json as written: indented JSON, non-finite numbers as null."""
+    return (json.dumps(json_safe(plan), indent=1, allow_nan=False) + "\n").encode()
+
+
+WALL_CLOCK_KEYS = frozenset({"solve_time_s", "time_build_s", "time_query_s", "time_solve_s", "timing"})
+
+
+def _without_wall_clock(x):
+    if isinstance(x, dict):
+        return {k: (None if k in WALL_CLOCK_KEYS else _without_wall_clock(v)) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_without_wall_clock(v) for v in x]
+    return x
+
+
+def plan_identity(plan: dict) -> bytes:
+    """The bytes that schedule.json's ``plan_sha256`` hashes: plan.json with its
+    non-reproducible wall-clock timings (``WALL_CLOCK_KEYS``, wherever they occur) set to
+    null, so that the same inputs give byte-identical schedule files."""
+    return plan_bytes(_without_wall_clock(plan))
