@@ -29,7 +29,8 @@ from planner.core.evaluation import (
 )
 from planner.core.metrics import compute_metrics
 from planner.core.plan_types import Context, PlanRequest, PlanResult
-from planner.core.schedule import Schedule, discretise, violations
+from planner.core.rounding import discretise_count_aware, rounding_facts, stop_tolerance
+from planner.core.schedule import Schedule, violations
 from planner.core.shape_map import Shapes, lengths_for_shapes, shapes_for_lengths, tendon_name
 
 FINE_FACTOR = 4
@@ -71,18 +72,6 @@ def fine_configurations(ctx: Context, t: np.ndarray, lengths: np.ndarray, factor
     if rows is not None and rows.x is not None:
         x0 = np.column_stack([np.interp(tf, t, rows.x[:, i]) for i in range(rows.x.shape[1])])
     return tf, shapes_for_lengths(ctx, Lf, x0, t=tf)
-
-
-def stop_tolerance(ctx: Context) -> float | None:
-    """How far (m) a statics robot's section may sit below its minimum length, None for a
-    kinematic robot. The minimum length is the spring stack's solid length: the statics model
-    holds a shape planned on it with the stop just touching, and its stop is a stiff contact
-    (``solid_stiffness_n_per_mm``), so rounding the commanded lengths to whole counts can press
-    it in by a fraction of a count (the zero-reference row sits there). Allowed: half a count
-    of tendon length at the finest motor, the rounding itself."""
-    if ctx.statics is None:
-        return None
-    return 0.5 / float(np.min(np.abs(ctx.act.counts_per_m)))
 
 
 def tension_check(ctx: Context, t: np.ndarray, T: np.ndarray) -> tuple[list[str], dict]:
@@ -189,7 +178,8 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
            message: str, attachment: dict | None, contacts: list[ContactEvent], allowed: AllowedContacts,
            solve_time: float, reference_tip: np.ndarray | None = None, extra: dict | None = None) -> PlanResult:
     """Turn the planned shapes ``Q`` into commanded lengths (planner/core/shape_map.py;
-    ``lengths``: the kinematic lengths a method commands directly, or None), discretise them,
+    ``lengths``: the kinematic lengths a method commands directly, or None), round them to
+    counts by the count-aware rule (planner/core/rounding.py),
     accept the schedule on its counts, and assemble the result: ``ok`` only when the method
     succeeded, every shape is reachable and :func:`accept_schedule` passes the schedule;
     otherwise no schedule is kept and the message says why."""
@@ -201,7 +191,10 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
     if unreachable:
         status = "infeasible"
         message = "; ".join(m for m in (*unreachable, message) if m)
-    sched = discretise(ctx.act, t, lengths)
+    t_round = time.perf_counter()
+    sched, rounding = discretise_count_aware(ctx, t, lengths, Q)
+    extra["rounding"] = rounding_facts(rounding)
+    extra.setdefault("timing", {})["rounding_s"] = time.perf_counter() - t_round
     t_accept = time.perf_counter()
     verdict = accept_schedule(ctx, sched, allowed)
     extra["acceptance"] = verdict.facts()

@@ -12,7 +12,8 @@ import numpy as np
 from planner.core.contacts import holds, hook_feature_distances, point_segment_closest
 from planner.core.engage import EngagedTrajectory
 from planner.core.plan_types import Context
-from planner.core.shape_map import lengths_for_shapes, shapes_for_lengths
+from planner.core.rounding import round_to_counts
+from planner.core.shape_map import lengths_for_shapes
 
 
 def prickle_set(hook_name: str) -> str:
@@ -31,10 +32,10 @@ def hooks_on_feature(ctx: Context, q: np.ndarray, feature) -> tuple[np.ndarray, 
 
 def _as_scheduled(ctx: Context, q: np.ndarray) -> np.ndarray:
     """The shape (9,) the schedule commands for q: the lengths that hold q (the robot's shape
-    map, kinematic or statics), rounded to counts, and the shape those counts give."""
+    map, kinematic or statics), rounded to counts by the schedule's count-aware rule
+    (planner/core/rounding.py), and the shape those counts give."""
     lengths = lengths_for_shapes(ctx, q[None, :])[0]
-    counts = ctx.act.counts_from_lengths(lengths)
-    return shapes_for_lengths(ctx, ctx.act.lengths_from_counts(counts)).Q[0]
+    return round_to_counts(ctx, lengths, q[None, :]).shapes.Q[0]
 
 
 def attachment_shortfall(attachment: dict) -> str | None:
