@@ -100,10 +100,13 @@ def test_schedule_counts_match_plan_lengths(plan, plan_dir, act):
     assert counts.shape == L_plan.shape
     np.testing.assert_allclose(t, plan["t_s"], atol=1e-6)
     L_counts = act.lengths_from_counts(counts) * 1e3
-    half_count_mm = 0.5 / np.array(load_default_robot().motors.counts_per_mm)
-    # plan.json lengths are tendon order; counts are motor order (identical in the default robot)
+    count_mm = 1.0 / np.array(load_default_robot().motors.counts_per_mm)
+    # plan.json lengths are tendon order; counts are motor order (identical in the default robot).
+    # The count-aware rule (planner/core/rounding.py) takes each motor's floor or ceil count:
+    # within one count, and within half a count where it keeps nearest rounding
     err = np.abs(L_counts - L_plan)
-    assert np.all(err <= half_count_mm[act.motor_of_tendon] + 2e-6)
+    assert np.all(err < count_mm[act.motor_of_tendon] + 2e-6)
+    assert np.mean(err <= 0.5 * count_mm[act.motor_of_tendon] + 2e-6) > 0.5
     # hand: counts = 38.2 x (L - L_zero) in mm, rounded half up
     L0 = L_plan[0]
     hand = np.floor((L_plan - L0) * 38.2 + 0.5).astype(int)
