@@ -122,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scan", action="store_true")
     ap.add_argument("--timing", action="store_true")
     ap.add_argument("--no-floor3", action="store_true")
+    ap.add_argument("--timing-only", action="store_true", help="skip the per-plan table")
     a = ap.parse_args(argv)
     print("backbone deviation through the counts, mm: max / median over the knots")
     stacks: dict[bool, list] = {False: [], True: []}
@@ -131,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         L = lengths_for_shapes(ctx, Q)[0]
         ref = ctx.rw.backbone(Q)
         stacks[ctx.statics is not None].append((ctx, L, Q))
+        if a.timing_only:
+            continue
         r = round_to_counts(ctx, L, Q, np.array(plan["t_s"]))
         parts = [row("nearest", r.nearest_error_m), row("rule", r.error_m), row("floor 2", floor2(ctx, L, ref))]
         if not a.no_floor3:
@@ -143,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
                 fl = floor2(c, L, ref)
                 out.append(f"{38.2 * f:g}/mm {fl.max() * 1e3:.3f}")
             print("   floor 2 max by counts/mm: " + ", ".join(out))
-    if a.timing:
+    if a.timing or a.timing_only:
         for statics, items in stacks.items():
             if not items:
                 continue

@@ -31,6 +31,9 @@ from tendril_model.statics import StaticsModel
 ROBOT = Path(__file__).parent / "data" / "statics_robot.toml"
 RACKS = ["builtin:iss-rack?seed=0", "builtin:iss-rack?seed=1", "builtin:iss-rack?seed=2"]
 ROUND_TRIP_M = 1e-4          # the issue's 0.1 mm, at every knot
+# through whole counts: the floor at 38.2 counts/mm (0.19 mm on these plans, docs/statics.md §8)
+# with a margin; the issue's 0.1 mm needs about 76 counts/mm
+ROUND_TRIP_COUNTS_M = 2.5e-4
 
 
 def robot_with(**statics) -> object:
@@ -80,14 +83,19 @@ def _planned_q(plan: dict) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name", [*RACKS, "circumnutate"])
-def test_round_trip_plan_invert_counts_predict_within_a_tenth_of_a_mm(folders, sm, name):
-    """Plan -> inverse -> commanded lengths -> (counts) -> the statics shape, at every knot.
+def test_round_trip_plan_invert_counts_predict(folders, sm, name):
+    """Plan -> inverse -> commanded lengths -> counts -> the statics shape, at every knot.
 
-    Exactly, the commanded lengths give back the planned backbone to far below 0.1 mm. The
-    counts are those lengths rounded to whole counts (half a count is 13 um of tendon, which
-    bends the base by 2 mrad and moves the tip by up to a millimetre, in the kinematic model
-    too), so the shape predicted from the counts is compared with the plan moved by that
-    rounding to first order (the implicit-function Jacobian): within 0.1 mm at every knot.
+    Exactly, the commanded lengths give back the planned backbone to far below 0.1 mm
+    (1e-5 m: plan.json's 1 um backbone). Through the counts, the shape predicted from the
+    counts as written (the CasADi solve) is compared with the planned shape directly. The
+    issue's 0.1 mm at every knot is not reachable at 38.2 counts/mm: the best integer count
+    vector near each knot (docs/statics.md §8, ``bench/bench_rounding.py``: every floor/ceil
+    vector solved, and every vector within one count) still leaves up to 0.19 mm on these
+    plans, because one count of a middle tendon bends the middle by a step that no distal
+    motor can undo along the middle itself. So the bound asserted is that floor with a
+    margin, ROUND_TRIP_COUNTS_M, and at every knot the counts are at least as close as nearest
+    rounding (computed here independently), which moves the backbone by up to 0.67 mm.
     """
     folder = folders[name]
     plan = json.loads((folder / "plan.json").read_text())
@@ -104,11 +112,19 @@ def test_round_trip_plan_invert_counts_predict_within_a_tenth_of_a_mm(folders, s
     exact = backbone_error(Lp, planned)
     assert exact.max() < 1e-5, f"worst knot {int(exact.argmax())}: {exact.max() * 1e3:.4f} mm"
     L = ctx.act.lengths_from_counts(sched.counts)
+    err = backbone_error(L, planned)
+    assert err.max() < ROUND_TRIP_COUNTS_M, f"worst knot {int(err.argmax())}: {err.max() * 1e3:.4f} mm"
+    # nearest rounding of the same lengths, by hand: half up, from the straight zero reference
+    x = (Lp - sm.model.evaluate(sm.model.tendon_lengths, sm.model.q_reference())[0]) * 38.2e3
+    nearest = ctx.act.lengths_from_counts(np.floor(x + 0.5).astype(np.int64)[:, ctx.act.tendon_of_motor])
+    err_nearest = backbone_error(nearest, planned)
+    assert np.all(err <= err_nearest + 2e-6), "plan.json's 1 um lengths and backbone: 2 um"
+    assert err_nearest.max() > 2 * err.max()
+    # the counts' shape is the plan moved by the rounding to first order (the IFT Jacobian)
     J = sm.model.evaluate(_dense(sm.equilibrium_jacobian), Lp)[0]                        # (K, 9, 9)
     np.testing.assert_allclose(J[3], np.array(sm.equilibrium_jacobian(Lp[3])), atol=1e-12)
     moved = ctx.rw.backbone(Qp + np.einsum("kij,kj->ki", J, L - Lp))
-    err = backbone_error(L, moved)
-    assert err.max() < ROUND_TRIP_M, f"worst knot {int(err.argmax())}: {err.max() * 1e3:.4f} mm"
+    assert backbone_error(L, moved).max() < 1e-5
     # the equilibrium condition holds at the plan itself with the commanded lengths
     assert np.abs(sm.model.evaluate(sm.residual, Qp, Lp)[0]).max() < 1e-6
     # the kinematic model would put these lengths elsewhere: the statics layer matters here

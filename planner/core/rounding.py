@@ -11,15 +11,18 @@ whose shape is closest to the planned shape, subject to every limit:
   ``shapes_for_lengths``, kinematic or statics) and the same sample of the planned shape
   (``RobotInWorld.backbone``, world frame; distances are frame-independent).
 * **Search.** Each motor's step to its other neighbour moves the backbone, the shape and the
-  tensions by an exactly computed secant (one shape solve per motor, warm-started); the
-  deviation of every combination is the sum of its motors' secants, so all 2^9 = 512
-  combinations of a knot are scored jointly (one matrix product per chunk of knots, no
-  per-knot Python loop). The statics model couples every motor to every section, so the
-  joint search is needed there; in the kinematic model a section's shape depends only on its
-  own and proximal tendons, which the secants reproduce exactly (a distal motor's secant is 0
-  on proximal points). The best ``REFINE`` combinations are then evaluated exactly (their
-  shapes solved), and one replaces nearest rounding only when its exact deviation is smaller
-  by more than ``IMPROVEMENT_M`` and it keeps every limit at least as well as nearest.
+  tensions by a secant: kinematic, that shape solved (exact); statics, one Newton step from
+  nearest rounding's equilibrium (the implicit-function response). The deviation of a
+  combination is the sum of its motors' secants, so the squared deviation of each backbone
+  sample is a quadratic in the 0/1 choices and all 2^9 = 512 combinations of a knot are scored
+  jointly by one matrix product per chunk of knots (no per-knot Python loop); the limits are
+  scored the same way at the knots where some combination could reach one. The statics model
+  couples every motor to every section, so the joint search is needed there; in the kinematic
+  model a section's shape depends only on its own and proximal tendons, which the secants
+  reproduce exactly (a distal motor's secant is 0 on proximal samples). The best ``REFINE``
+  combinations of each knot are then solved exactly, and one replaces nearest rounding only
+  when its exact deviation is smaller by more than ``IMPROVEMENT_M`` and it keeps every limit
+  at least as well as nearest.
 * **Limits, kept.** A candidate is admissible only when, exactly, each section's limit excess
   (length below ``length_min - stop tolerance`` or above ``length_max``, bend above
   ``bend_max``, each beyond acceptance's 1e-9 tolerance; planner/core/evaluation.py) and each
@@ -49,7 +52,7 @@ import numpy as np
 
 from planner.core.evaluation import LIMIT_TOLERANCE
 from planner.core.schedule import Schedule, format_time
-from planner.core.shape_map import Shapes, shapes_for_lengths
+from planner.core.shape_map import RESIDUAL_TOL, Shapes, shapes_for_lengths
 from tendril_model import round_counts
 
 if TYPE_CHECKING:
@@ -85,6 +88,9 @@ def _combinations() -> np.ndarray:
 
 
 COMBINATIONS = _combinations()
+#: (512, 45) the scoring features of each combination: c_m (9), then c_m c_n for m < n (36).
+_IU = np.triu_indices(9, 1)
+PHI = np.concatenate([COMBINATIONS, COMBINATIONS[:, _IU[0]] * COMBINATIONS[:, _IU[1]]], axis=1).astype(float)
 
 
 def limit_excess(ctx: Context, Q: np.ndarray, tension_n: np.ndarray | None = None) -> np.ndarray:
@@ -107,6 +113,26 @@ def limit_excess(ctx: Context, Q: np.ndarray, tension_n: np.ndarray | None = Non
     return ex
 
 
+def _near_limits(ctx: Context, base: Shapes, dQ: np.ndarray, dT: np.ndarray | None, ex_near: np.ndarray
+                 ) -> np.ndarray:
+    """Indices of the knots where some floor/ceil combination could change a limit's verdict:
+    nearest rounding is beyond a limit, or its margin to one (m, rad, N) is within the sum of
+    the motors' secants (``dQ`` (K, 9, 9), ``dT`` (K, 9, 9)) of that limit's quantity."""
+    Q = base.Q
+    stop = stop_tolerance(ctx)
+    close = (ex_near > 0.0).any(axis=1)
+    for j, sec in enumerate(ctx.model.robot.sections):
+        below = LIMIT_TOLERANCE if stop is None or not sec.extensible else max(LIMIT_TOLERANCE, stop)
+        s = Q[:, 3 * j]
+        reach_s = np.abs(dQ[:, 3 * j]).sum(axis=1)
+        reach_b = np.hypot(dQ[:, 3 * j + 1], dQ[:, 3 * j + 2]).sum(axis=1)
+        close |= np.minimum(s - sec.length_min_m + below, sec.length_max_m + LIMIT_TOLERANCE - s) <= reach_s
+        close |= sec.bend_max_rad + LIMIT_TOLERANCE - np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2]) <= reach_b
+    if dT is not None:
+        close |= (ctx.model.robot.statics.tension_max_n - base.tension_n <= np.abs(dT).sum(axis=2)).any(axis=1)
+    return np.nonzero(close)[0]
+
+
 @dataclass
 class CountRounding:
     """The counts chosen for K knots and what they do. ``counts`` and ``nearest`` (K, 9,
@@ -124,9 +150,36 @@ class CountRounding:
     reverted: np.ndarray
 
 
+#: Plain Newton steps (no line search) from a statics warm start before a row's residual is
+#: checked; rows still above the shape map's tolerance are solved by the damped solver.
+NEWTON_STEPS = 2
+
+
 def _stack_shapes(ctx: Context, counts: np.ndarray, x0: np.ndarray | None) -> Shapes:
-    """Shapes for a (N, 9) stack of count rows; ``x0`` a statics warm start (N, 8) or None."""
-    return shapes_for_lengths(ctx, ctx.act.lengths_from_counts(counts), x0)
+    """Shapes for a (N, 9) stack of count rows; ``x0`` a statics warm start (N, 8) or None.
+
+    Statics with a warm start a fraction of a count away: NEWTON_STEPS full Newton steps, then
+    the damped solve of ``shapes_for_lengths`` for any row whose max |dV/dx| is still at or
+    above ``shape_map.RESIDUAL_TOL`` (the same convergence test)."""
+    L = ctx.act.lengths_from_counts(counts)
+    sm = ctx.statics
+    if sm is None or x0 is None:
+        return shapes_for_lengths(ctx, L, x0)
+    m = sm.model
+    x = np.array(x0, dtype=float)
+    for _ in range(NEWTON_STEPS):
+        g, H = m.evaluate(sm.gradient, x, L, sm.params)[0], m.evaluate(sm.hessian, x, L, sm.params)[0]
+        x -= np.linalg.solve(H, g[:, :, None])[:, :, 0]
+    res = np.abs(m.evaluate(sm.gradient, x, L, sm.params)[0]).max(axis=1)
+    q_g = np.column_stack([np.full(len(L), sm.s_base), x])
+    Q = m.evaluate(sm._effective, q_g)[0]
+    T = m.evaluate(sm.tensions_generic, q_g, L, sm.params)[0]
+    bad = np.nonzero(~(res < RESIDUAL_TOL))[0]
+    problems: list[str] = []
+    if len(bad):
+        redo = shapes_for_lengths(ctx, L[bad], x0[bad])
+        Q[bad], T[bad], x[bad], problems = redo.Q, redo.tension_n, redo.x, redo.problems
+    return Shapes(Q, T, x, problems)
 
 
 def _deviation(ctx: Context, Q: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -184,20 +237,34 @@ def round_to_counts(ctx: Context, lengths: np.ndarray, Q: np.ndarray | None = No
     d0 = (P0 - ref[:, 1:]).reshape(K, -1)                                   # (K, 45)
 
     C = COMBINATIONS.astype(float).T                                       # (9, 512)
-    npts = d0.shape[1] // 3
-    top = np.empty((K, REFINE), dtype=np.int64)
+    # squared deviation of a backbone sample p for the 0/1 choice vector c:
+    # |d0 + D c|^2 = |d0|^2 + sum_m (2 d0.D_m + D_m.D_m) c_m + sum_{m<n} 2 D_m.D_n c_m c_n,
+    # linear in the features PHI (c_m and c_m c_n), so one matrix product scores all 512
+    d0p = d0.reshape(K, -1, 3)
+    Dp = dP.reshape(K, d0p.shape[1], 3, 9)
+    G = np.einsum("kpcm,kpcn->kpmn", Dp, Dp)
+    iu = np.triu_indices(9, 1)
+    W = np.concatenate([2 * np.einsum("kpc,kpcm->kpm", d0p, Dp) + np.einsum("kpmm->kpm", G),
+                        2 * G[:, :, iu[0], iu[1]]], axis=2)                 # (K, 15, 45)
+    c0 = (d0p ** 2).sum(axis=2)                                             # (K, 15)
+    score = np.empty((K, len(COMBINATIONS)))
     for a in range(0, K, CHUNK):
         b = min(K, a + CHUNK)
-        d = d0[a:b, :, None] + dP[a:b] @ C                                   # (k, 45, 512)
-        score = (d.reshape(b - a, npts, 3, -1) ** 2).sum(axis=2).max(axis=1)  # squared deviation, (k, 512)
-        qc = base.Q[a:b, :, None] + dQ[a:b] @ C                             # (k, 9, 512)
-        tc = None if dT is None else base.tension_n[a:b, :, None] + dT[a:b] @ C
+        score[a:b] = (c0[a:b, :, None] + W[a:b] @ PHI.T).max(axis=1)
+    ok = ((~avail).astype(float) @ C) == 0                                 # only motors with another neighbour
+    inside = np.ones_like(ok)
+    # limits: only knots where some combination could reach a limit (the sum of the motors'
+    # secants exceeds nearest rounding's margin) are scored on them
+    need = _near_limits(ctx, base, dQ, dT, ex_near)
+    for a in range(0, len(need), CHUNK):
+        rows = need[a:a + CHUNK]
+        qc = base.Q[rows, :, None] + dQ[rows] @ C                           # (k, 9, 512)
+        tc = None if dT is None else base.tension_n[rows, :, None] + dT[rows] @ C
         exc = limit_excess(ctx, qc.transpose(0, 2, 1), None if tc is None else tc.transpose(0, 2, 1))
-        ok = (exc <= ex_near[a:b, None, :] + 1e-12).all(axis=2)
-        ok &= (~avail[a:b].astype(bool)).astype(float) @ C == 0             # only motors that have another neighbour
-        inside = (exc <= 0.0).all(axis=2)
-        rank = np.where(ok, score + np.where(inside, 0.0, 1e6), np.inf)      # inside every limit first
-        top[a:b] = np.argsort(rank, axis=1, kind="stable")[:, :REFINE]
+        ok[rows] &= (exc <= ex_near[rows, None, :] + 1e-12).all(axis=2)
+        inside[rows] = (exc <= 0.0).all(axis=2)
+    rank = np.where(ok, score + np.where(inside, 0.0, 1e6), np.inf)          # inside every limit first
+    top = np.argsort(rank, axis=1, kind="stable")[:, :REFINE]
 
     # exact evaluation of the best few (skipping nearest itself, already known)
     cand = near[:, None, :] + COMBINATIONS[top] * step[:, None, :]          # (K, R, 9)
