@@ -10,7 +10,6 @@ plan-folder files); anything else is refused rather than overwritten. A plan tha
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import tempfile
@@ -20,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.core.errors import PlanInputError
+from planner.core.plan_identity import json_safe, plan_bytes, plan_identity  # noqa: F401 (re-exported)
 from planner.core.plan_types import PlanResult
 from planner.core.schedule import c_header_text, csv_text, metadata, schedule_json_text
 from planner.output.atomic import check_output_path, folder_mode
@@ -29,8 +29,6 @@ PLAN_FORMAT = "tendril-plan/1"
 DISPLAY_SECTIONS = 12  # segments of tessellated primitives in the report and plots
 PLAN_FILES = {"plan.json", "schedule.csv", "schedule.json", "report.html", "schedule.h", PLOTS_DONE, PLOTS_ERROR}
 PLOT_MODES = ("background", "wait", "none")
-#: plan.json keys about how the folder was written, not about the plan: left out of plan_sha256.
-OUTPUT_KEYS = ("outputs",)
 
 
 def _round(x, digits: int = 9):
@@ -81,45 +79,11 @@ def plan_json(res: PlanResult) -> dict:
     return plan
 
 
-def json_safe(x):
-    """JSON has no inf/nan: non-finite numbers become null."""
-    if isinstance(x, float):
-        return x if np.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [json_safe(v) for v in x]
-    return x
-
-
-def plan_bytes(plan: dict) -> bytes:
-    """plan.json as written: indented JSON, non-finite numbers as null."""
-    return (json.dumps(json_safe(plan), indent=1, allow_nan=False) + "\n").encode()
-
-
-WALL_CLOCK_KEYS = frozenset({"solve_time_s", "time_build_s", "time_query_s", "time_solve_s", "timing"})
-
-
-def _without_wall_clock(x):
-    if isinstance(x, dict):
-        return {k: (None if k in WALL_CLOCK_KEYS else _without_wall_clock(v)) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_without_wall_clock(v) for v in x]
-    return x
-
-
-def plan_identity(plan: dict) -> bytes:
-    """The bytes that schedule.json's ``plan_sha256`` hashes: plan.json with its
-    non-reproducible wall-clock timings (``WALL_CLOCK_KEYS``, wherever they occur) set to
-    null and without ``outputs`` (which files were written how: ``--plots``, ``--no-report``),
-    so that the same inputs give byte-identical schedule files."""
-    return plan_bytes(_without_wall_clock({k: v for k, v in plan.items() if k not in OUTPUT_KEYS}))
-
-
 def outputs_record(report: bool, plots: str) -> dict:
     """plan.json's ``outputs``: the report, and the PNG plots with their state when plan.json
     was written (``written``; ``pending``: the background writer draws them, ``plots.done``
-    appears when it has, ``plots.error`` if it failed; ``none``)."""
+    appears when it has, ``plots.error`` if it failed; ``none``). Left out of plan_sha256
+    (planner.core.plan_identity.OUTPUT_KEYS)."""
     files = list(PNG_FILES) if plots != "none" else []
     state = {"wait": "written", "background": "pending", "none": "none"}[plots]
     rec: dict = {"mode": plots, "state": state, "files": files}
