@@ -16,11 +16,11 @@ over those of z.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sp
 
 from planner.optimal.params import Q_SCALE
 
@@ -148,10 +148,11 @@ def hessian_pattern(ocp: OCProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray,
         r_b.append(rr[keep])
         c_b.append(cc[keep])
     r_b, c_b = np.concatenate(r_b), np.concatenate(c_b)
-    fixed_gn, jerk_gn = (sp.triu(a).tocsr() for a in linear_gauss_newton(ocp))
-    lin = (abs(fixed_gn) + abs(jerk_gn)).tocoo()
-    rows = np.concatenate([r_b, lin.row])
-    cols = np.concatenate([c_b, lin.col])
+    diag, jerk_gn = linear_gauss_newton(ocp)
+    on_diag = np.flatnonzero(diag)
+    upper = jerk_gn.rows <= jerk_gn.cols
+    rows = np.concatenate([r_b, on_diag, jerk_gn.rows[upper]])
+    cols = np.concatenate([c_b, on_diag, jerk_gn.cols[upper]])
     key = np.unique(cols.astype(np.int64) * n + rows)  # column-major order, duplicates merged
     rows, cols = key % n, key // n
     zero = 18 * 18 * N + 81
@@ -159,22 +160,54 @@ def hessian_pattern(ocp: OCProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     same = (blk[rows] >= 0) & (blk[rows] == blk[cols])
     offset = np.where(blk[rows] == N, 18 * 18 * N, 18 * 18 * np.maximum(blk[rows], 0))
     gather = np.where(same, offset + loc[cols] * size + loc[rows], zero)
-    fixed = np.asarray(fixed_gn[rows, cols]).ravel()
-    jerk = np.asarray(jerk_gn[rows, cols]).ravel()
+    fixed = np.where(rows == cols, diag[rows], 0.0)
+    jerk = jerk_gn.at(rows, cols)
     return rows, cols, gather, fixed, jerk
 
 
-def linear_gauss_newton(ocp: OCProblem) -> tuple[sp.csc_matrix, sp.csc_matrix]:
-    """J^T J of the linear residuals over z as scipy CSC matrices: (shape + effort, jerk at
-    dt = 1 s)."""
+@dataclass(frozen=True)
+class Triplets:
+    """A sparse n x n matrix as unique (row, col, value) entries in column-major order."""
+
+    n: int
+    rows: np.ndarray
+    cols: np.ndarray
+    values: np.ndarray
+
+    def at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The entries at (rows, cols); 0 where the matrix has none."""
+        key = self.cols.astype(np.int64) * self.n + self.rows
+        want = np.asarray(cols, dtype=np.int64) * self.n + np.asarray(rows)
+        i = np.clip(np.searchsorted(key, want), 0, max(len(key) - 1, 0))
+        return np.where((len(key) > 0) & (key[i] == want), self.values[i], 0.0)
+
+    def casadi(self) -> ca.DM:
+        return ca.DM(ca.Sparsity.triplet(self.n, self.n, self.rows.tolist(), self.cols.tolist()), self.values)
+
+
+def linear_gauss_newton(ocp: OCProblem) -> tuple[np.ndarray, Triplets]:
+    """J^T J of the linear residuals over z: the diagonal of the shape and effort terms (n,),
+    and the jerk term's banded matrix at dt = 1 s (it scales as dt^-4).
+
+    The jerk residual of tendon i is c (u_{k+2} - 2 u_{k+1} + u_k) for k = 0..N-3 with
+    c^2 = w_jerk / (N - 2) / jerk_scale^2, so J^T J couples u_a and u_b of one tendon by
+    c^2 (D^T D)_ab, D the (N-2) x N second-difference matrix: nonzero for |a - b| <= 2.
+    """
     w, lay = ocp.settings.weights, ocp.lay
-    N, n, dt = lay.N, lay.n, 1.0
+    N, n = lay.N, lay.n
     ix, iu = lay.variables.flat("x"), lay.variables.flat("u")  # knot after knot
     d = np.zeros(n)
     d[ix] = w.shape / (N + 1) / np.tile(Q_SCALE, N + 1) ** 2
     d[iu] = w.effort / N / w.effort_scale_per_s**2
-    Dk = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(N - 2, N))  # second differences over knots
-    D = sp.kron(Dk, sp.eye(9)) / dt**2 / w.jerk_scale_per_s3       # u stacked knot-major
-    JtJ = (w.jerk / max(N - 2, 1)) * (D.T @ D)
-    place_u = sp.csc_matrix((np.ones(len(iu)), (iu, np.arange(len(iu)))), shape=(n, len(iu)))
-    return sp.diags(d).tocsc(), (place_u @ JtJ @ place_u.T).tocsc()
+    c2 = w.jerk / max(N - 2, 1) / w.jerk_scale_per_s3**2
+    Dk = np.zeros((max(N - 2, 0), N))
+    for shift, coef in enumerate((1.0, -2.0, 1.0)):
+        Dk[np.arange(N - 2), np.arange(N - 2) + shift] = coef
+    DtD = c2 * (Dk.T @ Dk)                                     # (N, N), banded
+    a, b = np.nonzero(DtD)
+    comp = np.arange(9)
+    rows = (iu.reshape(N, 9)[a][:, comp]).ravel()              # u_a, tendon i: iu[9 a + i]
+    cols = (iu.reshape(N, 9)[b][:, comp]).ravel()
+    vals = np.repeat(DtD[a, b], 9)
+    order = np.argsort(cols.astype(np.int64) * n + rows)
+    return d, Triplets(n, rows[order], cols[order], vals[order])

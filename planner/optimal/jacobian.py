@@ -165,7 +165,7 @@ def stagewise_gradient(ocp: OCProblem, quadratic_diagonal: np.ndarray, jerk: Any
     from one mapped SX function per knot; the quadratic terms from ``linear_gauss_newton``'s
     matrices of the same problem: the shape and effort terms are dz^T D dz with
     dz = z - (qref at the states), D = ``quadratic_diagonal``, and the jerk term is
-    z^T J z / dt^4 (``jerk``, scipy sparse, at dt = 1 s); the slack penalty is linear. It is
+    z^T J z / dt^4 (``jerk``, planner.optimal.hessian.Triplets, at dt = 1 s); the slack penalty is linear. It is
     the same objective as the problem's named residuals (``OCProblem._objective_terms``)
     evaluated knot by knot; a test checks both values and the gradient against CasADi's AD.
     """
@@ -191,9 +191,7 @@ def stagewise_gradient(ocp: OCProblem, quadratic_diagonal: np.ndarray, jerk: Any
     slack_grad = ca.repmat(par["mu"] / s.slack_scale_m, M, N + 1)
     linear = lay.variables.stack({"x": G, "u": ca.MX(9, N), "slack": slack_grad})
     z_ref = lay.variables.stack({"x": par["qref"], "u": ca.MX(9, N), "slack": ca.MX(M, N + 1)})
-    jerk = jerk.tocsc(copy=True)
-    jerk.sort_indices()                                      # CasADi's compressed columns are sorted
-    J = ca.DM(ca.Sparsity(*jerk.shape, jerk.indptr.tolist(), jerk.indices.tolist()), jerk.data.tolist())
+    J = jerk.casadi()
     dz, Jz = z - z_ref, ca.mtimes(J, z) / par["dt"] ** 4
     D = ca.DM(quadratic_diagonal)
     f = (ca.sum2(F) + f_N + ca.dot(dz, D * dz) + ca.dot(z, Jz)

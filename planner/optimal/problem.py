@@ -238,14 +238,13 @@ class OCProblem:
             # collision slots' curvature, the expensive part, is left out, as in TrajOpt's
             # convexification.
             lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", lay.constraints.n)
-            self.hessian_reference = reference_hessian(z, p, lam_f, lam_g, ca.vertcat(*residuals.values(), r_clear),
-                                                       g_all, lay.curved_rows)
+            self._reference_parts = (lam_f, lam_g, ca.vertcat(*residuals.values(), r_clear), g_all)
             self.hessian_stagewise = stagewise_hessian(self, lam_f, lam_g)
             cold["hess_lag"] = warm["hess_lag"] = self.hessian_stagewise
         # the constraint Jacobian and the objective gradient, knot by knot (planner.optimal.jacobian)
         self.jacobian_stagewise = stagewise_jacobian(self)
-        fixed, jerk = linear_gauss_newton(self)
-        self.gradient_stagewise = stagewise_gradient(self, fixed.diagonal(), jerk)
+        diagonal, jerk = linear_gauss_newton(self)
+        self.gradient_stagewise = stagewise_gradient(self, diagonal, jerk)
         cold["jac_g"] = warm["jac_g"] = self.jacobian_stagewise
         cold["grad_f"] = warm["grad_f"] = self.gradient_stagewise
         self.solver_cold = ca.nlpsol("ocp_cold", "ipopt", nlp, cold)
@@ -253,6 +252,13 @@ class OCProblem:
         self.objective = ca.Function("objective", [z, p], [J_cost, J_clear, J_slack])
         self.cost_terms = ca.Function("cost_terms", [z, p], list(terms.values()), ["z", "p"], list(terms))
         self.margins_fn = ca.Function("margins", [z, p], [margins])
+
+    @functools.cached_property
+    def hessian_reference(self) -> ca.Function:
+        """The stage-wise Hessian written as one whole-NLP AD expression, for checking it
+        (planner.optimal.hessian.reference_hessian); built on first use (0.3 s at 200 knots)."""
+        lam_f, lam_g, r_all, g_all = self._reference_parts
+        return reference_hessian(self.z, self.p, lam_f, lam_g, r_all, g_all, self.lay.curved_rows)
 
     # ---------------------------------------------------------------- numbers
     def motor_speed_limit(self, dt: float) -> np.ndarray:
