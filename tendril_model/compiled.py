@@ -6,6 +6,8 @@ The symbolic Function stays the single source of truth; this module only turns i
 ``~/.cache/tendril``) keyed by the SHA-256 of the serialised Function, so a formula change
 can never pick up a stale library. Without a compiler (or with ``TENDRIL_NO_JIT=1``) the
 Function is returned unchanged and evaluated by CasADi's virtual machine.
+``compiled_group`` does the same for a group of functions in one library, and reports how
+long the build took. No physical quantities: functions in, functions out.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
@@ -71,3 +75,63 @@ def _compile(fn: ca.Function) -> ca.Function:
     out = ca.external(name, str(lib))
     _loaded[digest] = out
     return out
+
+
+@dataclass(frozen=True)
+class GroupReport:
+    """How a group of functions is evaluated: ``status`` is "loaded" (from the disk cache),
+    "compiled" (now, taking ``compile_s`` s) or "interpreted" (``reason`` says why); ``load_s``
+    is the time to load the library (s)."""
+
+    status: str
+    key: str
+    compile_s: float = 0.0
+    load_s: float = 0.0
+    reason: str = ""
+
+    def to_json(self) -> dict:
+        return {"status": self.status, "key": self.key, "compile_s": self.compile_s, "load_s": self.load_s,
+                **({"reason": self.reason} if self.reason else {})}
+
+
+def group_key(functions: dict[str, ca.Function]) -> str:
+    """SHA-256 (hex, 24 digits) of CasADi's version and the functions' serialisations."""
+    h = hashlib.sha256(ca.__version__.encode())
+    for name in sorted(functions):
+        h.update(name.encode() + b"\0" + functions[name].serialize().encode() + b"\0")
+    return h.hexdigest()[:24]
+
+
+def compiled_group(functions: dict[str, ca.Function], prefix: str,
+                   optimisation: str = "-O1") -> tuple[dict[str, ca.Function], GroupReport]:
+    """``functions`` (by their names) compiled together into one library, ``prefix_<key>.so``
+    in the cache, built on first use and loaded afterwards; the functions themselves when
+    there is no compiler (or ``TENDRIL_NO_JIT``) or the build fails, with the reason. One C
+    file for the group: gcc's start-up and the shared helpers are paid once (``-O1``: the
+    OCP's stage functions compile in about 3 s, ``-O2`` takes about 5 s for no measured gain)."""
+    key = group_key(functions)
+    cc = compiler()
+    if cc is None:
+        return functions, GroupReport("interpreted", key, reason="no C compiler, or TENDRIL_NO_JIT is set")
+    lib = cache_dir() / f"{prefix}_{key}.so"
+    status, compile_s = "loaded", 0.0
+    if not lib.exists():
+        t = time.perf_counter()
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            gen = ca.CodeGenerator(f"{prefix}.c", {"with_header": False, "main": False})
+            for fn in functions.values():
+                gen.add(fn)
+            gen.generate(tmp + "/")
+            tmp_lib = Path(tmp) / "lib.so"
+            proc = subprocess.run([cc, optimisation, "-shared", "-fPIC", str(Path(tmp) / f"{prefix}.c"), "-o",
+                                   str(tmp_lib), "-lm"], capture_output=True, text=True)
+            if proc.returncode != 0:
+                return functions, GroupReport("interpreted", key, reason=f"compilation failed: {proc.stderr[:200]}")
+            staged = lib.with_suffix(f".{os.getpid()}.tmp")   # atomic publish, safe against concurrent processes
+            shutil.copyfile(tmp_lib, staged)
+            os.replace(staged, lib)
+        status, compile_s = "compiled", time.perf_counter() - t
+    t = time.perf_counter()
+    loaded = {name: ca.external(name, str(lib)) for name in functions}
+    return loaded, GroupReport(status, key, compile_s, time.perf_counter() - t)

@@ -49,10 +49,13 @@ def reference_hessian(z: ca.MX, p: ca.MX, lam_f: ca.MX, lam_g: ca.MX, r_all: ca.
     return ca.Function("hess_reference", [z, p, lam_f, lam_g], [H])
 
 
-def _stage_blocks(ocp: OCProblem) -> tuple[ca.Function, ca.Function]:
-    """SX functions of one knot's Hessian block: (x_k, u_k) for k < N, and x_N."""
-    m, w, lay = ocp.model, ocp.settings.weights, ocp.lay
-    N, M = lay.N, lay.M
+def stage_functions(ocp: OCProblem) -> dict[str, ca.Function]:
+    """SX functions of one knot's Hessian block: ``hess_stage`` over (x_k, u_k) for k < N and
+    ``hess_terminal`` over x_N (planner.optimal.compiled may compile them). Their ``coef``
+    input holds the per-knot cost weights (tracking, clearance, terminal), so that they do
+    not depend on the knot count."""
+    m, lay = ocp.model, ocp.lay
+    M = lay.M
     buf = ocp.settings.clearance_buffer_m
     q, q_fix = ca.SX.sym("q", 9), ca.SX.sym("q_fixed", 9)
     slot = ca.SX.sym("slot", ocp.stage_fn.size1_in(2), M)
@@ -63,33 +66,31 @@ def _stage_blocks(ocp: OCProblem) -> tuple[ca.Function, ca.Function]:
     J_tip = ca.jacobian(tip_q, q)
     J_m = ca.jacobian(margins_q, q)
     active = ca.if_else(buf - margins_q > 0, 1.0, 0.0)
-    c_track = w.tracking / (N + 1) / w.tracking_scale_m**2
-    c_clear = w.clearance / (M * (N + 1)) / buf**2
-    H_x = 2 * lf * (c_track * wref * (J_tip.T @ J_tip) + c_clear * (J_m.T @ ca.diag(active) @ J_m))
+    coef = ca.SX.sym("coef", 3)
+    H_x = 2 * lf * (coef[0] * wref * (J_tip.T @ J_tip) + coef[1] * (J_m.T @ ca.diag(active) @ J_m))
     for i, (j, _) in enumerate(lay.bend_blocks):
         H_x += 2 * l_bend[i] * ca.diag(ca.DM([1.0 if r in (3 * j + 1, 3 * j + 2) else 0.0 for r in range(9)]))
     xu = ca.vertcat(q, u)
     L_q = m.tendon_lengths(q)
     lag = -ca.dot(l_gap, m.step(q, u, dt)) + ca.dot(l_rate, L_q * (ca.exp(u * dt) - 1))
     H_xu = ca.densify(ca.hessian(lag, xu)[0] + ca.diagcat(H_x, ca.SX.zeros(9, 9)))
-    blk = ca.Function("hess_stage", [q, u, q_fix, slot, wref, lf, l_gap, l_rate, l_bend, dt], [H_xu])
+    blk = ca.Function("hess_stage", [q, u, q_fix, slot, wref, lf, l_gap, l_rate, l_bend, dt, coef], [H_xu])
     l_term, p_term = ca.SX.sym("lam_term"), ca.SX.sym("terminal_active")
     hook_sel, target = ca.SX.sym("hook", ocp.H), ca.SX.sym("target", 6)
     h = ocp.hook_fn(q, q_fix) @ hook_sel
     err = h - target
     J_h = ca.jacobian(h, q)
-    c_term = w.terminal / w.tracking_scale_m**2
-    H_N = (H_x + 2 * lf * c_term * p_term**2 * (J_h.T @ J_h)
+    H_N = (H_x + 2 * lf * coef[2] * p_term**2 * (J_h.T @ J_h)
            + ca.hessian(l_term * p_term * ca.sumsqr(err[0:3]), q)[0])
-    blkN = ca.Function("hess_terminal", [q, q_fix, slot, wref, lf, l_bend, l_term, hook_sel, target, p_term],
+    blkN = ca.Function("hess_terminal", [q, q_fix, slot, wref, lf, l_bend, l_term, hook_sel, target, p_term, coef],
                        [ca.densify(H_N)])
-    return blk, blkN
+    return {"hess_stage": blk, "hess_terminal": blkN}
 
 
-def stagewise_hessian(ocp: OCProblem, lam_f: ca.MX, lam_g: ca.MX) -> ca.Function:
+def stagewise_hessian(ocp: OCProblem, fns: dict[str, ca.Function], lam_f: ca.MX, lam_g: ca.MX) -> ca.Function:
     """IPOPT's ``hess_lag``: ``(x, p, lam_f, lam_g) -> triu_hess_gamma_x_x`` over z, from
-    mapped per-knot SX blocks gathered into the upper triangle (one indexing node, linear in
-    the knot count)."""
+    mapped per-knot SX blocks (``fns``: ``stage_functions``, as given or compiled) gathered
+    into the upper triangle (one indexing node, linear in the knot count)."""
     lay = ocp.lay
     N, M = lay.N, lay.M
     v = lay.variables.symbolic(ocp.z)
@@ -98,11 +99,14 @@ def stagewise_hessian(ocp: OCProblem, lam_f: ca.MX, lam_g: ca.MX) -> ca.Function
     X, U = v["x"], v["u"]
     slots = ca.reshape(par["slots"], ocp.stage_fn.size1_in(2), M * (N + 1))
     lam_bend = ca.vertcat(*(lam[name] for _, name in lay.bend_blocks)) if lay.bend_blocks else ca.MX(0, N + 1)
-    blk, blkN = _stage_blocks(ocp)
+    blk, blkN = fns["hess_stage"], fns["hess_terminal"]
+    w, buf = ocp.settings.weights, ocp.settings.clearance_buffer_m
+    coef = ca.DM([w.tracking / (N + 1) / w.tracking_scale_m**2, w.clearance / (M * (N + 1)) / buf**2,
+                  w.terminal / w.tracking_scale_m**2])
     blocks = blk.map(N)(X[:, :N], U, par["q0"], slots[:, :M * N], par["ref_weight"][:, :N], lam_f, lam["gap"],
-                        lam["rate"], lam_bend[:, :N], par["dt"])
+                        lam["rate"], lam_bend[:, :N], par["dt"], coef)
     last = blkN(X[:, N], par["q0"], slots[:, M * N:], par["ref_weight"][:, N], lam_f, lam_bend[:, N],
-                lam["terminal"], par["hook_select"], par["target"], par["terminal_active"])
+                lam["terminal"], par["hook_select"], par["target"], par["terminal_active"], coef)
     # The blocks cover disjoint variables (x_k, u_k) and x_N, so each nonzero of the upper
     # triangle over z is one block entry or none: a gather of the blocks' nonzeros plus
     # the constant Gauss-Newton terms of the linear residuals (shape, effort, jerk).

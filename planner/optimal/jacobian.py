@@ -40,6 +40,18 @@ class OCProblem(Protocol):
 
 
 # ----------------------------------------------------------------------------- stage functions
+def stage_functions(ocp: OCProblem) -> dict[str, ca.Function]:
+    """The per-knot SX functions this module maps (planner.optimal.compiled may compile them):
+    the constraint rows with and without their Jacobian, and the objective's nonlinear terms.
+    None depends on the knot count."""
+    out = {}
+    for jacobian in (False, True):
+        stage, last = _stage_rows(ocp, jacobian)
+        out[stage.name()], out[last.name()] = stage, last
+    out.update(_objective_functions(ocp))
+    return out
+
+
 def _stage_rows(ocp: OCProblem, jacobian: bool) -> tuple[ca.Function, ca.Function]:
     """SX functions of one knot's constraint rows (and, if ``jacobian``, their Jacobian over
     the knot's variables): the one definition of the NLP's constraints.
@@ -61,13 +73,14 @@ def _stage_rows(ocp: OCProblem, jacobian: bool) -> tuple[ca.Function, ca.Functio
     bends = [q[3 * j + 1] ** 2 + q[3 * j + 2] ** 2 for j, _ in lay.bend_blocks]
     c = ca.vertcat(q_next - m.step(q, u, dt), *bends, m.tendon_lengths(q) * (ca.exp(u * dt) - 1), margins + s)
     w = ca.vertcat(q, u, s, q_next)
-    stage = ca.Function("constraint_stage", [w, q_fix, slot, dt], [c, ca.jacobian(c, w)] if jacobian else [c])
+    suffix = "_jac" if jacobian else ""
+    stage = ca.Function("constraint_stage" + suffix, [w, q_fix, slot, dt], [c, ca.jacobian(c, w)] if jacobian else [c])
     hook_sel, target = ca.SX.sym("hook", ocp.H), ca.SX.sym("target", 6)
     tol, active = ca.SX.sym("target_tol"), ca.SX.sym("terminal_active")
     err = ocp.hook_fn(q, q_fix) @ hook_sel - target
     c_N = ca.vertcat(*bends, active * ca.sumsqr(err[0:3]) - tol**2, margins + s)
     w_N = ca.vertcat(q, s)
-    last = ca.Function("constraint_last", [w_N, q_fix, slot, hook_sel, target, tol, active],
+    last = ca.Function("constraint_last" + suffix, [w_N, q_fix, slot, hook_sel, target, tol, active],
                        [c_N, ca.jacobian(c_N, w_N)] if jacobian else [c_N])
     return stage, last
 
@@ -103,15 +116,17 @@ def _nonzeros(A: ca.MX) -> ca.MX:
     return ca.sparsity_cast(A, ca.Sparsity.dense(A.nnz(), 1))
 
 
-def _mapped_rows(ocp: OCProblem, jacobian: bool) -> tuple[ca.MX, list[ca.MX]]:
+def _mapped_rows(ocp: OCProblem, fns: dict[str, ca.Function], jacobian: bool) -> tuple[ca.MX, list[ca.MX]]:
     """The constraint vector g over z (every row is one stage row, gathered into the layout's
-    order) and, if ``jacobian``, the mapped stage Jacobians [J (rows, N (27 + M)), J_N]."""
+    order) and, if ``jacobian``, the mapped stage Jacobians [J (rows, N (27 + M)), J_N];
+    ``fns``: ``stage_functions``, as given or compiled."""
     lay = ocp.lay
     N, M = lay.N, lay.M
     v = lay.variables.symbolic(ocp.z)
     par = lay.parameters.symbolic(ocp.p)
     slots = ca.reshape(par["slots"], ocp.stage_fn.size1_in(2), M * (N + 1))
-    stage, last = _stage_rows(ocp, jacobian)
+    suffix = "_jac" if jacobian else ""
+    stage, last = fns["constraint_stage" + suffix], fns["constraint_last" + suffix]
     X, U, S = v["x"], v["u"], v["slack"]
     out = stage.map(N)(ca.vertcat(X[:, :N], U, S[:, :N], X[:, 1:]), par["q0"], slots[:, :M * N], par["dt"])
     out_N = last(ca.vertcat(X[:, N], S[:, N]), par["q0"], slots[:, M * N:], par["hook_select"], par["target"],
@@ -123,19 +138,19 @@ def _mapped_rows(ocp: OCProblem, jacobian: bool) -> tuple[ca.MX, list[ca.MX]]:
     return g, ([out[1], out_N[1]] if jacobian else [])
 
 
-def constraint_vector(ocp: OCProblem) -> ca.MX:
+def constraint_vector(ocp: OCProblem, fns: dict[str, ca.Function]) -> ca.MX:
     """The NLP's constraint vector g(z, p), in the layout's order (see ``_stage_rows``)."""
-    return _mapped_rows(ocp, jacobian=False)[0]
+    return _mapped_rows(ocp, fns, jacobian=False)[0]
 
 
-def stagewise_jacobian(ocp: OCProblem) -> ca.Function:
+def stagewise_jacobian(ocp: OCProblem, fns: dict[str, ca.Function]) -> ca.Function:
     """IPOPT's ``jac_g``: ``(x, p) -> (g, jac_g_x)`` from mapped per-knot SX rows and
     Jacobian blocks, gathered into the constraint vector and the Jacobian's pattern."""
     lay = ocp.lay
     N, M = lay.N, lay.M
-    g, (J, J_N) = _mapped_rows(ocp, jacobian=True)
+    g, (J, J_N) = _mapped_rows(ocp, fns, jacobian=True)
     rows, rows_N = _stage_rows_of_g(lay)
-    stage, last = _stage_rows(ocp, jacobian=True)
+    stage, last = fns["constraint_stage_jac"], fns["constraint_last_jac"]
     # the Jacobian: each nonzero belongs to the stage of its row
     cols, cols_N = _stage_columns(lay, M)
     sp_k, sp_N = stage.sparsity_out(1), last.sparsity_out(1)
@@ -158,35 +173,48 @@ def stagewise_jacobian(ocp: OCProblem) -> ca.Function:
 
 
 # ----------------------------------------------------------------------------- objective gradient
-def stagewise_gradient(ocp: OCProblem, quadratic_diagonal: np.ndarray, jerk: Any) -> ca.Function:
+def _objective_functions(ocp: OCProblem) -> dict[str, ca.Function]:
+    """``objective_knot(q, q_fixed, slots, ref, ref_weight, coef) -> (f_k, df_k/dq)``: tip
+    tracking and the clearance reward of one knot, ``coef`` = (tracking, clearance) weights
+    per knot (they hold the knot count); ``objective_terminal(q, q_fixed, hook_select, target,
+    terminal_active) -> (f_T, df_T/dq)``: the terminal hook error."""
+    w, s, M = ocp.settings.weights, ocp.settings, ocp.lay.M
+    width = ocp.stage_fn.size1_in(2)
+    q, q_fix, ref, wref = ca.SX.sym("q", 9), ca.SX.sym("q_fixed", 9), ca.SX.sym("ref", 3), ca.SX.sym("ref_weight")
+    slot, coef = ca.SX.sym("slot", width, M), ca.SX.sym("coef", 2)
+    tip, margins = ocp.stage_fn(q, q_fix, slot)
+    buf = s.clearance_buffer_m
+    f_k = (coef[0] * wref * ca.sumsqr((tip - ref) / w.tracking_scale_m)
+           + coef[1] * ca.sumsqr(ca.fmax(0, buf - margins) / buf))
+    knot = ca.Function("objective_knot", [q, q_fix, slot, ref, wref, coef], [f_k, ca.gradient(f_k, q)])
+    hook_sel, target, active = ca.SX.sym("hook", ocp.H), ca.SX.sym("target", 6), ca.SX.sym("terminal_active")
+    err = (ocp.hook_fn(q, q_fix) @ hook_sel - target) / w.tracking_scale_m
+    f_T = w.terminal * active**2 * ca.sumsqr(err)
+    term = ca.Function("objective_terminal", [q, q_fix, hook_sel, target, active], [f_T, ca.gradient(f_T, q)])
+    return {"objective_knot": knot, "objective_terminal": term}
+
+
+def stagewise_gradient(ocp: OCProblem, fns: dict[str, ca.Function], quadratic_diagonal: np.ndarray,
+                       jerk: Any) -> ca.Function:
     """IPOPT's ``grad_f``: ``(x, p) -> (f, grad_f_x)``, the problem's objective and its gradient.
 
     The nonlinear terms (tip tracking, the clearance reward, the terminal hook error) come
-    from one mapped SX function per knot; the quadratic terms from ``linear_gauss_newton``'s
-    matrices of the same problem: the shape and effort terms are dz^T D dz with
-    dz = z - (qref at the states), D = ``quadratic_diagonal``, and the jerk term is
-    z^T J z / dt^4 (``jerk``, planner.optimal.hessian.Triplets, at dt = 1 s); the slack penalty is linear. It is
-    the same objective as the problem's named residuals (``OCProblem._objective_terms``)
+    from one mapped SX function per knot (``fns``: ``stage_functions``, as given or compiled);
+    the quadratic terms from ``linear_gauss_newton``'s matrices of the same problem: the shape
+    and effort terms are dz^T D dz with dz = z - (qref at the states), D =
+    ``quadratic_diagonal``, and the jerk term is z^T J z / dt^4 (``jerk``,
+    planner.optimal.hessian.Triplets, at dt = 1 s); the slack penalty is linear. It is the
+    same objective as the problem's named residuals (``OCProblem._objective_terms``)
     evaluated knot by knot; a test checks both values and the gradient against CasADi's AD.
     """
     lay, w, s = ocp.lay, ocp.settings.weights, ocp.settings
     N, M = lay.N, lay.M
     z, v, par = ocp.z, lay.variables.symbolic(ocp.z), lay.parameters.symbolic(ocp.p)
-    width = ocp.stage_fn.size1_in(2)
-    slots = ca.reshape(par["slots"], width, M * (N + 1))
-    q, q_fix, ref, wref = ca.SX.sym("q", 9), ca.SX.sym("q_fixed", 9), ca.SX.sym("ref", 3), ca.SX.sym("ref_weight")
-    slot = ca.SX.sym("slot", width, M)
-    tip, margins = ocp.stage_fn(q, q_fix, slot)
-    buf = s.clearance_buffer_m
-    f_k = (w.tracking / (N + 1) * wref * ca.sumsqr((tip - ref) / w.tracking_scale_m)
-           + w.clearance / (M * (N + 1)) * ca.sumsqr(ca.fmax(0, buf - margins) / buf))
-    knot = ca.Function("objective_knot", [q, q_fix, slot, ref, wref], [f_k, ca.gradient(f_k, q)])
-    F, G = knot.map(N + 1)(v["x"], par["q0"], slots, par["ref"], par["ref_weight"])
-    hook_sel, target, active = ca.SX.sym("hook", ocp.H), ca.SX.sym("target", 6), ca.SX.sym("terminal_active")
-    err = (ocp.hook_fn(q, q_fix) @ hook_sel - target) / w.tracking_scale_m
-    f_T = w.terminal * active**2 * ca.sumsqr(err)
-    term = ca.Function("objective_terminal", [q, q_fix, hook_sel, target, active], [f_T, ca.gradient(f_T, q)])
-    f_N, g_N = term(v["x"][:, N], par["q0"], par["hook_select"], par["target"], par["terminal_active"])
+    slots = ca.reshape(par["slots"], ocp.stage_fn.size1_in(2), M * (N + 1))
+    coef = ca.DM([w.tracking / (N + 1), w.clearance / (M * (N + 1))])
+    F, G = fns["objective_knot"].map(N + 1)(v["x"], par["q0"], slots, par["ref"], par["ref_weight"], coef)
+    f_N, g_N = fns["objective_terminal"](v["x"][:, N], par["q0"], par["hook_select"], par["target"],
+                                         par["terminal_active"])
     G = ca.horzcat(G[:, :N], G[:, N] + g_N)
     slack_grad = ca.repmat(par["mu"] / s.slack_scale_m, M, N + 1)
     linear = lay.variables.stack({"x": G, "u": ca.MX(9, N), "slack": slack_grad})

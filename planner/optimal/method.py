@@ -194,6 +194,10 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
                    "merit": res.merit, "max_violation_m": res.max_violation_m,
                    "time_build_s": grid.t_build, "time_query_s": res.time_query_s, "time_solve_s": res.time_solve_s,
                    "history": res.history}
+    report = grid.problem.compile_report
+    if grid.t_build and report is not None and report.status == "compiled":
+        # the stage functions' C build, once per machine (tendril_model.compiled); reported apart
+        info.setdefault("timing", {})["compile_s"] = report.compile_s
     status, message = _loop_outcome(res, opt.solver.cnt_tolerance_m)
     solve_time = time.perf_counter() - t_start
     attachment, contacts, allowed = None, [], AllowedContacts()

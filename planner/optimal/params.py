@@ -138,6 +138,9 @@ class ProblemSettings:
     # the MX graph builds in about 0.4 s and, with the stage-wise derivatives
     # (planner.optimal.jacobian, hessian), solves as fast (docs/ocp.md)
     expand: bool = False
+    # evaluate the per-knot derivative functions from C compiled once per machine and kept on
+    # disk (tendril_model.compiled; interpreted without a C compiler or with TENDRIL_NO_JIT=1)
+    compiled: bool = True
     weights: CostWeights = field(default_factory=CostWeights)
     contacts_per_knot: int = 2           # collision slots per knot and moving section
     # the clearance reward acts on margins up to this far beyond the safety distance, m; the

@@ -32,10 +32,13 @@ import numpy as np
 
 from planner.core.schedule import motor_speed_m_per_s
 from planner.optimal.hessian import linear_gauss_newton, reference_hessian, stagewise_hessian
+from planner.optimal.hessian import stage_functions as hessian_stage_functions
 from planner.optimal.jacobian import constraint_vector, stagewise_gradient, stagewise_jacobian
+from planner.optimal.jacobian import stage_functions as jacobian_stage_functions
 from planner.optimal.layout import Block, Stack
 from planner.optimal.params import Q_SCALE, ProblemSettings
 from tendril_model import Actuation, TendrilModel
+from tendril_model.compiled import compiled_group
 
 SLOT_WIDTH = 8  # one collision slot's parameters: n (3), w (3), rhs, sigma
 
@@ -122,6 +125,12 @@ class OCProblem:
         self.p = ca.MX.sym("p", self.lay.parameters.n)
         v, par = self.lay.variables.symbolic(self.z), self.lay.parameters.symbolic(self.p)
         self._stage_functions()
+        # every per-knot SX function the NLP maps, interpreted (for CasADi's AD: the NLP's own
+        # objective and constraints) and compiled where possible (the derivatives IPOPT calls)
+        self.stage_functions = {"stage": self.stage_fn, **jacobian_stage_functions(self),
+                                **hessian_stage_functions(self)}
+        self.fast_functions, self.compile_report = (compiled_group(self.stage_functions, "ocp_stages")
+                                                    if settings.compiled else (self.stage_functions, None))
         tip, margins = self.stage_fn.map(N + 1)(v["x"], par["q0"], self._slots(par))
         # the engaging hook at the last knot vs its target: (6,) point (m), lever * direction
         hook_err = self.hook_fn(v["x"][:, N], par["q0"]) @ par["hook_select"] - par["target"]
@@ -227,7 +236,7 @@ class OCProblem:
         J_cost = functools.reduce(operator.add, terms.values())
         J_clear = ca.sumsqr(r_clear)
         J_slack = par["mu"] * ca.sum1(ca.sum2(v["slack"])) / self.settings.slack_scale_m
-        g_all = constraint_vector(self)
+        g_all = constraint_vector(self, self.stage_functions)
         f = J_cost + J_clear + J_slack
         nlp = {"x": z, "p": p, "f": f, "g": g_all}
         self.lbg, self.ubg = self._constraint_bounds()
@@ -239,12 +248,12 @@ class OCProblem:
             # convexification.
             lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", lay.constraints.n)
             self._reference_parts = (lam_f, lam_g, ca.vertcat(*residuals.values(), r_clear), g_all)
-            self.hessian_stagewise = stagewise_hessian(self, lam_f, lam_g)
+            self.hessian_stagewise = stagewise_hessian(self, self.fast_functions, lam_f, lam_g)
             cold["hess_lag"] = warm["hess_lag"] = self.hessian_stagewise
         # the constraint Jacobian and the objective gradient, knot by knot (planner.optimal.jacobian)
-        self.jacobian_stagewise = stagewise_jacobian(self)
+        self.jacobian_stagewise = stagewise_jacobian(self, self.fast_functions)
         diagonal, jerk = linear_gauss_newton(self)
-        self.gradient_stagewise = stagewise_gradient(self, diagonal, jerk)
+        self.gradient_stagewise = stagewise_gradient(self, self.fast_functions, diagonal, jerk)
         cold["jac_g"] = warm["jac_g"] = self.jacobian_stagewise
         cold["grad_f"] = warm["grad_f"] = self.gradient_stagewise
         self.solver_cold = ca.nlpsol("ocp_cold", "ipopt", nlp, cold)
