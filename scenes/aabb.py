@@ -61,10 +61,12 @@ class AabbTable:
         C: int,
         margin: np.ndarray,
         knots: np.ndarray,
-    ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        with_gap: bool = False,
+    ) -> Iterator[tuple[np.ndarray, ...]]:
         """Blocks of (capsule row, entry) pairs whose boxes lie within the Euclidean gap
         ``margin[k]`` (m) of the capsule's knot; only knots in ``knots``.  Capsule rows are
-        k * C + c.  (A pair left out has distance > its gap > margin.)"""
+        k * C + c.  (A pair left out has distance > its gap > margin.)  With ``with_gap``,
+        blocks of (capsule row, entry, box gap (m))."""
         if len(self) == 0 or len(knots) == 0:
             return
         lo3 = seg_lo.reshape(-1, C, 3)
@@ -82,6 +84,7 @@ class AabbTable:
                 kb, eb = kk[j:j + pstep], ee[j:j + pstep]
                 seg = (kb[:, None] * C + np.arange(C)[None, :]).ravel()
                 ent = np.repeat(eb, C)
-                ok = box_gap(seg_lo[seg], seg_hi[seg], self.lo[ent], self.hi[ent]) <= np.repeat(margin[kb], C)
+                gap = box_gap(seg_lo[seg], seg_hi[seg], self.lo[ent], self.hi[ent])
+                ok = gap <= np.repeat(margin[kb], C)
                 if ok.any():
-                    yield seg[ok], ent[ok]
+                    yield (seg[ok], ent[ok], gap[ok]) if with_gap else (seg[ok], ent[ok])

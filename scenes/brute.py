@@ -30,7 +30,7 @@ def all_pairs(world: CollisionWorld, a: np.ndarray, b: np.ndarray, radius) -> tu
             np.minimum.at(D, (seg, obj), d)
     fs = world._fcl
     if fs is not None:
-        robots = RobotObjects(P0, P1, r, np.arange(Kn * C))
+        robots = RobotObjects(P0, P1, r)
         for seg in range(Kn * C):
             rob = robots.robot(seg)
             for e in range(len(fs)):

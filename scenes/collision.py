@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from functools import partial
 
 import fcl
 import numpy as np
@@ -29,7 +30,7 @@ import numpy as np
 from . import kernels as K
 from .aabb import AabbTable, capsule_boxes
 from .fcl_adapter import mesh_to_bvh, mesh_to_convex, sanitize
-from .fcl_world import FclPairs, FclScene
+from .fcl_world import FclScene
 from .model import Scene
 
 _PRIM = ("box", "sphere", "capsule", "cylinder")
@@ -37,6 +38,27 @@ _PRIM = ("box", "sphere", "capsule", "cylinder")
 NARROW_BLOCK = 1 << 14
 #: First search distance beyond a knot's AABB lower bound in ``min_distance`` (m); grown x4.
 MIN_DISTANCE_START_M = 0.05
+_CORNERS = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+
+
+class _Arrays:
+    """Vertices (N, 3) and faces (F, 3) under the attribute names of a trimesh."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+        self.vertices, self.faces = vertices, faces
+
+
+def _mesh_object(local: _Arrays, centre: np.ndarray, surface: bool) -> tuple[object, fcl.CollisionObject]:
+    """(geometry, object) of a mesh piece stored relative to ``centre`` (world, m): a surface
+    BVH or a convex piece, placed at ``centre``."""
+    g = mesh_to_bvh(local) if surface else mesh_to_convex(local)
+    return g, fcl.CollisionObject(g, fcl.Transform(centre))
+
+
+def _cone_object(radius: float, length: float, R: np.ndarray, c: np.ndarray) -> tuple[object, fcl.CollisionObject]:
+    """(geometry, object) of a cone (fcl.Cone: centred on its local origin, axis z), world pose (R, c)."""
+    g = fcl.Cone(radius, length)
+    return g, fcl.CollisionObject(g, fcl.Transform(R, c))
 
 
 @dataclass
@@ -74,7 +96,7 @@ class CollisionWorld:
         self.attachable = np.array([bool(o.attachable) for o in scene.objects], dtype=bool)
         self._id_index = {oid: i for i, oid in enumerate(self.object_ids)}
         prim: dict[str, dict[str, list]] = {t: {"obj": [], "lo": [], "hi": []} for t in _PRIM}
-        f_objs, f_geoms, f_surf, f_verts, f_obj, f_lo, f_hi = [], [], [], [], [], [], []
+        f_make, f_surf, f_verts, f_pts, f_obj, f_lo, f_hi = [], [], [], [], [], [], []
         for i, o in enumerate(scene.objects):
             R = o.pose.rotation
             c = o.pose.position_m
@@ -103,11 +125,11 @@ class CollisionWorld:
                 e.setdefault("hl", []).append(0.5 * float(o.length))
             elif o.shape == "cone":
                 # fcl.Cone is centred on its local origin, axis z
-                g = fcl.Cone(float(o.radius), float(o.length))
-                f_geoms.append(g)
-                f_objs.append(fcl.CollisionObject(g, fcl.Transform(R, c)))
+                f_make.append(partial(_cone_object, float(o.radius), float(o.length), R, c))
                 f_surf.append(False)
                 f_verts.append(None)
+                half = np.array([o.radius, o.radius, 0.5 * o.length], float)
+                f_pts.append(c + (_CORNERS * half) @ R.T)  # the cone's box (bounding volumes)
                 lo, hi = o.bounds()
                 f_obj.append(i)
                 f_lo.append(lo)
@@ -116,16 +138,14 @@ class CollisionWorld:
                 surf = not (o.solid and o.convex_pieces)
                 pieces = [o.mesh] if surf else o.convex_pieces
                 for pc in pieces:
-                    # geometry relative to its AABB centre, placed there: the translation
-                    # names the object in the broad-phase callbacks (scenes.fcl_world)
+                    # geometry relative to its AABB centre, placed there; the fcl object is
+                    # made when a pair first reaches the narrow phase (scenes.fcl_world)
                     centre = 0.5 * (pc.bounds[0] + pc.bounds[1])
-                    local = pc.copy()
-                    local.apply_translation(-centre)
-                    g = mesh_to_bvh(local) if surf else mesh_to_convex(local)
-                    f_geoms.append(g)
-                    f_objs.append(fcl.CollisionObject(g, fcl.Transform(centre)))
+                    local = _Arrays(np.asarray(pc.vertices, float) + (-centre), np.asarray(pc.faces))
+                    f_make.append(partial(_mesh_object, local, centre, surf))
                     f_surf.append(surf)
                     f_verts.append(None if surf else np.asarray(pc.vertices, float))
+                    f_pts.append(np.asarray(pc.vertices, float))
                     f_obj.append(i)
                     f_lo.append(pc.bounds[0])
                     f_hi.append(pc.bounds[1])
@@ -151,7 +171,7 @@ class CollisionWorld:
         self._p_local = cat(local_all, 0).astype(int)
         self._p_obj = cat(obj_all, 0).astype(int)
         self._ftab = AabbTable(np.asarray(f_lo, float).reshape(-1, 3), np.asarray(f_hi, float).reshape(-1, 3))
-        self._fcl = FclScene(f_objs, f_geoms, f_surf, f_verts, self._ftab.lo, self._ftab.hi) if f_objs else None
+        self._fcl = FclScene(f_make, f_surf, f_verts, self._ftab.lo, self._ftab.hi, f_pts) if f_make else None
         self._f_obj = np.asarray(f_obj, int)
         # all-entry AABB table (primitives then fcl entries), kept for diagnostics (_broad)
         self._all_lo = np.concatenate([self._ptab.lo, self._ftab.lo])
@@ -219,15 +239,6 @@ class CollisionWorld:
                 d[m], wr[m], ws[m], nn[m] = res
         return d, wr, ws, nn, obj
 
-    def _fcl_rows(self, P0, P1, r, margin: float) -> np.ndarray:
-        """Capsule rows whose AABB, grown by ``margin``, meets the AABB of any fcl entry's
-        (the rest cannot reach the fcl broad phase, so no fcl object is made for them)."""
-        if self._fcl is None or len(P0) == 0:
-            return np.zeros(0, int)
-        lo, hi = capsule_boxes(P0, P1, r)
-        gap = self._ftab.nearest_gap(lo, hi)
-        return np.nonzero(gap < margin)[0]
-
     def _sanitize(self, P0, P1, r, seg, d, wr, ws, nn):
         deep = ~np.isfinite(d) | (d < -r[seg])
         bad = deep | ~np.all(np.isfinite(nn), axis=1) | (np.linalg.norm(np.nan_to_num(nn), axis=1) < 1e-12)
@@ -249,7 +260,7 @@ class CollisionWorld:
             keep = ~(d >= margin)
             parts.append((seg[keep], d[keep], wr[keep], ws[keep], nn[keep], obj[keep]))
         if self._fcl is not None:
-            fp = self._fcl.within(P0, P1, r, self._fcl_rows(P0, P1, r, margin), margin)
+            fp = self._fcl.within(P0, P1, r, C, margin)
             parts.append((fp.seg, fp.d, fp.wr, fp.ws, fp.n, self._f_obj[fp.entry]))
         if parts:
             seg, d, wr, ws, nn, obj = (np.concatenate([p[i] for p in parts]) for i in range(6))
@@ -364,12 +375,7 @@ class CollisionWorld:
         cutoff = float(cutoff)
         best, bo, bc = self._prim_min(P0, P1, r, Kn, C, cutoff)
         if self._fcl is not None and Kn:
-            upper = np.minimum(best, cutoff)
-            lo, hi = capsule_boxes(P0, P1, r)
-            klo = lo.reshape(Kn, C, 3).min(axis=1)
-            khi = hi.reshape(Kn, C, 3).max(axis=1)
-            knots = np.nonzero(self._ftab.nearest_gap(klo, khi) < upper)[0]
-            fp = self._fcl.nearest(P0, P1, r, C, knots, upper) if len(knots) else FclPairs.empty()
+            fp = self._fcl.nearest(P0, P1, r, C, np.arange(Kn), np.minimum(best, cutoff))
             if len(fp.seg):
                 d = np.where(np.isfinite(fp.d), fp.d, -r[fp.seg])
                 k = fp.seg // C

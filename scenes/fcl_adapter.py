@@ -13,8 +13,6 @@ import fcl
 import numpy as np
 import trimesh
 
-from .geometry import rotation_between
-
 _REQ = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 #: The convex safe lower bound never lowers GJK's distance by more than this (m); since GJK
 #: over-estimates, a reported convex distance is >= true distance - this.  The broad phase
@@ -38,16 +36,34 @@ def mesh_to_bvh(m: trimesh.Trimesh) -> fcl.BVHModel:
     return bvh
 
 
+def capsule_pose(p0: np.ndarray, p1: np.ndarray) -> tuple[list[float], float, list[float]]:
+    """Placement of the capsule p0 -> p1 (world, m) in plain floats (one pair: no numpy
+    temporaries): centre, length and the quaternion [w, x, y, z] of the smallest rotation
+    taking local +z onto p1 - p0 (a half turn about x when it points along -z)."""
+    a0, a1, a2 = p0.tolist()
+    b0, b1, b2 = p1.tolist()
+    v0, v1, v2 = b0 - a0, b1 - a1, b2 - a2
+    L = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    c = [0.5 * (a0 + b0), 0.5 * (a1 + b1), 0.5 * (a2 + b2)]
+    s = 1.0 / max(L, 1e-300)
+    u0, u1, u2 = v0 * s, v1 * s, v2 * s
+    if u2 < -1 + 1e-12:
+        return c, L, [0.0, 1.0, 0.0, 0.0]
+    w, x, y = 1.0 + u2, -u1, u0
+    n = math.sqrt(w * w + x * x + y * y)
+    return c, L, [w / n, x / n, y / n, 0.0]
+
+
 def robot_object(p0: np.ndarray, p1: np.ndarray, r: float) -> tuple[fcl.CollisionObject, bool]:
-    """fcl object for a robot capsule p0 -> p1 (world); a degenerate capsule becomes a sphere.
-    Returns (object, is_sphere)."""
-    v = p1 - p0
-    L = float(np.linalg.norm(v))
-    c = 0.5 * (p0 + p1)
+    """fcl object for a robot capsule p0 -> p1 (world); a degenerate capsule (shorter than
+    1e-9 m) becomes a sphere.  Returns (object, is_sphere)."""
+    c, L, q = capsule_pose(np.asarray(p0, float), np.asarray(p1, float))
     if L < 1e-9:
-        return fcl.CollisionObject(fcl.Sphere(float(r)), fcl.Transform(np.eye(3), c)), True
-    R = rotation_between(_Z, v / L)
-    return fcl.CollisionObject(fcl.Capsule(float(r), L), fcl.Transform(R, c)), False
+        return fcl.CollisionObject(fcl.Sphere(float(r)), fcl.Transform(np.asarray(c))), True
+    # translation-only Transform + setQuatRotation: the same pose as Transform(q, c), cheaper
+    o = fcl.CollisionObject(fcl.Capsule(float(r), L), fcl.Transform(np.asarray(c)))
+    o.setQuatRotation(q)
+    return o, False
 
 
 def raw_distance(o_robot: fcl.CollisionObject, o_obj: fcl.CollisionObject) -> tuple[float, np.ndarray, np.ndarray]:
@@ -58,15 +74,20 @@ def raw_distance(o_robot: fcl.CollisionObject, o_obj: fcl.CollisionObject) -> tu
 
 
 def _dist_to_segment(x: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> float:
-    """Distance (m) of point x to the segment p0-p1 (scalar math: called once per pair)."""
-    v = p1 - p0
-    t = min(max(float((x - p0) @ v) / max(float(v @ v), 1e-300), 0.0), 1.0)
-    e = x - (p0 + t * v)
-    return math.sqrt(float(e @ e))
+    """Distance (m) of point x to the segment p0-p1 (plain float math: called once per pair)."""
+    x0, x1, x2 = np.asarray(x, float).tolist()
+    a0, a1, a2 = np.asarray(p0, float).tolist()
+    b0, b1, b2 = np.asarray(p1, float).tolist()
+    v0, v1, v2 = b0 - a0, b1 - a1, b2 - a2
+    t = ((x0 - a0) * v0 + (x1 - a1) * v1 + (x2 - a2) * v2) / max(v0 * v0 + v1 * v1 + v2 * v2, 1e-300)
+    t = min(max(t, 0.0), 1.0)
+    e0, e1, e2 = x0 - (a0 + t * v0), x1 - (a1 + t * v1), x2 - (a2 + t * v2)
+    return math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
 
 
 def _norm(v: np.ndarray) -> float:
-    return math.sqrt(float(v @ v))
+    v0, v1, v2 = np.asarray(v, float).tolist()
+    return math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
 
 
 def fix_sphere_local_witness(p: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:

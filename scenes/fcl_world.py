@@ -1,19 +1,21 @@
-"""FCL broad phase for the scene's mesh pieces and cones.  World frame, metres.
+"""Broad phase for the scene's fcl entries (convex mesh pieces, surface BVHs, cones).  World
+frame, metres.
 
-The scene's fcl objects (convex pieces, surface BVHs, cones) are built once and registered in
-one python-fcl ``DynamicAABBTreeCollisionManager``.  A query puts the robot capsules of a
-batch of knots in a second manager and runs one manager-vs-manager ``distance`` call: FCL's
-tree traversal hands the Python callback only the (capsule, object) pairs whose AABBs lie
-closer than the distance the callback returns, and the callback runs the narrow phase with the
-python-fcl workarounds of :mod:`scenes.fcl_adapter` on exactly those pairs.
+Each fcl entry of the scene has its fcl object made once, the first time a pair with it reaches
+the narrow phase, and three bounding volumes made once from its vertices: its world AABB, an
+oriented box (principal axes of the vertices) and a capsule around its longest principal axis.
+For a robot capsule, the largest of the three gaps (AABB gap, gap of the capsule's box in the
+oriented box's frame, capsule-capsule gap; numpy, vectorised over pairs) is a **lower bound** on
+its distance to the entry.  Only pairs whose lower bound lies within the query distance reach
+the narrow phase (:func:`scenes.fcl_adapter.capsule_vs_fcl`, with every python-fcl
+workaround), in ascending order of their bound for the minimum-distance search, so that the
+first pair evaluated is nearly always the minimum and the rest are pruned.
 
-Callback objects are fresh wrappers (python-fcl #87), so pairs are identified by our own maps:
-every scene object is placed by a translation unique to it (its geometry is stored relative to
-its AABB centre) and every robot capsule by its centre, so ``getTranslation()`` names the pair;
-where a translation is shared, the geometry objects that ``fcl.distance`` reports in its
-result (``DistanceResult.o1/o2``, the very Python objects registered here) decide.  FCL
-calls back leaf pairs whose *parents'* boxes are close enough, so the callback first tests the
-pair's own AABB gap and skips the narrow phase when it cannot matter.
+Exactness: the narrow phase reports d >= true distance - ``LOWER_BOUND_SLACK_M`` (GJK
+over-estimates, the convex safe lower bound lowers it by at most the slack), and the bounds
+are <= the true distance, so a pair whose bound is >= a distance + slack cannot report less
+than that distance: pruning drops no pair that brute force (:mod:`scenes.brute`, every pair
+through the same narrow phase) would report lower.
 
 Convention: d signed (negative = penetrating), unit normal from obstacle to robot, witnesses in
 the world frame (see :mod:`scenes.collision`).
@@ -21,14 +23,19 @@ the world frame (see :mod:`scenes.collision`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import fcl
 import numpy as np
 
-from .fcl_adapter import LOWER_BOUND_SLACK_M, capsule_vs_fcl
+from .aabb import AabbTable, box_gap, capsule_boxes
+from .fcl_adapter import LOWER_BOUND_SLACK_M, capsule_vs_fcl, robot_object
+from .kernels import closest_segment_segment
 
-_REQ = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+#: First search distance beyond a knot's AABB lower bound in :meth:`FclScene.nearest` (m);
+#: grown x4 until the knot's minimum is known to lie within it.
+NEAREST_START_M = 0.05
 
 
 @dataclass
@@ -63,222 +70,212 @@ class FclPairs:
         )
 
 
-def capsule_frames(P0: np.ndarray, P1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Vectorised capsule placement: centres (N, 3), lengths (N,) and the quaternions
-    [w, x, y, z] (N, 4) of the smallest rotation taking local +z onto P1 - P0 (world, m)."""
-    v = P1 - P0
-    L = np.linalg.norm(v, axis=1)
-    u = v / np.maximum(L, 1e-300)[:, None]
-    q = np.stack([1.0 + u[:, 2], -u[:, 1], u[:, 0], np.zeros(len(u))], axis=1)
-    flip = u[:, 2] < -1 + 1e-12  # z -> -z: half turn about x
-    q[flip] = [0.0, 1.0, 0.0, 0.0]
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    return 0.5 * (P0 + P1), L, q
-
-
-def _key(t: np.ndarray) -> bytes:
-    return np.ascontiguousarray(t, dtype=float).tobytes()
-
-
-def _unique_keys(keys: list[bytes], values: list[int]) -> dict[bytes, int]:
-    """key -> value, leaving out keys that occur more than once (ambiguous)."""
-    out: dict[bytes, int] = {}
-    dup: set[bytes] = set()
-    for k, v in zip(keys, values, strict=True):
-        if k in out:
-            dup.add(k)
-        out[k] = v
-    for k in dup:
-        del out[k]
-    return out
-
-
-def _gap2(alo, ahi, blo, bhi) -> float:
-    """Squared Euclidean gap of two boxes given as 3-tuples (m^2); 0 when they meet."""
-    g = 0.0
-    for i in range(3):
-        x = blo[i] - ahi[i]
-        y = alo[i] - bhi[i]
-        x = x if x > y else y
-        if x > 0.0:
-            g += x * x
-    return g
-
-
 class RobotObjects:
-    """fcl objects of robot capsules (world frame, metres), made in one pass; a capsule shorter
-    than 1e-9 m becomes a sphere.  ``geom_index`` maps ``id(geometry)`` to the capsule row,
-    ``keys[j]`` is the translation key of object j."""
+    """fcl objects of the robot capsules P0 -> P1 of radii r (world frame, metres), each made
+    the first time it is asked for (most capsules never reach the narrow phase), placed by
+    :func:`scenes.fcl_adapter.capsule_pose`.  A capsule shorter than 1e-9 m becomes a sphere."""
 
-    def __init__(self, P0: np.ndarray, P1: np.ndarray, r: np.ndarray, rows: np.ndarray) -> None:
-        c, L, q = capsule_frames(P0[rows], P1[rows])
-        self.rows = rows
-        self.objects: list[fcl.CollisionObject] = []
-        self.is_sphere: list[bool] = []
-        self.geom_index: dict[int, int] = {}
-        self._geoms = []
-        row_list = rows.tolist()
-        rad = r[rows].tolist()
-        length = L.tolist()
-        quat = q.tolist()
-        c = np.ascontiguousarray(c, dtype=float)
-        for j, s in enumerate(row_list):
-            sphere = length[j] < 1e-9
-            g = fcl.Sphere(rad[j]) if sphere else fcl.Capsule(rad[j], length[j])
-            # translation-only Transform + setQuatRotation: same pose, a third of the cost
-            o = fcl.CollisionObject(g, fcl.Transform(c[j]))
-            if not sphere:
-                o.setQuatRotation(quat[j])
-            self._geoms.append(g)
-            self.geom_index[id(g)] = s
-            self.objects.append(o)
-            self.is_sphere.append(sphere)
-        raw = c.tobytes()
-        self.keys = [raw[24 * j:24 * j + 24] for j in range(len(row_list))]  # == _key(getTranslation())
-        lo = (np.minimum(P0[rows], P1[rows]) - r[rows][:, None]).tolist()
-        hi = (np.maximum(P0[rows], P1[rows]) + r[rows][:, None]).tolist()
-        self.box = dict(zip(row_list, zip(lo, hi, strict=True), strict=True))
-        self._local = {s: j for j, s in enumerate(row_list)}
+    def __init__(self, P0: np.ndarray, P1: np.ndarray, r: np.ndarray) -> None:
+        self._P0, self._P1, self._r = P0, P1, r
+        self._made: dict[int, tuple[fcl.CollisionObject, bool]] = {}
 
     def robot(self, seg: int) -> tuple[fcl.CollisionObject, bool]:
         """(fcl object, is_sphere) of capsule row ``seg``."""
-        j = self._local[seg]
-        return self.objects[j], self.is_sphere[j]
+        hit = self._made.get(seg)
+        if hit is None:
+            hit = self._made[seg] = robot_object(self._P0[seg], self._P1[seg], float(self._r[seg]))
+        return hit
 
-    def key_map(self, sel: slice) -> dict[bytes, int]:
-        """Translation key -> capsule row for the objects ``sel`` (unique keys only)."""
-        return _unique_keys(self.keys[sel], self.rows[sel].tolist())
 
-    def manager(self, sel: slice | None = None) -> fcl.DynamicAABBTreeCollisionManager:
-        """A broad-phase manager holding these objects (or the slice ``sel`` of them)."""
-        m = fcl.DynamicAABBTreeCollisionManager()
-        m.registerObjects(self.objects if sel is None else self.objects[sel])
-        m.setup()
-        return m
+def _bounding_volumes(points: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+    """Per entry, from the world points it lies within: an oriented box (centre (N, 3),
+    rotation local->world (N, 3, 3), half sides (N, 3)) on the points' principal axes and a
+    capsule (axis ends (N, 3), (N, 3), radius (N,)) along the longest principal axis, spanning
+    the points' extent along it, radius the largest distance of a point from the axis."""
+    n = len(points)
+    oc, oR, oh = np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3))
+    q0, q1, qr = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
+    for i, p in enumerate(points):
+        p = np.asarray(p, float).reshape(-1, 3)
+        mean = p.mean(axis=0)
+        x = p - mean
+        _w, R = np.linalg.eigh(x.T @ x)  # columns: principal axes, longest last
+        loc = x @ R
+        lo, hi = loc.min(axis=0), loc.max(axis=0)
+        oc[i] = mean + R @ (0.5 * (lo + hi))
+        oR[i] = R
+        oh[i] = 0.5 * (hi - lo)
+        a = R[:, 2]
+        q0[i], q1[i] = mean + lo[2] * a, mean + hi[2] * a
+        qr[i] = float(np.sqrt(np.max(loc[:, 0] ** 2 + loc[:, 1] ** 2)))
+    return oc, oR, oh, q0, q1, qr
 
 
 class FclScene:
-    """The scene's fcl entries in one DynamicAABBTreeCollisionManager, built once.
+    """The scene's fcl entries and their bounding volumes, built once.
 
-    ``objects[i]`` is an fcl CollisionObject placed in the world frame; ``surface[i]`` marks a
-    BVH surface (mesh workarounds), ``verts[i]`` the world hull vertices of a convex piece (safe
-    lower bound), None otherwise; ``lo``/``hi`` (N, 3) their world AABBs (metres)."""
+    ``make[i]()`` makes entry i's (geometry, fcl CollisionObject placed in the world frame);
+    it is called the first time a pair with entry i reaches the narrow phase (a robot works
+    near a few of a scene's objects, and making a convex piece's fcl object costs about 2 µs
+    per vertex).  ``surface[i]`` marks a BVH surface (mesh workarounds), ``verts[i]`` the world
+    hull vertices of a convex piece (safe lower bound), None otherwise; ``lo``/``hi`` (N, 3)
+    their world AABBs and ``points[i]`` world points the entry lies within (its vertices, or
+    its box corners), for the oriented box and the bounding capsule (metres)."""
 
-    def __init__(self, objects: list[fcl.CollisionObject], geoms: list, surface: list[bool],
-                 verts: list[np.ndarray | None], lo: np.ndarray, hi: np.ndarray) -> None:
-        self.objects = objects
+    def __init__(self, make: list[Callable[[], tuple[object, fcl.CollisionObject]]], surface: list[bool],
+                 verts: list[np.ndarray | None], lo: np.ndarray, hi: np.ndarray,
+                 points: list[np.ndarray]) -> None:
+        self._make = make
+        self._objects: list[fcl.CollisionObject | None] = [None] * len(make)
+        self._geoms: list[object | None] = [None] * len(make)  # kept alive with their objects
         self.surface = surface
         self.verts = verts
-        self._geoms = geoms
-        self.geom_index = {id(g): i for i, g in enumerate(geoms)}
-        self.key_index = _unique_keys([_key(o.getTranslation()) for o in objects], list(range(len(objects))))
-        self.box = list(zip(np.asarray(lo, float).tolist(), np.asarray(hi, float).tolist(), strict=True))
-        self.manager = fcl.DynamicAABBTreeCollisionManager()
-        self.manager.registerObjects(objects)
-        self.manager.setup()
+        self.table = AabbTable(lo, hi)
+        self._oc, self._oR, self._oh, self._q0, self._q1, self._qr = _bounding_volumes(points)
 
     def __len__(self) -> int:
-        return len(self.objects)
+        return len(self._make)
+
+    def object(self, entry: int) -> fcl.CollisionObject:
+        """Entry ``entry``'s fcl object (made on first use)."""
+        o = self._objects[entry]
+        if o is None:
+            self._geoms[entry], o = self._make[entry]()
+            self._objects[entry] = o
+        return o
+
+    @property
+    def built(self) -> int:
+        """How many entries' fcl objects have been made so far."""
+        return sum(o is not None for o in self._objects)
 
     # ------------------------------------------------------------------ narrow phase
     def pair(self, P0: np.ndarray, P1: np.ndarray, r: np.ndarray, seg: int, entry: int,
-             robot: tuple[fcl.CollisionObject, bool] | None = None, raw=None):
+             robot: tuple[fcl.CollisionObject, bool] | None = None):
         """Narrow phase of one (capsule row, entry) pair with all workarounds:
-        (d, w_robot, w_scene, n).  ``robot``/``raw``: see :func:`capsule_vs_fcl`."""
-        return capsule_vs_fcl(P0[seg], P1[seg], float(r[seg]), self.objects[entry], self.surface[entry],
-                              self.verts[entry], robot, raw)
+        (d, w_robot, w_scene, n).  ``robot``: see :func:`capsule_vs_fcl`."""
+        return capsule_vs_fcl(P0[seg], P1[seg], float(r[seg]), self.object(entry), self.surface[entry],
+                              self.verts[entry], robot)
 
-    def _identify(self, o1, o2, robots: RobotObjects, keys: dict[bytes, int]):
-        """(capsule row, entry, raw) of a callback pair.  ``raw`` is the raw fcl result with the
-        robot first when it had to be computed to identify the pair, else None."""
-        seg = keys.get(_key(o1.getTranslation()))
-        if seg is not None:
-            ent = self.key_index.get(_key(o2.getTranslation()))
-            if ent is not None:
-                return seg, ent, None
-        res = fcl.DistanceResult()
-        fcl.distance(o1, o2, _REQ, res)
-        g1, g2 = id(res.o1), id(res.o2)
-        seg = robots.geom_index.get(g1, robots.geom_index.get(g2))
-        ent = self.geom_index.get(g2, self.geom_index.get(g1))
-        if seg is None or ent is None:
-            raise RuntimeError("fcl broad phase: cannot identify a callback pair")
-        return seg, ent, None
+    # ------------------------------------------------------------------ bounds
+    def lower_bound(self, P0: np.ndarray, P1: np.ndarray, r: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                    seg: np.ndarray, ent: np.ndarray) -> np.ndarray:
+        """(M,) lower bound (m) on the distance of capsule rows ``seg`` to entries ``ent``: the
+        largest of the AABB gap (capsule boxes ``lo``/``hi``), the gap of the capsule's box in
+        the entry's oriented-box frame and the gap to the entry's bounding capsule."""
+        g = box_gap(lo[seg], hi[seg], self.table.lo[ent], self.table.hi[ent])
+        R, c, h = self._oR[ent], self._oc[ent], self._oh[ent]
+        rr = r[seg][:, None]
+        l0 = np.einsum("nji,nj->ni", R, P0[seg] - c)
+        l1 = np.einsum("nji,nj->ni", R, P1[seg] - c)
+        np.maximum(g, box_gap(np.minimum(l0, l1) - rr, np.maximum(l0, l1) + rr, -h, h), out=g)
+        _s, _t, cp, cq = closest_segment_segment(P0[seg], P1[seg], self._q0[ent], self._q1[ent])
+        dc = np.linalg.norm(cp - cq, axis=1) - r[seg] - self._qr[ent]
+        return np.maximum(g, dc, out=g)
 
-    def _callback_pair(self, o1, o2, robots: RobotObjects, keys: dict[bytes, int], P0, P1, r, thr: float):
-        """(capsule row, entry, d, w_robot, w_scene, n) of a callback pair, or None when the
-        pair's own AABB gap is >= ``thr`` (m) and it cannot matter."""
-        seg, ent, raw = self._identify(o1, o2, robots, keys)
-        alo, ahi = robots.box[seg]
-        blo, bhi = self.box[ent]
-        if thr > 0.0 and _gap2(alo, ahi, blo, bhi) >= thr * thr:
-            return None
-        return (seg, ent, *self.pair(P0, P1, r, seg, ent, robots.robot(seg), raw))
+    def _candidates(self, P0, P1, r, lo, hi, C: int, radius: np.ndarray, inner: np.ndarray,
+                    knots: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(seg, entry, bound) of the pairs of ``knots`` whose AABB gap lies in
+        (``inner[k]``, ``radius[k]``] and whose lower bound is below ``limit[k]`` (per knot
+        index, m), in bounded blocks."""
+        parts = []
+        for seg, ent, g in self.table.pairs(lo, hi, C, radius, knots, with_gap=True):
+            k = seg // C
+            keep = (g > inner[k]) & (g < limit[k])
+            if not keep.any():
+                continue
+            seg, ent = seg[keep], ent[keep]
+            lb = self.lower_bound(P0, P1, r, lo, hi, seg, ent)
+            keep = lb < limit[k[keep]]
+            parts.append((seg[keep], ent[keep], lb[keep]))
+        if not parts:
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+        return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
 
     # ------------------------------------------------------------------ queries
-    def within(self, P0: np.ndarray, P1: np.ndarray, r: np.ndarray, rows: np.ndarray, margin: float,
-               chunk: int = 8192) -> FclPairs:
-        """All (capsule row, entry) pairs among ``rows`` with signed distance < ``margin`` (m).
-        One manager-vs-manager call per ``chunk`` capsules (bounded memory); FCL prunes every
-        pair whose AABB gap is >= margin + LOWER_BOUND_SLACK_M (so that it drops no pair whose
-        reported convex lower bound could still fall below the margin)."""
-        out: list = []
+    def within(self, P0: np.ndarray, P1: np.ndarray, r: np.ndarray, C: int, margin: float) -> FclPairs:
+        """All (capsule row, entry) pairs with signed distance < ``margin`` (m) among the
+        capsules (K*C rows, C per knot).  Knots, then capsules, are culled by AABB gap; pairs
+        whose lower bound is >= margin + LOWER_BOUND_SLACK_M are pruned (their reported
+        distance cannot fall below the margin); the rest get the narrow phase."""
         thr = float(margin)
-        fcl_thr = max(thr, 0.0) + LOWER_BOUND_SLACK_M
-        for k0 in range(0, len(rows), chunk):
-            robots = RobotObjects(P0, P1, r, rows[k0:k0 + chunk])
-            keys = robots.key_map(slice(None))
-            mgr = robots.manager()
-
-            def cb(o1, o2, _data, robots=robots, keys=keys):
-                row = self._callback_pair(o1, o2, robots, keys, P0, P1, r, fcl_thr)
-                if row is not None and row[2] < thr:
+        prune = max(thr, 0.0) + LOWER_BOUND_SLACK_M
+        Kn = len(P0) // max(C, 1)
+        if not Kn or not len(self):
+            return FclPairs.empty()
+        lo, hi = capsule_boxes(P0, P1, r)
+        out: list = []
+        robots = RobotObjects(P0, P1, r)
+        for seg, ent, g in self.table.pairs(lo, hi, C, np.full(Kn, prune), np.arange(Kn), with_gap=True):
+            keep = g < prune
+            seg, ent = seg[keep], ent[keep]
+            keep = self.lower_bound(P0, P1, r, lo, hi, seg, ent) < prune
+            for s, e in zip(seg[keep].tolist(), ent[keep].tolist(), strict=True):
+                row = (s, e, *self.pair(P0, P1, r, s, e, robots.robot(s)))
+                if row[2] < thr:
                     out.append(row)
-                return False, fcl_thr
-
-            mgr.distance(self.manager, None, cb)
         return FclPairs.from_rows(out)
 
     def nearest(self, P0: np.ndarray, P1: np.ndarray, r: np.ndarray, C: int, knots: np.ndarray,
                 upper: np.ndarray) -> FclPairs:
-        """Per knot, the pairs that can realise the knot's minimum: one manager-vs-manager call
-        per knot whose callback returns the best distance found so far (never below 0: AABB
-        gaps are >= 0, a penetrating pair must not prune the other overlapping ones; plus
-        LOWER_BOUND_SLACK_M), so FCL only hands over pairs whose AABB gap is below it.  The running minimum starts at
-        ``upper[k]`` (a known upper bound, e.g. from the primitives), lowered by the exact
-        distance of the pair that realised the previous knot's minimum (dense trajectories
-        move little between knots).  Returns every evaluated pair whose distance is at most
-        its knot's running bound; the smallest per knot is the knot's minimum."""
+        """Per knot of ``knots``, the pairs that can realise the knot's minimum.
+
+        The knot's running minimum starts at ``upper[k]`` (a known bound, e.g. the primitives'
+        minimum, or inf).  The search goes out in rings of AABB gap around each knot
+        (NEAREST_START_M beyond the knot's AABB lower bound, then x4), and within a ring the
+        pairs get the narrow phase in ascending order of their lower bound while that bound is
+        below the running minimum (never below 0, so that one penetrating pair does not prune
+        the other overlapping ones) plus LOWER_BOUND_SLACK_M.  A knot is done when that
+        pruning distance lies inside the searched ring.  Returns every evaluated pair whose
+        distance (a non-finite one counted as -r) is at most its knot's running minimum; the
+        smallest per knot is the knot's minimum."""
+        knots = np.asarray(knots, int)
         out: list = []
-        segs = (knots[:, None] * C + np.arange(C)[None, :]).ravel()
-        chunk = max(1, 8192 // max(C, 1))
-        prev: tuple[int, int] | None = None  # (capsule index, entry) of the last knot's minimum
-        for k0 in range(0, len(knots), chunk):
-            kk = knots[k0:k0 + chunk]
-            robots = RobotObjects(P0, P1, r, segs[k0 * C:(k0 + len(kk)) * C])
-            for j, k in enumerate(kk.tolist()):
-                sel = slice(j * C, (j + 1) * C)
-                best = [float(upper[k])]
-                found: list = [None]
-                if prev is not None:
-                    seg = k * C + prev[0]
-                    row = (seg, prev[1], *self.pair(P0, P1, r, seg, prev[1], robots.robot(seg)))
-                    if row[2] <= best[0]:
-                        best[0] = row[2]
-                        found[0] = row
-                        out.append(row)
-                keys = robots.key_map(sel)
-                mgr = robots.manager(sel)
-
-                def cb(o1, o2, _data, best=best, found=found, robots=robots, keys=keys):
-                    thr = max(best[0], 0.0) + LOWER_BOUND_SLACK_M
-                    row = self._callback_pair(o1, o2, robots, keys, P0, P1, r, thr)
-                    if row is not None and row[2] <= best[0]:
-                        best[0] = row[2]
-                        found[0] = row
-                        out.append(row)
-                    return False, max(best[0], 0.0) + LOWER_BOUND_SLACK_M
-
-                mgr.distance(self.manager, None, cb)
-                prev = (found[0][0] % C, found[0][1]) if found[0] is not None else None
+        if not len(knots) or not len(self):
+            return FclPairs.empty()
+        Kn = len(P0) // C
+        lo, hi = capsule_boxes(P0, P1, r)
+        best = np.full(Kn, np.inf)
+        best[knots] = upper[knots]
+        lo3, hi3 = lo.reshape(Kn, C, 3), hi.reshape(Kn, C, 3)
+        lb = np.full(Kn, np.inf)
+        lb[knots] = self.table.nearest_gap(lo3[knots].min(axis=1), hi3[knots].max(axis=1))
+        far = knots[lb[knots] > NEAREST_START_M]
+        if len(far):  # a knot's box is loose around a long robot: bound far knots capsule by capsule
+            rows = (far[:, None] * C + np.arange(C)[None, :]).ravel()
+            lb[far] = self.table.nearest_gap(lo[rows], hi[rows]).reshape(len(far), C).min(axis=1)
+        span = float(np.linalg.norm(self.table.hi.max(0) - self.table.lo.min(0)))
+        ext = np.linalg.norm(hi3.max(axis=1) - lo3.min(axis=1), axis=1)
+        inner = np.full(Kn, -1.0)  # AABB gap already searched, per knot
+        delta = NEAREST_START_M
+        robots = RobotObjects(P0, P1, r)
+        slack = LOWER_BOUND_SLACK_M
+        active = knots[lb[knots] < np.maximum(best[knots], 0.0) + slack]
+        while len(active):
+            limit = np.maximum(best, 0.0) + slack
+            radius = np.minimum(lb + delta, limit)
+            seg, ent, bnd = self._candidates(P0, P1, r, lo, hi, C, radius, inner, active, limit)
+            if len(seg):
+                k = seg // C
+                order = np.lexsort((ent, seg, bnd, k))
+                seg_l, ent_l, bnd_l, k_s = seg[order].tolist(), ent[order].tolist(), bnd[order].tolist(), k[order]
+                starts = np.flatnonzero(np.r_[True, k_s[1:] != k_s[:-1]]).tolist() + [len(k_s)]
+                for a, b in zip(starts[:-1], starts[1:], strict=True):
+                    kk = int(k_s[a])
+                    bk = float(best[kk])
+                    for i in range(a, b):
+                        if bnd_l[i] >= (bk if bk > 0.0 else 0.0) + slack:
+                            break
+                        s, e = seg_l[i], ent_l[i]
+                        row = (s, e, *self.pair(P0, P1, r, s, e, robots.robot(s)))
+                        d = row[2] if np.isfinite(row[2]) else -float(r[s])
+                        if d <= bk:
+                            bk = d
+                            out.append(row)
+                    best[kk] = bk
+            inner[active] = radius[active]
+            limit = np.maximum(best, 0.0) + slack
+            done = (limit[active] <= radius[active]) | (delta > span + ext[active] + 1.0)
+            active = active[~done]
+            delta *= 4.0
         return FclPairs.from_rows(out)
