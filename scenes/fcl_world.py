@@ -23,6 +23,7 @@ the world frame (see :mod:`scenes.collision`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -36,6 +37,8 @@ from .kernels import closest_segment_segment
 #: First search distance beyond a knot's AABB lower bound in :meth:`FclScene.nearest` (m);
 #: grown x4 until the knot's minimum is known to lie within it.
 NEAREST_START_M = 0.05
+#: Knots searched together in :meth:`FclScene.nearest` (bounds the candidate pairs held).
+NEAREST_CHUNK = 256
 
 
 @dataclass
@@ -226,9 +229,10 @@ class FclScene:
         pairs get the narrow phase in ascending order of their lower bound while that bound is
         below the running minimum (never below 0, so that one penetrating pair does not prune
         the other overlapping ones) plus LOWER_BOUND_SLACK_M.  A knot is done when that
-        pruning distance lies inside the searched ring.  Returns every evaluated pair whose
-        distance (a non-finite one counted as -r) is at most its knot's running minimum; the
-        smallest per knot is the knot's minimum."""
+        pruning distance lies inside the searched ring.  Knots go in chunks of
+        NEAREST_CHUNK (bounded memory).  Returns every evaluated pair whose distance (a
+        non-finite one counted as -r) is at most its knot's running minimum; the smallest per
+        knot is the knot's minimum."""
         knots = np.asarray(knots, int)
         out: list = []
         if not len(knots) or not len(self):
@@ -239,43 +243,51 @@ class FclScene:
         best[knots] = upper[knots]
         lo3, hi3 = lo.reshape(Kn, C, 3), hi.reshape(Kn, C, 3)
         lb = np.full(Kn, np.inf)
-        lb[knots] = self.table.nearest_gap(lo3[knots].min(axis=1), hi3[knots].max(axis=1))
-        far = knots[lb[knots] > NEAREST_START_M]
-        if len(far):  # a knot's box is loose around a long robot: bound far knots capsule by capsule
+        ext = np.zeros(Kn)
+        klo, khi = lo3[knots].min(axis=1), hi3[knots].max(axis=1)
+        lb[knots] = self.table.nearest_gap(klo, khi)
+        ext[knots] = np.linalg.norm(khi - klo, axis=1)
+        # a knot's box is loose around a long robot: bound the knots that are far for their
+        # size capsule by capsule (the first ring then holds few pairs whatever the distance)
+        far = knots[lb[knots] > np.maximum(NEAREST_START_M, ext[knots])]
+        if len(far):
             rows = (far[:, None] * C + np.arange(C)[None, :]).ravel()
             lb[far] = self.table.nearest_gap(lo[rows], hi[rows]).reshape(len(far), C).min(axis=1)
         span = float(np.linalg.norm(self.table.hi.max(0) - self.table.lo.min(0)))
-        ext = np.linalg.norm(hi3.max(axis=1) - lo3.min(axis=1), axis=1)
         inner = np.full(Kn, -1.0)  # AABB gap already searched, per knot
-        delta = NEAREST_START_M
         robots = RobotObjects(P0, P1, r)
         slack = LOWER_BOUND_SLACK_M
-        active = knots[lb[knots] < np.maximum(best[knots], 0.0) + slack]
-        while len(active):
-            limit = np.maximum(best, 0.0) + slack
-            radius = np.minimum(lb + delta, limit)
-            seg, ent, bnd = self._candidates(P0, P1, r, lo, hi, C, radius, inner, active, limit)
-            if len(seg):
-                k = seg // C
-                order = np.lexsort((ent, seg, bnd, k))
-                seg_l, ent_l, bnd_l, k_s = seg[order].tolist(), ent[order].tolist(), bnd[order].tolist(), k[order]
-                starts = np.flatnonzero(np.r_[True, k_s[1:] != k_s[:-1]]).tolist() + [len(k_s)]
-                for a, b in zip(starts[:-1], starts[1:], strict=True):
-                    kk = int(k_s[a])
-                    bk = float(best[kk])
-                    for i in range(a, b):
-                        if bnd_l[i] >= (bk if bk > 0.0 else 0.0) + slack:
-                            break
-                        s, e = seg_l[i], ent_l[i]
-                        row = (s, e, *self.pair(P0, P1, r, s, e, robots.robot(s)))
-                        d = row[2] if np.isfinite(row[2]) else -float(r[s])
-                        if d <= bk:
-                            bk = d
-                            out.append(row)
-                    best[kk] = bk
-            inner[active] = radius[active]
-            limit = np.maximum(best, 0.0) + slack
-            done = (limit[active] <= radius[active]) | (delta > span + ext[active] + 1.0)
-            active = active[~done]
-            delta *= 4.0
+        isfinite = math.isfinite
+        for c0 in range(0, len(knots), NEAREST_CHUNK):
+            kn = knots[c0:c0 + NEAREST_CHUNK]
+            active = kn[lb[kn] < np.maximum(best[kn], 0.0) + slack]
+            delta = NEAREST_START_M
+            while len(active):
+                limit = np.maximum(best, 0.0) + slack
+                radius = np.minimum(lb + delta, limit)
+                seg, ent, bnd = self._candidates(P0, P1, r, lo, hi, C, radius, inner, active, limit)
+                if len(seg):
+                    k = seg // C
+                    order = np.lexsort((ent, seg, bnd, k))
+                    k_s = k[order]
+                    seg_l, ent_l, bnd_l = seg[order].tolist(), ent[order].tolist(), bnd[order].tolist()
+                    starts = np.flatnonzero(np.r_[True, k_s[1:] != k_s[:-1]]).tolist() + [len(k_s)]
+                    for a, b in zip(starts[:-1], starts[1:], strict=True):
+                        kk = int(k_s[a])
+                        bk = float(best[kk])
+                        for i in range(a, b):
+                            if bnd_l[i] >= (bk if bk > 0.0 else 0.0) + slack:
+                                break
+                            sg, e = seg_l[i], ent_l[i]
+                            row = (sg, e, *self.pair(P0, P1, r, sg, e, robots.robot(sg)))
+                            d = row[2] if isfinite(row[2]) else -float(r[sg])
+                            if d <= bk:
+                                bk = d
+                                out.append(row)
+                        best[kk] = bk
+                inner[active] = radius[active]
+                limit = np.maximum(best, 0.0) + slack
+                done = (limit[active] <= radius[active]) | (delta > span + ext[active] + 1.0)
+                active = active[~done]
+                delta *= 4.0
         return FclPairs.from_rows(out)

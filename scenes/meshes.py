@@ -125,13 +125,18 @@ def convex_pieces(
 ) -> list[trimesh.Trimesh]:
     """Approximate convex decomposition of one connected component (world frame).
 
-    A component that is (nearly) convex becomes its convex hull.  Otherwise, if it is
+    A convex component (``is_convex``: watertight, one body, every edge convex) is its own
+    single piece (a copy: the same solid as its hull, without a hull computation, which takes
+    ~10 ms for a finely tessellated bar); one that is nearly convex becomes its convex hull.
+    Otherwise, if it is
     watertight, it is cut recursively in half across its longest AABB extent (closed planar
     splits with manifold3d) until every piece's hull volume is within
     ``tol`` of the piece volume or ``max_depth`` is reached; each piece becomes its hull.  Hulls
     contain their pieces, so the result errs on the safe side (never smaller than the mesh).
     A non-watertight component becomes its single convex hull.
     """
+    if m.is_convex:
+        return [trimesh.Trimesh(vertices=np.array(m.vertices, float), faces=np.array(m.faces), process=False)]
     if _is_convex_enough(m) or not m.is_watertight:
         return [m.convex_hull]
     out: list[trimesh.Trimesh] = []
