@@ -230,13 +230,18 @@ def static_traces(plan: Mapping[str, Any], origin: np.ndarray) -> list[dict[str,
         out.append(_line(ref, "reference tip path", {"color": "grey", "width": 3, "dash": "dash"}))
     if len(tip):
         out.append(_line(tip, "tip trace (all)", {"color": TIP_COLOR, "width": 2}, opacity=0.35))
-    out.append(_marker(origin, "robot base", {"color": "black", "size": 5, "symbol": "square"}))
+    # the robot base and the attachment point share one markers trace (per-point colour and
+    # size, the tip's circle glyph): each scatter3d markers trace costs the browser ~6 WebGL
+    # program links and a glyph triangulation at load
+    pts, colors, sizes, hover = [origin], ["black"], [5], ["robot base"]
     att = plan.get("attachment")
     if att and att.get("point_m") is not None:
-        out.append(_marker(np.asarray(att["point_m"], dtype=float), "attachment point",
-                           {"color": FEATURE_COLOR, "size": 7, "symbol": "diamond",
-                            "line": {"color": "black", "width": 1}},
-                           hovertext=f"{att.get('feature')} / {att.get('prickle')}"))
+        pts.append(np.asarray(att["point_m"], dtype=float))
+        colors.append(FEATURE_COLOR)
+        sizes.append(7)
+        hover.append(f"attachment point: {att.get('feature')} / {att.get('prickle')}")
+    out.append(_marker(np.vstack(pts), "robot base" if len(pts) == 1 else "robot base, attachment point",
+                       {"color": colors, "size": sizes}, hovertext=hover, hoverinfo="text"))
     return out
 
 
