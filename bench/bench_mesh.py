@@ -4,10 +4,13 @@ rack mesh (``builtin:iss-rack`` seed 0 written to GLB and loaded back: 136 meshe
 pieces) and against the primitive rack, brute force vs broad phase, in one run.
 
 Brute force (:mod:`scenes.brute`) evaluates every capsule against every object through the
-same narrow phase; the broad phase is the numpy AABB blocks (primitives) and the FCL
-DynamicAABBTree manager (meshes).  Reports median CPU and wall seconds over repeats and the
-ratio; checks that both give the same distances (1e-9 m) and witness objects.  Target: the
-mesh fine check in at most 0.3 s on a 2-core machine.  Lengths in metres, times in seconds.
+same narrow phase; the broad phase is the numpy AABB blocks (primitives) and, for the fcl
+entries (meshes), numpy lower bounds (AABB, oriented box, bounding capsule) with the narrow
+phase in ascending bound order (:mod:`scenes.fcl_world`).  Reports median CPU and wall seconds
+over repeats and the ratio (and mesh/primitive side by side), the exported rack's scene load
+and CollisionWorld build, and how many fcl objects the queries made (on first use); checks
+that both give the same distances (1e-9 m) and witness objects.  Target: the mesh fine check
+in at most 0.3 s on a 2-core machine.  Lengths in metres, times in seconds.
 
     python bench/bench_mesh.py [--knots 800] [--repeats 5] [--brute-knots 800]
 
@@ -45,8 +48,10 @@ def main(knots: int = 800, repeats: int = 5, brute_knots: int = 800, brute_repea
     rack = build_iss_rack(0)
     with tempfile.TemporaryDirectory() as td:
         p = export_scene(rack, Path(td) / "rack0.glb")
+        load_cpu, load_wall = _times(lambda: load_scene(str(p)), repeats=3)
         mesh = load_scene(str(p))
     mesh.base_pose = rack.base_pose
+    world_cpu, world_wall = _times(lambda: CollisionWorld(mesh), repeats=3)
     a, b, r = robot_chains(rack, k=knots)
     out: dict = {}
     print(f"fine check: {knots} configurations x {a.shape[1]} capsules (min_distance, exact)")
@@ -64,9 +69,21 @@ def main(knots: int = 800, repeats: int = 5, brute_knots: int = 800, brute_repea
         f_cpu, f_wall = _times(lambda w=w: w.min_distance(a, b, r), repeats)
         out[name] = {"brute_cpu_s": b_cpu, "broad_cpu_s": f_cpu, "broad_wall_s": f_wall, "ratio": b_cpu / f_cpu,
                      "objects": len(scene.objects), "brute_knots": kb}
+        fresh = CollisionWorld(scene)
+        if fresh._fcl is not None:  # fcl objects one broad-phase fine check makes (on first use), of all
+            fresh.min_distance(a, b, r)
+            out[name]["fcl_objects_built"] = fresh._fcl.built
+            out[name]["fcl_entries"] = len(fresh._fcl)
         scaled = "" if kb == knots else f"  (brute on {kb} knots, scaled)"
         print(f"{name:<10} {len(scene.objects):>7} {b_cpu:>12.3f} {f_cpu:>12.3f} {f_wall:>13.3f} "
               f"{b_cpu / f_cpu:>7.0f}{scaled}")
+    out["mesh_over_primitive_broad_cpu"] = out["mesh"]["broad_cpu_s"] / out["primitive"]["broad_cpu_s"]
+    out["mesh_scene"] = {"load_cpu_s": load_cpu, "load_wall_s": load_wall, "world_cpu_s": world_cpu,
+                         "world_wall_s": world_wall}
+    print(f"mesh / primitive fine check (broad phase, cpu): {out['mesh_over_primitive_broad_cpu']:.2f}x; "
+          f"mesh fcl objects made: {out['mesh'].get('fcl_objects_built')} of {out['mesh'].get('fcl_entries')}")
+    print(f"exported rack: load_scene {load_cpu:.3f} s cpu ({load_wall:.3f} wall), CollisionWorld {world_cpu:.3f} s "
+          f"cpu ({world_wall:.3f} wall), medians of 3")
     ok = out["mesh"]["broad_cpu_s"] <= TARGET_MESH_S
     print(f"target: mesh fine check <= {TARGET_MESH_S} s: {'met' if ok else 'NOT met'} "
           f"({out['mesh']['broad_cpu_s']:.3f} s cpu)")

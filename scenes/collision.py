@@ -7,11 +7,12 @@ surface, ``witness_scene`` on the obstacle, and ``witness_robot - witness_scene 
 Backend: boxes, spheres, capsules and cylinders use the exact vectorised kernels of
 :mod:`scenes.kernels` (python-fcl's GJK over-estimates capsule-box distance, collision.md
 §2) behind a numpy AABB broad phase (:mod:`scenes.aabb`: per knot, then per capsule, in
-bounded blocks).  Convex mesh pieces, surface BVHs (non-solid meshes) and cones live in one
-python-fcl ``DynamicAABBTreeCollisionManager`` built once per world
-(:mod:`scenes.fcl_world`); a batch of robot capsules is queried against it in one
-manager-vs-manager call, and only the pairs FCL's tree hands to the callback get the narrow
-phase and the workarounds of :mod:`scenes.fcl_adapter`.  Primitives and meshes may be mixed.
+bounded blocks).  Convex mesh pieces, surface BVHs (non-solid meshes) and cones are fcl
+entries (:mod:`scenes.fcl_world`): bounding volumes built once per world give numpy lower
+bounds on every candidate pair's distance, and only the pairs whose bound is within the query
+distance get the narrow phase and the workarounds of :mod:`scenes.fcl_adapter` (nearest bound
+first for ``min_distance``), each entry's fcl object made on first use.  Primitives and meshes
+may be mixed.
 
 ``min_distance`` is exact and its cost does not grow with the distance to the obstacles: the
 primitive search radius starts at each knot's AABB lower bound and grows from there, and the

@@ -1,4 +1,4 @@
-"""Broad phase (numpy AABB for primitives, FCL DynamicAABBTree for meshes) against brute force:
+"""Broad phase (numpy AABB for primitives, numpy bounding-volume bounds for meshes) against brute force:
 every capsule against every object through the same narrow phase (scenes.brute).  Metres."""
 
 import resource
@@ -49,6 +49,17 @@ def test_exported_rack_mesh_equals_brute_force(rack_glb):
     idx = np.arange(0, 200, 17)  # 12 knots spread over the sweep
     md = _check(CollisionWorld(m), a[idx], b[idx], r)
     assert (md < 0.05).any() and (md > 0).any()
+
+
+def test_exported_rack_makes_fcl_objects_only_near_the_robot(rack_glb):
+    """An entry's fcl object is made the first time a pair with it reaches the narrow phase."""
+    s = build_iss_rack(0)
+    w = CollisionWorld(load_scene(str(rack_glb)))
+    assert w._fcl.built == 0
+    a, b, r = robot_chains(s, k=200)
+    w.min_distance(a, b, r)
+    w.query(a, b, r, 0.05)
+    assert 0 < w._fcl.built < len(w._fcl) // 2
 
 
 def test_primitive_rack_equals_brute_force():
