@@ -289,11 +289,25 @@ OPTIONS: tuple[Option, ...] = (
            "the heuristic's step so its tip sweep equals the optimal loop's radius), heuristic (set the optimal "
            "loop from the heuristic's measured sweep) or none (the settings as given)", group="compare",
            methods=_NONE, sweepable=False, metavar="optimal|heuristic|none"),
-    Option("expand", _switch, None, "expand the NLP to CasADi SX (about 5 s to build at 200 knots, then each "
-           "solve about 1.7x faster) or keep it an MX graph (builds in about 0.3 s)", group="optimal",
-           methods=_OPTIMAL, kind="switch",
-           default_text="--no-expand for plan and compare (one plan per process), --expand for batch (many "
-           "plans per worker)"),
+    Option("expand", _switch, None, "expand the NLP's objective and constraints to CasADi SX (seconds to build "
+           "at 200 knots) or keep them an MX graph (builds in about 0.4 s; its derivatives are assembled knot by "
+           "knot, so it solves as fast: docs/ocp.md)", group="optimal",
+           methods=_OPTIMAL, kind="switch", default_text="--no-expand"),
+)
+
+#: How the PNG plots are written (``--plots``): in a detached process once the rest of the
+#: folder is on disk, drawn before the command returns, or not at all (docs/interfaces-additions.md).
+PLOT_MODES = ("background", "wait", "none")
+
+#: Options of the output files rather than of the plan (``tendril plan`` and ``compare``): the
+#: same schema, parsed and shown the same way, but no plan option, so neither a sweep, an options
+#: file nor batch.json's ``plan_options`` carries them (a plan does not depend on them).
+OUTPUT_OPTIONS: tuple[Option, ...] = (
+    Option("plots", _choice(*PLOT_MODES), "background", "PNG plots: background (drawn by a detached process "
+           "after plan.json, the schedule and report.html are written; plots.done appears beside them when "
+           "they are, plots.error if they fail; report.html is then rewritten with them), wait (drawn before "
+           "the command returns) or none; --no-report skips them too", group="output",
+           methods=_NONE, sweepable=False, metavar="background|wait|none"),
 )
 
 BY_NAME: dict[str, Option] = {o.name: o for o in OPTIONS}
@@ -406,7 +420,7 @@ def heuristic_options(values: Mapping[str, Any]) -> HeuristicOptions:
                             variant=values["variant"])
 
 
-def optimal_options(values: Mapping[str, Any], expand_default: bool = True) -> OptimalOptions:
+def optimal_options(values: Mapping[str, Any], expand_default: bool = False) -> OptimalOptions:
     """The optimal method's options from option values; ``expand_default`` applies when
     ``expand`` is None (neither --expand nor --no-expand)."""
     flat = {"knots": values["knots"], "bend_sections": tuple(values["bend_sections"]),
@@ -484,14 +498,13 @@ def check_request(req: PlanRequest, model: Any = None) -> None:
     step (against the motor rate limits, :func:`check_time_steps`), the heuristic's sections
     and motor orders (against the robot; ``model``: a TendrilModel of ``req.robot`` to
     reuse), and the feature id (when the scene is loaded)."""
-    from planner.core.plan_types import validate_request  # lazy: see the comment above
+    from planner.core.plan_types import robot_model, validate_request  # lazy: see the comment above
     from planner.heuristic.sequence import heuristic_rows
-    from tendril_model import TendrilModel
 
     validate_request(req)
     check_time_steps(req)
     if req.method == "heuristic" or (req.optimal is not None and req.optimal.task.initial_guess == "heuristic"):
-        heuristic_rows(model or TendrilModel(req.robot), req.heuristic)
+        heuristic_rows(model or robot_model(req.robot), req.heuristic)
     if req.feature is not None and req.scene is not None and req.scene.attachable_features():
         from planner.core.targets import check_feature  # lazy: see the comment above
 
@@ -500,7 +513,7 @@ def check_request(req: PlanRequest, model: Any = None) -> None:
 
 def request_from_values(values: Mapping[str, Any], *, method: str | None = None, scene: Any = None,
                         robot: Any = None, progress: Callable[[str], None] | None = None,
-                        expand_default: bool = True) -> PlanRequest:
+                        expand_default: bool = False) -> PlanRequest:
     """A checked PlanRequest from resolved option values (:func:`resolve`). ``method``
     overrides ``values["method"]``; ``scene``/``robot``: loaded objects that replace the
     ``scene``/``robot`` options."""

@@ -4,9 +4,12 @@ and convex pieces.  All lengths in metres, world frame unless said otherwise."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
+
+if TYPE_CHECKING:  # trimesh is imported where a mesh file is read (it costs ~1 s)
+    import trimesh
 
 from .errors import SceneInputError
 from .features import FEATURE_DIAMETER_RANGE_M, FEATURE_MIN_ASPECT, detect_bar
@@ -25,6 +28,8 @@ def read_mesh_file(path: Path, factor: float, source: str | None = None) -> list
     through the scene graph and OBJ files split by their ``o``/``g`` names; names are the node
     (object, group) names, ``extras`` our glTF metadata of that mesh ({} when absent, lengths
     still in file units).  Raises SceneInputError for unreadable, empty or non-finite meshes."""
+    import trimesh  # lazy: see the imports
+
     src = source or str(path)
     if not path.is_file():
         raise SceneInputError(src, "file", f"mesh file not found: {path}")
@@ -102,6 +107,7 @@ def _split_by_plane(m: trimesh.Trimesh, normal: np.ndarray, offset: float) -> li
     (manifold3d ``split_by_plane``).  Returns [] on failure."""
     try:
         import manifold3d
+        import trimesh
 
         mm = manifold3d.Manifold(
             manifold3d.Mesh(
@@ -136,7 +142,7 @@ def convex_pieces(
     A non-watertight component becomes its single convex hull.
     """
     if m.is_convex:
-        return [trimesh.Trimesh(vertices=np.array(m.vertices, float), faces=np.array(m.faces), process=False)]
+        return [type(m)(vertices=np.array(m.vertices, float), faces=np.array(m.faces), process=False)]
     if _is_convex_enough(m) or not m.is_watertight:
         return [m.convex_hull]
     out: list[trimesh.Trimesh] = []

@@ -30,7 +30,7 @@ PNGS = ("tip_trace_top.png", "tip_trace_3d.png", "backbone_stopmotion.png", "ten
 @pytest.fixture(scope="module")
 def plan_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("plan") / "p"
-    assert main([*PLAN_ARGS, "--out", str(out)]) == 0
+    assert main([*PLAN_ARGS, "--out", str(out), "--plots", "wait"]) == 0  # the PNGs are checked: drawn first
     return out
 
 
@@ -100,10 +100,13 @@ def test_schedule_counts_match_plan_lengths(plan, plan_dir, act):
     assert counts.shape == L_plan.shape
     np.testing.assert_allclose(t, plan["t_s"], atol=1e-6)
     L_counts = act.lengths_from_counts(counts) * 1e3
-    half_count_mm = 0.5 / np.array(load_default_robot().motors.counts_per_mm)
-    # plan.json lengths are tendon order; counts are motor order (identical in the default robot)
+    count_mm = 1.0 / np.array(load_default_robot().motors.counts_per_mm)
+    # plan.json lengths are tendon order; counts are motor order (identical in the default robot).
+    # The count-aware rule (planner/core/rounding.py) takes each motor's floor or ceil count:
+    # within one count, and within half a count where it keeps nearest rounding
     err = np.abs(L_counts - L_plan)
-    assert np.all(err <= half_count_mm[act.motor_of_tendon] + 2e-6)
+    assert np.all(err < count_mm[act.motor_of_tendon] + 2e-6)
+    assert np.mean(err <= 0.5 * count_mm[act.motor_of_tendon] + 2e-6) > 0.5
     # hand: counts = 38.2 x (L - L_zero) in mm, rounded half up
     L0 = L_plan[0]
     hand = np.floor((L_plan - L0) * 38.2 + 0.5).astype(int)
@@ -131,11 +134,13 @@ def test_schedule_json(plan_dir, plan):
     assert len(meta["rate_limit_counts_per_s"]) == 9
     assert meta["robot_sha256"] == robot.sha256() == parse_robot(plan["robot"]).sha256()
     # plan_sha256 hashes plan.json with the wall-clock figures nulled (the solve time and the
-    # timing table; independently recomputed here from the file as written)
+    # timing table) and without ``outputs`` (how the files were written); independently
+    # recomputed here from the file as written
     plan = json.loads((plan_dir / "plan.json").read_text())
     plan["metrics"]["solve_time_s"] = None
     assert set(plan["timing"]) >= {"acceptance_s", "plan_s", "scene_load_s"}
     plan["timing"] = None
+    assert plan.pop("outputs")["plots"]["state"] == "written"
     canonical = (json.dumps(plan, indent=1, allow_nan=False) + "\n").encode()
     assert meta["plan_sha256"] == hashlib.sha256(canonical).hexdigest()
     assert meta["zero_reference"]
@@ -230,6 +235,7 @@ def test_plan_json_deterministic_apart_from_solve_time(plan_dir, plan_dir_again)
     for p in (a, b):
         p["metrics"].pop("solve_time_s")
         p.pop("timing")  # wall-clock seconds of each step
+        p.pop("outputs")  # which files were written (report and plots here, none there)
     assert a == b
 
 
