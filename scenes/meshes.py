@@ -127,7 +127,7 @@ def _split_by_plane(m: trimesh.Trimesh, normal: np.ndarray, offset: float) -> li
 
 
 def convex_pieces(
-    m: trimesh.Trimesh, max_depth: int = 5, tol: float = 0.05, max_pieces: int = 64
+    m: trimesh.Trimesh, max_depth: int = 5, tol: float = 0.05, max_pieces: int = 64, known_convex: bool = False
 ) -> list[trimesh.Trimesh]:
     """Approximate convex decomposition of one connected component (world frame).
 
@@ -139,9 +139,11 @@ def convex_pieces(
     splits with manifold3d) until every piece's hull volume is within
     ``tol`` of the piece volume or ``max_depth`` is reached; each piece becomes its hull.  Hulls
     contain their pieces, so the result errs on the safe side (never smaller than the mesh).
-    A non-watertight component becomes its single convex hull.
+    A non-watertight component becomes its single convex hull. ``known_convex``: the caller
+    knows the component is convex (a primitive of our own export, by its glTF extras), which
+    skips the convexity test (~4 ms per component: half the load of an exported rack).
     """
-    if m.is_convex:
+    if known_convex or m.is_convex:
         return [type(m)(vertices=np.array(m.vertices, float), faces=np.array(m.faces), process=False)]
     if _is_convex_enough(m) or not m.is_watertight:
         return [m.convex_hull]

@@ -173,6 +173,8 @@ def _extras_feature(ex: dict, factor: float, source: str, fld: str) -> dict:
         out["kind"] = as_str(ex["kind"], source, f"{fld}.kind")
     if "id" in ex:
         out["id"] = as_str(ex["id"], source, f"{fld}.id")
+    if "shape" in ex:
+        out["shape"] = as_str(ex["shape"], source, f"{fld}.shape")
     att = as_bool(ex.get("attachable", False), source, f"{fld}.attachable")
     out["attachable"] = att
     if att:
@@ -184,6 +186,10 @@ def _extras_feature(ex: dict, factor: float, source: str, fld: str) -> dict:
         out["p0"] = as_vector(ex.get("p0"), 3, source, f"{fld}.p0") * factor
         out["p1"] = as_vector(ex.get("p1"), 3, source, f"{fld}.p1") * factor
     return out
+
+
+#: Shapes of our glTF extras whose mesh is one convex solid.
+CONVEX_SHAPES = frozenset({"box", "cylinder", "cone", "capsule", "sphere"})
 
 
 def mesh_objects(
@@ -234,7 +240,8 @@ def mesh_objects(
         else:
             stem = base_id if len(parts) == 1 else f"{base_id}.{name}"
         oid = stem if n_in == 1 else f"{stem}.{k}"
-        pieces = convex_pieces(c) if solid else []
+        # our export's primitives (extras shape) are convex, one component each
+        pieces = convex_pieces(c, known_convex=meta.get("shape") in CONVEX_SHAPES) if solid else []
         for x in (c, *pieces):  # trimesh caches (adjacency, hull tests) would hold ~2 MB/part
             x._cache.clear()
         obj = SceneObject(
