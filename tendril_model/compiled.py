@@ -117,21 +117,35 @@ def compiled_group(functions: dict[str, ca.Function], prefix: str,
     status, compile_s = "loaded", 0.0
     if not lib.exists():
         t = time.perf_counter()
-        lib.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            gen = ca.CodeGenerator(f"{prefix}.c", {"with_header": False, "main": False})
-            for fn in functions.values():
-                gen.add(fn)
-            gen.generate(tmp + "/")
-            tmp_lib = Path(tmp) / "lib.so"
-            proc = subprocess.run([cc, optimisation, "-shared", "-fPIC", str(Path(tmp) / f"{prefix}.c"), "-o",
-                                   str(tmp_lib), "-lm"], capture_output=True, text=True)
-            if proc.returncode != 0:
-                return functions, GroupReport("interpreted", key, reason=f"compilation failed: {proc.stderr[:200]}")
-            staged = lib.with_suffix(f".{os.getpid()}.tmp")   # atomic publish, safe against concurrent processes
-            shutil.copyfile(tmp_lib, staged)
-            os.replace(staged, lib)
+        try:
+            why = _build_group(functions, prefix, lib, cc, optimisation)
+        except OSError as exc:          # an unwritable cache, a full disk: stay interpreted
+            why = f"the cache {lib.parent} is not writable: {exc}"
+        if why:
+            return functions, GroupReport("interpreted", key, reason=why)
         status, compile_s = "compiled", time.perf_counter() - t
     t = time.perf_counter()
-    loaded = {name: ca.external(name, str(lib)) for name in functions}
+    try:
+        loaded = {name: ca.external(name, str(lib)) for name in functions}
+    except RuntimeError as exc:
+        return functions, GroupReport("interpreted", key, compile_s, reason=f"loading {lib} failed: {str(exc)[:200]}")
     return loaded, GroupReport(status, key, compile_s, time.perf_counter() - t)
+
+
+def _build_group(functions: dict[str, ca.Function], prefix: str, lib: Path, cc: str, optimisation: str) -> str:
+    """Compile ``functions`` into ``lib`` (published atomically); "" or why it failed."""
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{prefix}.c", {"with_header": False, "main": False})
+        for fn in functions.values():
+            gen.add(fn)
+        gen.generate(tmp + "/")
+        tmp_lib = Path(tmp) / "lib.so"
+        proc = subprocess.run([cc, optimisation, "-shared", "-fPIC", str(Path(tmp) / f"{prefix}.c"), "-o",
+                               str(tmp_lib), "-lm"], capture_output=True, text=True)
+        if proc.returncode != 0:
+            return f"compilation failed: {proc.stderr[:200]}"
+        staged = lib.with_suffix(f".{os.getpid()}.tmp")   # atomic publish, safe against concurrent processes
+        shutil.copyfile(tmp_lib, staged)
+        os.replace(staged, lib)
+    return ""

@@ -48,3 +48,16 @@ def test_group_falls_back_without_a_compiler(tmp_path, monkeypatch):
     out, report = compiled_group(fns, "grp")
     assert report.status == "interpreted" and "TENDRIL_NO_JIT" in report.reason
     assert out["grp_a"] is fns["grp_a"] and not list(tmp_path.iterdir())
+
+
+def test_group_stays_interpreted_when_the_cache_is_not_writable(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("TENDRIL_CACHE", str(blocker / "cache"))
+    monkeypatch.delenv("TENDRIL_NO_JIT", raising=False)
+    if shutil.which("gcc") is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    fns = _functions()
+    out, report = compiled_group(fns, "grp")
+    assert report.status == "interpreted" and "not writable" in report.reason
+    assert out["grp_b"] is fns["grp_b"]
