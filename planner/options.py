@@ -280,8 +280,12 @@ OPTIONS: tuple[Option, ...] = (
     Option("initial_guess", _choice("reference", "straight", "heuristic"), "reference",
            "reference, straight or heuristic (the heuristic's options then shape it)", group="optimal",
            methods=_OPTIMAL, metavar="GUESS"),
-    Option("d_safe_mm", _number("mm", positive=False), 8.0, "safety distance", unit="mm", group="optimal",
-           methods=_OPTIMAL),
+    Option("d_safe_mm", _number("mm", positive=False), 8.0, "safety distance to the scene: the optimal plan "
+           "keeps it, and the acceptance check refuses any plan closer (less 1 mm) to an object that is not "
+           "attachable", unit="mm"),
+    Option("d_safe_attachable_mm", _number("mm", positive=False), 2.0, "safety distance to attachable features "
+           "(bars, pipes, handrails: the prickles are meant to touch them; below the capture distance, 5 mm, so a "
+           "contact is possible); the attach target's too", unit="mm"),
     Option("max_scp_iterations", _integer(1), 12, "collision (SCP) iterations", group="optimal", methods=_OPTIMAL,
            metavar="N"),
     # compare and batch: how the two methods are sized against each other (docs/metrics.md)
@@ -415,6 +419,7 @@ def optimal_options(values: Mapping[str, Any], expand_default: bool = True) -> O
             "amplitude_growth_mm": values["amplitude_growth_mm"],
             "cycles": values["loop_cycles"], "direction": values["loop_direction"],
             "initial_guess": values["initial_guess"], "d_safe_mm": values["d_safe_mm"],
+            "d_safe_attachable_mm": values["d_safe_attachable_mm"],
             "max_scp_iterations": values["max_scp_iterations"],
             "expand": expand_default if values["expand"] is None else bool(values["expand"])}
     from planner.optimal.params import optimal_options as build  # lazy: see the comment above
@@ -459,7 +464,15 @@ def request_fields(values: Mapping[str, Any], method: str, expand_default: bool 
     optimal = optimal_options(values, expand_default) if method == "optimal" else None
     return {"task": values["task"], "method": method, "seed": values["seed"], "dt": dt,
             "feature": values["feature"], "engage_mm": values["engage_mm"], "release": bool(values["release"]),
-            "heuristic": heuristic_options(values), "optimal": optimal}
+            "heuristic": heuristic_options(values), "optimal": optimal, "safety": safety_distances(values)}
+
+
+def safety_distances(values: Mapping[str, Any]) -> Any:
+    """The request's safety distances (m) from ``d_safe_mm`` and ``d_safe_attachable_mm``."""
+    from planner.core.evaluation import SafetyDistances  # lazy: see the comment above
+
+    return SafetyDistances(d_safe_m=values["d_safe_mm"] * 1e-3,
+                           d_safe_attachable_m=values["d_safe_attachable_mm"] * 1e-3)
 
 
 def check_time_steps(req: PlanRequest) -> None:

@@ -35,7 +35,7 @@ def test_thin_bars_get_a_standoff_the_hook_can_engage(diameter_mm: float) -> Non
     ctx = _ctx()
     f = ctx.features[0]
     f.diameter_m = diameter_mm * 1e-3
-    target, hook, c_axis = hook_target(ctx, f, _seed(ctx), SolverSettings().d_safe_target_m)
+    target, hook, c_axis = hook_target(ctx, f, _seed(ctx), SolverSettings().d_safe_attachable_m)
     assert standoff_problem(ctx, f, target, c_axis) is None
     moving = np.zeros(9, bool)
     moving[3:] = True
@@ -56,6 +56,6 @@ def test_thick_bar_is_refused_with_a_reason() -> None:
     ctx = _ctx()
     f = ctx.features[0]
     f.diameter_m = 0.072  # the MotionBenchMaker table_bars bars
-    target, _hook, c_axis = hook_target(ctx, f, _seed(ctx), SolverSettings().d_safe_target_m)
+    target, _hook, c_axis = hook_target(ctx, f, _seed(ctx), SolverSettings().d_safe_attachable_m)
     why = standoff_problem(ctx, f, target, c_axis)
     assert why is not None and "too thick" in why and "72 mm" in why

@@ -233,6 +233,7 @@ class BatchTask:
     heuristic: HeuristicOptions
     optimal: Any
     release: bool = False
+    safety: Any = None   # planner.core.evaluation.SafetyDistances, m (None: the defaults)
     attachable: str | None = None
     point: dict = field(default_factory=dict)
     robot: dict = field(default_factory=dict, repr=False)
@@ -282,7 +283,7 @@ def _method_setup(values: Mapping[str, Any], method: str, robot, model) -> dict[
     # a worker runs many plans: the expanded NLP's one-off build pays for itself
     fields = request_fields(values, method, expand_default=True)
     check_request(PlanRequest(scene=None, robot=robot, **fields), model)
-    return {k: fields[k] for k in ("seed", "dt", "feature", "engage_mm", "release", "heuristic", "optimal")}
+    return {k: fields[k] for k in ("seed", "dt", "feature", "engage_mm", "release", "heuristic", "optimal", "safety")}
 
 
 def _identity_options(setup: dict[str, Any]) -> dict[str, Any]:
@@ -293,6 +294,7 @@ def _identity_options(setup: dict[str, Any]) -> dict[str, Any]:
     reads_heuristic = opt is None or opt.task.initial_guess == "heuristic"  # the optimal method's initial guess
     out["heuristic"] = dataclasses.asdict(setup["heuristic"]) if reads_heuristic else None
     out["optimal"] = None if opt is None else opt.to_json()
+    out["safety"] = setup["safety"].to_json()  # the acceptance's safety distances (every method)
     return out
 
 

@@ -82,7 +82,7 @@ def _plan_task(task: BatchTask):
     scene = load_plan_scene(task.scene, task.units, task.base_pose, task.attachable)
     req = PlanRequest(scene=scene, robot=robot, task=task.task, method=task.method, seed=task.seed, dt=task.dt,
                       feature=task.feature, heuristic=task.heuristic, optimal=task.optimal, engage_mm=task.engage_mm,
-                      release=task.release)
+                      release=task.release, **({"safety": task.safety} if task.safety is not None else {}))
     with _PLAN_LOCK:
         return plan(req, worker_problem_cache())
 

@@ -6,7 +6,9 @@ counts turned back into tendon lengths and shapes through the model, at ``FINE_F
 the row resolution (motors interpolated linearly between rows, as the hardware does, and
 refined where the robot moves more than the thinnest capsule's radius between checks); the
 shape limits (section lengths and bends) and the clearance to the scene at every checked
-configuration. Every figure a message quotes is the one the metrics report. SI inside
+configuration: no penetration, and every object kept at its safety distance (the clearance
+rule, planner.core.evaluation.ClearanceRule: attachable features closer than the rest).
+Every figure a message quotes is the one the metrics report. SI inside
 (m, rad, s); world frame for clearance.
 """
 
@@ -20,11 +22,15 @@ import numpy as np
 from planner.core.attachment import attachment_shortfall
 from planner.core.contacts import ContactEvent, first_contact
 from planner.core.evaluation import (
+    RULE_TOLERANCE_M,
     AllowedContacts,
     Clearance,
+    ClearanceRule,
+    RuleMargins,
     clearance,
     limit_margins,
     max_point_motion,
+    rule_margins,
     within_limits,
 )
 from planner.core.metrics import compute_metrics
@@ -130,11 +136,17 @@ class Acceptance:
     clearance: Clearance | None = None
     tension: dict | None = None
     row_tension_n: np.ndarray | None = None
+    rule: ClearanceRule | None = None
+    rule_margin: RuleMargins | None = None
 
     def facts(self) -> dict:
         """The figures ``verify`` prints and plan.json records (mm and deg for people)."""
         out: dict = {"checked_configurations": self.checked_configurations,
                      "min_clearance_mm": round(self.min_clearance_m * 1e3, 3)}
+        if self.rule_margin is not None and len(self.rule_margin.margin):
+            m = float(np.min(self.rule_margin.margin))
+            # the smallest clearance beyond each object's safety distance (inf: nothing that close)
+            out["min_safety_margin_mm"] = round(m * 1e3, 3) if np.isfinite(m) else None
         if self.limit_margin:
             # + 0.0 turns a rounded -0.0 into 0.0
             out["min_length_margin_mm"] = round(self.limit_margin["length_m"] * 1e3, 4) + 0.0
@@ -145,11 +157,28 @@ class Acceptance:
         return out
 
 
-def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, factor: int = FINE_FACTOR
-                    ) -> Acceptance:
+def rule_problems(tf: np.ndarray, rule: ClearanceRule, margins: RuleMargins) -> list[str]:
+    """The clearance rule's refusal (one message, the worst configuration) when some checked
+    configuration at times ``tf`` (s) comes closer to an object than its safety distance less
+    RULE_TOLERANCE_M; a penetration is reported as a collision instead."""
+    k = margins.worst()
+    m, d, o = float(margins.margin[k]), float(margins.distance[k]), margins.object_id[k]
+    if not m < -RULE_TOLERANCE_M or not d > 0.0:
+        return []
+    n = int(np.sum(margins.margin < -RULE_TOLERANCE_M))
+    kind = "attachable feature" if o in rule.attachable_ids else "object"
+    return [f"clearance at t = {tf[k]:.3f} s: capsule {int(margins.capsule[k])} is {d * 1e3:.2f} mm from {kind} {o}, "
+            f"inside its safety distance {rule.required_m(o) * 1e3:g} mm (tolerance {RULE_TOLERANCE_M * 1e3:g} mm; "
+            f"{n} checked configurations)"]
+
+
+def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, factor: int = FINE_FACTOR,
+                    rule: ClearanceRule | None = None) -> Acceptance:
     """The acceptance check of a schedule (counts as written): limits in counts, then shape
     limits, clearance (and for a statics robot the tensions) of the shapes the counts
-    command (planner/core/shape_map.py), densely between rows."""
+    command (planner/core/shape_map.py), densely between rows. ``rule``: the safety distance
+    of each object (default ``ctx.clearance_rule``, the request's)."""
+    rule = rule if rule is not None else ctx.clearance_rule
     problems = violations(ctx.act, sched)
     lengths = ctx.act.lengths_from_counts(sched.counts)
     rows = shapes_for_lengths(ctx, lengths, t=sched.t_s)
@@ -179,10 +208,12 @@ def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, fac
         k = clear.worst()
         problems.append(f"collision at t = {tf[k]:.3f} s: capsule {int(clear.capsule[k])} penetrates "
                         f"{clear.object_id[k]} by {-dmin * 1e3:.2f} mm")
+    margins = rule_margins(ctx.rw, ctx.world, Qf, rule, clear, fine_allowed)
+    problems += rule_problems(tf, rule, margins)
     # the zero reference (the first row) sits on the length limits by definition
     moving = Qf[tf > tf[0]] if len(tf) > 1 else Qf
     return Acceptance(not problems, problems, len(tf), dmin, limit_margins(ctx.model, moving), tf, clear,
-                      tension, rows.tension_n)
+                      tension, rows.tension_n, rule, margins)
 
 
 def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths: np.ndarray | None, status: str,

@@ -3,6 +3,13 @@
 Shared by every planning method and by ``tendril verify``, so all of them measure a
 trajectory the same way. Allowed contacts (a prickle capsule touching the feature it is
 engaging) are excluded from the clearance from their starting knot on.
+
+The clearance rule (:class:`ClearanceRule`, docs/collision.md "Safety distances"): every
+scene object must stay ``d_safe_m`` from the robot, an attachable feature (bar, pipe,
+handrail: the robot is meant to touch it with its prickles) only ``d_safe_attachable_m``.
+The optimal planner keeps these distances at its knots; the acceptance check
+(planner/core/acceptance.py) holds every checked configuration to them, less
+``RULE_TOLERANCE_M``.
 """
 
 from __future__ import annotations
@@ -12,6 +19,109 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.core.robot_world import RobotInWorld
+
+#: The acceptance check holds each object to its safety distance less this much (m): the
+#: optimal planner enforces the distances at its knots only (within its cnt_tolerance_m,
+#: 0.1 mm), and between knots the motors move linearly, so a convex object (a bar) can come
+#: closer than at either knot; 1 mm covers the knot steps of the default plans
+#: (docs/collision.md). A negative clearance is a collision whatever the rule.
+RULE_TOLERANCE_M = 1e-3
+
+
+@dataclass(frozen=True)
+class SafetyDistances:
+    """The two safety distances of a request (m): ``d_safe_m`` to every scene object,
+    ``d_safe_attachable_m`` to attachable features (which the prickles are meant to touch;
+    below the robot's capture distance so that a contact is possible)."""
+
+    d_safe_m: float = 0.008
+    d_safe_attachable_m: float = 0.002
+
+    def to_json(self) -> dict[str, float]:
+        return {"d_safe_m": self.d_safe_m, "d_safe_attachable_m": self.d_safe_attachable_m}
+
+
+@dataclass(frozen=True)
+class ClearanceRule:
+    """The required clearance (m) per scene object: ``attachable_m`` for the ids in
+    ``attachable_ids``, ``default_m`` for every other object. The default rule (all zero)
+    only refuses penetration, as plans recorded before the rule existed were checked."""
+
+    default_m: float = 0.0
+    attachable_m: float = 0.0
+    attachable_ids: tuple[str, ...] = ()
+
+    @classmethod
+    def for_features(cls, distances: SafetyDistances, features) -> ClearanceRule:
+        """The rule of a scene whose attachable features are ``features`` (objects with ``id``)."""
+        return cls(distances.d_safe_m, distances.d_safe_attachable_m, tuple(sorted(f.id for f in features)))
+
+    def required_m(self, object_id: str | None) -> float:
+        """The safety distance (m) the robot must keep from ``object_id``."""
+        return self.attachable_m if object_id in self.attachable_ids else self.default_m
+
+    def overrides(self) -> dict[str, float]:
+        """{object id: safety distance (m)} of the objects whose distance is not ``default_m``."""
+        return {i: self.attachable_m for i in self.attachable_ids if self.attachable_m != self.default_m}
+
+    def to_json(self) -> dict:
+        return {"d_safe_m": self.default_m, "d_safe_attachable_m": self.attachable_m,
+                "attachable_ids": list(self.attachable_ids), "tolerance_m": RULE_TOLERANCE_M}
+
+    @classmethod
+    def from_json(cls, doc: dict | None) -> ClearanceRule:
+        """The rule plan.json records (``clearance_rule``); absent: the penetration-only rule."""
+        if not doc:
+            return cls()
+        return cls(float(doc["d_safe_m"]), float(doc["d_safe_attachable_m"]),
+                   tuple(str(i) for i in doc.get("attachable_ids", [])))
+
+
+@dataclass
+class RuleMargins:
+    """Per configuration (K,), the smallest clearance minus required clearance (m) over the
+    objects, and the object, its clearance (m) and the capsule realising it (None / nan / -1
+    where no object is within the largest required distance)."""
+
+    margin: np.ndarray
+    object_id: list[str | None]
+    distance: np.ndarray
+    capsule: np.ndarray
+
+    def worst(self) -> int:
+        return int(np.argmin(self.margin))
+
+
+def rule_margins(rw: RobotInWorld, world, Q: np.ndarray, rule: ClearanceRule, clear: Clearance,
+                 allowed: AllowedContacts | None = None) -> RuleMargins:
+    """The clearance rule's margins of shapes Q (K, 9): only configurations whose clearance
+    ``clear`` (from :func:`clearance`, same Q and allowed contacts) is below the largest
+    required distance are queried per object; allowed contacts are excluded from their start on."""
+    K = len(Q)
+    need = max(rule.default_m, rule.attachable_m)
+    margin = np.full(K, np.inf)
+    obj: list[str | None] = [None] * K
+    dist = np.full(K, np.nan)
+    cap = np.full(K, -1)
+    close = np.nonzero(clear.distance < need)[0] if need > 0 else np.zeros(0, int)
+    if len(close):
+        A, B, r = rw.capsules(Q[close])
+        allowed = allowed or AllowedContacts()
+        for active in (False, True):
+            sel = np.array([allowed.active(int(k)) == active for k in close], bool)
+            if not sel.any():
+                continue
+            batch = world.query(A[sel], B[sel], r[sel], margin=need,
+                                exclude=allowed.pairs if active else ())
+            knots = close[sel]
+            for row in range(len(batch)):
+                k = int(knots[int(batch.knot[row])])
+                o = batch.object_ids[batch.object_index[row]]
+                m = float(batch.distance[row]) - rule.required_m(o)
+                if m < margin[k]:
+                    margin[k], obj[k], dist[k], cap[k] = m, o, float(batch.distance[row]), int(batch.capsule[row])
+    return RuleMargins(margin, obj, dist, cap)
+
 
 # Knots whose nearest pair is an allowed contact are re-queried with this margin (m);
 # a knot with nothing closer reports this value, a lower bound of its true clearance.

@@ -12,7 +12,7 @@ import numpy as np
 
 from planner.core.contacts import ContactEvent
 from planner.core.errors import PlanInputError
-from planner.core.evaluation import AllowedContacts, Clearance
+from planner.core.evaluation import AllowedContacts, Clearance, ClearanceRule, SafetyDistances
 from planner.core.robot_world import RobotInWorld
 from planner.core.schedule import Schedule
 from scenes.collision import CollisionWorld
@@ -24,7 +24,10 @@ TASKS = ("circumnutate", "attach")
 
 @dataclass
 class PlanRequest:
-    """What to plan. ``options`` holds method options (see the method's options class)."""
+    """What to plan. ``options`` holds method options (see the method's options class).
+    ``safety``: the safety distances (m) the acceptance check holds every method's plan to
+    (planner.core.evaluation.ClearanceRule); the optimal planner's SolverSettings carry the
+    same values (planner.options builds both from --d-safe-mm and --d-safe-attachable-mm)."""
 
     scene: Any
     robot: RobotDescription
@@ -37,6 +40,7 @@ class PlanRequest:
     optimal: Any = None
     engage_mm: float = 10.0
     release: bool = False
+    safety: SafetyDistances = field(default_factory=SafetyDistances)
     progress: Callable[[str], None] | None = None
 
 
@@ -84,6 +88,8 @@ class Context:
         self.rw = RobotInWorld.from_pose(self.model, pose.position_m, pose.quaternion_xyzw)
         self.world = CollisionWorld(request.scene)
         self.features = request.scene.attachable_features()
+        # the safety distance of every scene object, attachable features apart
+        self.clearance_rule = ClearanceRule.for_features(request.safety, self.features)
 
 
 def validate_request(req: PlanRequest) -> None:

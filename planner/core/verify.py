@@ -4,7 +4,8 @@ The schedule goes through the very acceptance check ``plan`` ran before writing 
 (:func:`planner.core.acceptance.accept_schedule`: counts -> tendon lengths -> shapes ->
 limits and collision at 4x the rows' resolution), plus the metadata hashes. Nothing
 from plan.json's predicted shapes is trusted; plan.json supplies only the
-robot description, the scene reference, the base pose and the allowed contacts.
+robot description, the scene reference, the base pose, the allowed contacts and the
+clearance rule (each object's safety distance).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from planner.core.acceptance import accept_schedule
 from planner.core.errors import PlanInputError
-from planner.core.evaluation import AllowedContacts
+from planner.core.evaluation import AllowedContacts, ClearanceRule
 from planner.core.plan_types import Context, PlanRequest
 from planner.core.schedule import SCHEDULE_FORMAT, motor_tensions, read_schedule_csv
 from tendril_model import parse_robot
@@ -94,7 +95,13 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
     allowed = AllowedContacts([(int(c), str(o)) for c, o in ac.get("pairs", [])], int(ac.get("start_knot", 0)))
     if allowed.pairs and not 0 <= allowed.start < len(sched.t_s):
         raise PlanInputError(f"{plan_path}: allowed_contacts.start_knot: expected a knot index below {len(sched.t_s)}")
-    verdict = accept_schedule(ctx, sched, allowed, factor=factor)
+    # the safety distances the plan was accepted on (plans written before the rule: no penetration)
+    try:
+        rule = ClearanceRule.from_json(plan.get("clearance_rule"))
+    except (KeyError, TypeError, ValueError):
+        raise PlanInputError(f"{plan_path}: clearance_rule: expected d_safe_m, d_safe_attachable_m (m) and "
+                             "attachable_ids") from None
+    verdict = accept_schedule(ctx, sched, allowed, factor=factor, rule=rule)
     problems += verdict.problems
     problems += tension_record_problems(robot, meta, verdict.row_tension_n)
     facts = {"rows": len(sched.t_s), "duration_s": float(sched.t_s[-1] - sched.t_s[0]), **verdict.facts()}

@@ -26,7 +26,7 @@ from planner.core.contacts import (
 )
 from planner.core.cycles import add_sweep_metrics, period_bounds
 from planner.core.engage import append_engage
-from planner.core.evaluation import AllowedContacts, prickle_capsules
+from planner.core.evaluation import AllowedContacts, ClearanceRule, SafetyDistances, prickle_capsules
 from planner.core.plan_types import Context, PlanRequest, PlanResult
 from planner.core.schedule import check_knot_step
 from planner.core.targets import choose_feature, reach_depth
@@ -113,7 +113,7 @@ def attach_goal(ctx: Context, req: PlanRequest, opt: OptimalOptions, q0: np.ndar
     q_seed = q0.copy()
     for j, g in growth_split(model, ("middle", "tip"), growth).items():
         q_seed[3 * j] = min(model.robot.sections[j].length_max_m, q0[3 * j] + g)
-    target, hook, c_axis = hook_target(ctx, feature, q_seed, opt.solver.d_safe_target_m)
+    target, hook, c_axis = hook_target(ctx, feature, q_seed, opt.solver.d_safe_attachable_m)
     why = standoff_problem(ctx, feature, target, c_axis)
     if why:
         return f"feature {feature.id}: {why}"
@@ -167,8 +167,11 @@ def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal,
     U0 = problem.controls_from_states(X0, dt)
     lay = problem.lay
     z0 = lay.join(X0, U0, np.zeros((lay.M, N + 1)))
-    lin = CollisionLinearizer(problem, ctx.rw, ctx.world, opt.solver,
-                              goal.feature.id if goal.feature is not None else None)
+    # the attachable features (the attach target among them) at their own safety distance:
+    # the same rule the acceptance check applies
+    rule = ClearanceRule.for_features(SafetyDistances(opt.solver.d_safe_m, opt.solver.d_safe_attachable_m),
+                                      ctx.features)
+    lin = CollisionLinearizer(problem, ctx.rw, ctx.world, opt.solver, rule.overrides())
     res = solve_scp(problem, lin, params, z0, opt.solver, progress=say)
     return Grid(t, dt, tip_ref, problem, res, t_build)
 
@@ -200,6 +203,11 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
     if req.task == "attach":
         t, Q, status, message, attachment, contacts, allowed = _attach_outcome(ctx, req, goal, grid, Q, status,
                                                                                message, info)
+    else:
+        # circumnutation: every prickle contact with any attachable feature (time to contact)
+        P, D = ctx.rw.prickles(Q)
+        contacts = detect_contacts(t, P, D, ctx.features, ctx.model.prickle_names,
+                                   ctx.model.robot.prickles.capture_distance_m)
     info["loop"] = {"nominal_cycle_sweep_radius_m": nominal_cycle_radii(opt.task),
                     "amplitude_growth_per_cycle_m": opt.task.amplitude_growth_per_cycle_m}
     ref_world = ctx.rw.to_world(grid.tip_ref)

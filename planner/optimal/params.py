@@ -185,7 +185,11 @@ class SolverSettings:
     # is accepted (dimensionless, the merit's scale is O(1))
     merit_noise_floor: float = 1e-12
     d_safe_m: float = 0.008              # safety distance to the scene, m
-    d_safe_target_m: float = 0.002       # attach: safety distance to the target bar, m (the hook must reach it)
+    # safety distance to the attachable features, m (bars, pipes, handrails: the prickles are
+    # meant to touch them, so it lies below the 5 mm capture distance; the attach target's
+    # standoff is set from it too). The acceptance check holds every method to the same two
+    # distances (planner.core.evaluation.ClearanceRule).
+    d_safe_attachable_m: float = 0.002
     cnt_tolerance_m: float = 1e-4        # a violation of the safety distance below this is satisfied, m
 
 
@@ -300,8 +304,8 @@ def _sections(values: Mapping[str, Any], name: str, default: tuple[str, ...]) ->
 
 
 OPTION_NAMES = ("knots", "bend_sections", "grow_sections", "period_s", "amplitude_mm", "growth_per_cycle_mm",
-                "amplitude_growth_mm", "cycles", "direction", "initial_guess", "d_safe_mm", "max_scp_iterations",
-                "expand")
+                "amplitude_growth_mm", "cycles", "direction", "initial_guess", "d_safe_mm", "d_safe_attachable_mm",
+                "max_scp_iterations", "expand")
 
 
 def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
@@ -314,7 +318,8 @@ def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
     * ``growth_per_cycle_mm`` (>= 0), ``cycles`` (> 0): growth per loop, number of loops.
     * ``amplitude_growth_mm`` (>= 0): widening of the loop radius per loop.
     * ``direction``: "ccw" or "cw"; ``initial_guess``: "reference", "straight" or "heuristic".
-    * ``d_safe_mm`` (>= 0): safety distance; ``max_scp_iterations`` (>= 1): collision iterations.
+    * ``d_safe_mm`` (>= 0): safety distance; ``d_safe_attachable_mm`` (>= 0): the safety distance
+      to attachable features; ``max_scp_iterations`` (>= 1): collision iterations.
     * ``expand``: build the NLP as CasADi SX (True) or keep it MX (False).
 
     A missing name or None takes the default. Raises PlanInputError naming the option's
@@ -340,5 +345,7 @@ def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
                               expand=p.expand if expand is None else bool(expand))
     solver = SolverSettings(
         max_iterations=_integer(values, "max_scp_iterations", s.max_iterations, 1, None, "at least 1"),
-        d_safe_m=_number(values, "d_safe_mm", s.d_safe_m, positive=False, scale=1e-3))
+        d_safe_m=_number(values, "d_safe_mm", s.d_safe_m, positive=False, scale=1e-3),
+        d_safe_attachable_m=_number(values, "d_safe_attachable_mm", s.d_safe_attachable_m, positive=False,
+                                    scale=1e-3))
     return OptimalOptions(task=task, problem=problem, solver=solver)

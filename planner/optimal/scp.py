@@ -38,12 +38,14 @@ class CollisionLinearizer:
     """Turns collision-world contacts along a trajectory into OCP slot parameters."""
 
     def __init__(self, problem: OCProblem, rw: RobotInWorld, world, settings: SolverSettings,
-                 target_feature: str | None = None) -> None:
+                 d_safe_overrides: dict[str, float] | None = None) -> None:
+        """``d_safe_overrides``: {object id: safety distance (m)} of the objects kept at other
+        than ``settings.d_safe_m`` (the attachable features, ClearanceRule.overrides)."""
         self.problem = problem
         self.rw = rw
         self.world = world
         self.settings = settings
-        self.target = target_feature
+        self.d_safe_of = dict(d_safe_overrides or {})
         lay = problem.model.layout
         self.cap_section = lay.section
         self.cap_f0 = lay.frac_start
@@ -55,7 +57,7 @@ class CollisionLinearizer:
         prm = self.settings
         M, N1 = self.problem.lay.M, self.problem.lay.N + 1
         A, B, r = self.rw.capsules(X.T)
-        margin = prm.d_safe_m + self.problem.settings.clearance_buffer_m
+        margin = max(prm.d_safe_m, *self.d_safe_of.values()) + self.problem.settings.clearance_buffer_m
         batch = self.world.query(A, B, r, margin=margin)
         dist = np.full((M, N1), np.inf)
         dsafe = np.full((M, N1), prm.d_safe_m)
@@ -105,7 +107,7 @@ class CollisionLinearizer:
                       0.0, 1.0)
         sigma = self.cap_f0[caps] + tau * (self.cap_f1[caps] - self.cap_f0[caps])
         obj = [batch.object_ids[i] for i in batch.object_index[rows]]
-        ds = np.array([prm.d_safe_target_m if o == self.target else prm.d_safe_m for o in obj])
+        ds = np.array([self.d_safe_of.get(o, prm.d_safe_m) for o in obj])
         Rt = self.rw.rotation.T
         n_r = n @ Rt.T
         w_r = (batch.witness_scene[rows] - self.rw.position) @ Rt.T

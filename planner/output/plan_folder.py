@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.core.errors import PlanInputError
+from planner.core.evaluation import ClearanceRule
 from planner.core.plan_types import PlanResult
 from planner.core.schedule import c_header_text, csv_text, metadata, schedule_json_text
 from planner.output.atomic import check_output_path, folder_mode
@@ -64,6 +65,8 @@ def plan_json(res: PlanResult) -> dict:
         "metrics": res.metrics,
         "attachment": res.attachment,
         "allowed_contacts": {"pairs": [[int(c), o] for c, o in res.allowed.pairs], "start_knot": res.allowed.start},
+        # the safety distance of each object the acceptance check held the plan to (verify reuses it)
+        "clearance_rule": ClearanceRule.for_features(req.safety, scene.attachable_features()).to_json(),
         "contact_events": [e.to_json() for e in res.contacts[:200]],
         "options": res.extra.get("options", {}),
         "details": {k: v for k, v in res.extra.items() if k not in ("options", "rows_mm", "timing")},
