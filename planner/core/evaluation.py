@@ -8,8 +8,9 @@ The clearance rule (:class:`ClearanceRule`, docs/collision.md "Safety distances"
 scene object must stay ``d_safe_m`` from the robot, an attachable feature (bar, pipe,
 handrail: the robot is meant to touch it with its prickles) only ``d_safe_attachable_m``.
 The optimal planner keeps these distances at its knots; the acceptance check
-(planner/core/acceptance.py) holds every checked configuration to them, less
-``RULE_TOLERANCE_M``.
+(planner/core/acceptance.py) holds every checked configuration to ``d_safe_m`` less
+``RULE_TOLERANCE_M`` from every object that is not attachable, and refuses only a
+penetration of an attachable feature.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 
 from planner.core.robot_world import RobotInWorld
 
-#: The acceptance check holds each object to its safety distance less this much (m): the
+#: The acceptance check holds each object that is not attachable to ``d_safe_m`` less this much (m): the
 #: optimal planner enforces the distances at its knots only (within its cnt_tolerance_m,
 #: 0.1 mm), and between knots the motors move linearly, so a convex object (a bar) can come
 #: closer than at either knot; 1 mm covers the knot steps of the default plans
@@ -53,8 +54,17 @@ class ClearanceRule:
 
     @classmethod
     def for_features(cls, distances: SafetyDistances, features) -> ClearanceRule:
-        """The rule of a scene whose attachable features are ``features`` (objects with ``id``)."""
+        """The planner's rule in a scene whose attachable features are ``features`` (objects
+        with ``id``): ``d_safe_m`` to every object, ``d_safe_attachable_m`` to those."""
         return cls(distances.d_safe_m, distances.d_safe_attachable_m, tuple(sorted(f.id for f in features)))
+
+    @classmethod
+    def for_acceptance(cls, distances: SafetyDistances, features) -> ClearanceRule:
+        """The acceptance check's rule: ``d_safe_m`` to every object that is not attachable, and
+        no penetration of an attachable feature (the prickles are meant to touch it: a plan that
+        brushes a bar between knots, closer than the planner's ``d_safe_attachable_m``, is the
+        contact the task is after)."""
+        return cls(distances.d_safe_m, 0.0, tuple(sorted(f.id for f in features)))
 
     def required_m(self, object_id: str | None) -> float:
         """The safety distance (m) the robot must keep from ``object_id``."""

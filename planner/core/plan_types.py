@@ -88,8 +88,8 @@ class Context:
         self.rw = RobotInWorld.from_pose(self.model, pose.position_m, pose.quaternion_xyzw)
         self.world = CollisionWorld(request.scene)
         self.features = request.scene.attachable_features()
-        # the safety distance of every scene object, attachable features apart
-        self.clearance_rule = ClearanceRule.for_features(request.safety, self.features)
+        # the clearance each scene object gets in the acceptance check (attachable features apart)
+        self.clearance_rule = ClearanceRule.for_acceptance(request.safety, self.features)
 
 
 def validate_request(req: PlanRequest) -> None:

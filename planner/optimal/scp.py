@@ -57,7 +57,7 @@ class CollisionLinearizer:
         prm = self.settings
         M, N1 = self.problem.lay.M, self.problem.lay.N + 1
         A, B, r = self.rw.capsules(X.T)
-        margin = max(prm.d_safe_m, *self.d_safe_of.values()) + self.problem.settings.clearance_buffer_m
+        margin = max([prm.d_safe_m, *self.d_safe_of.values()]) + self.problem.settings.clearance_buffer_m
         batch = self.world.query(A, B, r, margin=margin)
         dist = np.full((M, N1), np.inf)
         dsafe = np.full((M, N1), prm.d_safe_m)
