@@ -281,7 +281,7 @@ OPTIONS: tuple[Option, ...] = (
            "reference, straight or heuristic (the heuristic's options then shape it)", group="optimal",
            methods=_OPTIMAL, metavar="GUESS"),
     Option("d_safe_mm", _number("mm", positive=False), 8.0, "safety distance to the scene: the optimal plan "
-           "keeps it, and the acceptance check refuses any plan closer (less 1 mm) to an object that is not "
+           "keeps it, and the acceptance check refuses any plan closer than half of it to an object that is not "
            "attachable", unit="mm"),
     Option("d_safe_attachable_mm", _number("mm", positive=False), 2.0, "safety distance to attachable features "
            "(bars, pipes, handrails: the prickles are meant to touch them; below the capture distance, 5 mm, so a "

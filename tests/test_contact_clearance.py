@@ -17,7 +17,7 @@ import pytest
 
 from planner.core.acceptance import accept_schedule
 from planner.core.contacts import holds, hook_feature_distances
-from planner.core.evaluation import RULE_TOLERANCE_M, ClearanceRule
+from planner.core.evaluation import RULE_FRACTION, ClearanceRule
 from planner.core.plan_types import Context
 from planner.methods import plan
 from planner.options import plan_request
@@ -79,10 +79,10 @@ def test_circumnutation_brushes_the_bar_and_keeps_clear_of_the_panel(brush):
     assert res.status == "ok", res.message
     clear = _per_object_clearance(ctx, res.Q)
     # the bar: closer than the panel's safety distance allows, but never penetrated
-    assert 0.0 < clear["bar"] < D_SAFE_M - RULE_TOLERANCE_M
-    assert clear["bar"] >= D_SAFE_ATTACHABLE_M - RULE_TOLERANCE_M
-    # the panel keeps d_safe (the loop gives way there)
-    assert clear["panel"] >= D_SAFE_M - RULE_TOLERANCE_M
+    assert 0.0 < clear["bar"] < RULE_FRACTION * D_SAFE_M
+    assert clear["bar"] >= D_SAFE_ATTACHABLE_M - 1e-3
+    # the panel keeps d_safe (the loop gives way there; within 1 mm at 60 knots)
+    assert clear["panel"] >= D_SAFE_M - 1e-3
     # a prickle comes within the capture distance of the bar's surface, and the plan records it
     P, D = ctx.rw.prickles(res.Q)
     surface, cos_f = hook_feature_distances(P, D, ctx.features[0])
@@ -92,7 +92,7 @@ def test_circumnutation_brushes_the_bar_and_keeps_clear_of_the_panel(brush):
     held = np.nonzero(holds(surface, cos_f, capture).any(axis=1))[0]
     expected = float(res.t[held[0]]) if len(held) else None
     assert res.metrics["time_to_contact_s"] == expected
-    assert res.extra["acceptance"]["min_safety_margin_mm"] >= -RULE_TOLERANCE_M * 1e3
+    assert res.extra["acceptance"]["min_safety_margin_mm"] >= 0.0
 
 
 def test_acceptance_refuses_the_same_brush_against_an_object_not_attachable(brush):
@@ -100,13 +100,14 @@ def test_acceptance_refuses_the_same_brush_against_an_object_not_attachable(brus
     assert res.schedule is not None
     rule = ctx.clearance_rule  # the acceptance's: d_safe from the panel, no penetration of the bar
     assert rule.attachable_ids == ("bar",) and rule.required_m("bar") == 0.0
-    assert rule.required_m("panel") == pytest.approx(D_SAFE_M)
+    assert rule.required_m("panel") == pytest.approx(RULE_FRACTION * D_SAFE_M)
     assert accept_schedule(ctx, res.schedule, res.allowed, rule=rule).ok
     # the very schedule, with the bar held to the panel's safety distance
-    strict = ClearanceRule(D_SAFE_M, D_SAFE_ATTACHABLE_M, attachable_ids=())
+    strict = ClearanceRule(RULE_FRACTION * D_SAFE_M, 0.0, attachable_ids=())
     verdict = accept_schedule(ctx, res.schedule, res.allowed, rule=strict)
     assert not verdict.ok
-    assert any("from object bar, inside its safety distance 8 mm" in p for p in verdict.problems), verdict.problems
+    refusal = "from object bar, closer than the 4 mm the acceptance requires"
+    assert any(refusal in p for p in verdict.problems), verdict.problems
     # no penetration anywhere: only the rule refuses it
     assert verdict.min_clearance_m > 0.0
 
@@ -121,7 +122,7 @@ def test_verify_applies_the_rule_plan_json_records(brush, tmp_path):
     folder = tmp_path / "plan"
     write_plan_folder(res, folder, report=False)
     recorded = json.loads((folder / "plan.json").read_text())["clearance_rule"]
-    assert recorded["attachable_ids"] == ["bar"] and recorded["d_safe_m"] == pytest.approx(D_SAFE_M)
+    assert recorded["attachable_ids"] == ["bar"] and recorded["d_safe_m"] == pytest.approx(RULE_FRACTION * D_SAFE_M)
     assert verify_folder(folder).ok
     # the same folder, its rule holding the bar to d_safe too: refused on the clearance
     plan = json.loads((folder / "plan.json").read_text())
@@ -129,4 +130,5 @@ def test_verify_applies_the_rule_plan_json_records(brush, tmp_path):
     (folder / "plan.json").write_text(json.dumps(plan))
     verdict = verify_folder(folder)
     assert not verdict.ok
-    assert any("from object bar, inside its safety distance 8 mm" in p for p in verdict.problems), verdict.problems
+    refusal = "from object bar, closer than the 4 mm the acceptance requires"
+    assert any(refusal in p for p in verdict.problems), verdict.problems

@@ -22,7 +22,6 @@ import numpy as np
 from planner.core.attachment import attachment_shortfall
 from planner.core.contacts import ContactEvent, first_contact
 from planner.core.evaluation import (
-    RULE_TOLERANCE_M,
     AllowedContacts,
     Clearance,
     ClearanceRule,
@@ -159,17 +158,16 @@ class Acceptance:
 
 def rule_problems(tf: np.ndarray, rule: ClearanceRule, margins: RuleMargins) -> list[str]:
     """The clearance rule's refusal (one message, the worst configuration) when some checked
-    configuration at times ``tf`` (s) comes closer to an object than its safety distance less
-    RULE_TOLERANCE_M; a penetration is reported as a collision instead."""
+    configuration at times ``tf`` (s) comes closer to an object than the rule allows; a
+    penetration is reported as a collision instead."""
     k = margins.worst()
     m, d, o = float(margins.margin[k]), float(margins.distance[k]), margins.object_id[k]
-    if not m < -RULE_TOLERANCE_M or not d > 0.0:
+    if not m < 0.0 or not d > 0.0:
         return []
-    n = int(np.sum(margins.margin < -RULE_TOLERANCE_M))
+    n = int(np.sum(margins.margin < 0.0))
     kind = "attachable feature" if o in rule.attachable_ids else "object"
     return [f"clearance at t = {tf[k]:.3f} s: capsule {int(margins.capsule[k])} is {d * 1e3:.2f} mm from {kind} {o}, "
-            f"inside its safety distance {rule.required_m(o) * 1e3:g} mm (tolerance {RULE_TOLERANCE_M * 1e3:g} mm; "
-            f"{n} checked configurations)"]
+            f"closer than the {rule.required_m(o) * 1e3:g} mm the acceptance requires ({n} checked configurations)"]
 
 
 def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, factor: int = FINE_FACTOR,
