@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.core.attachment import attachment_shortfall
-from planner.core.contacts import ContactEvent, first_contact
+from planner.core.contacts import ContactEvent, first_contact, hook_feature_distances
 from planner.core.evaluation import (
     AllowedContacts,
     Clearance,
@@ -214,6 +214,23 @@ def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, fac
                       tension, rows.tension_n, rule, margins)
 
 
+def time_to_touch(ctx: Context, t: np.ndarray, Q: np.ndarray) -> float | None:
+    """Time (s) of the first knot at which some prickle hook tip is within the capture distance
+    of an attachable feature's surface, whichever way the hook faces (the robot meets a
+    support; a *contact*, ``time_to_contact_s``, also needs the hook to face it); None if
+    never. Every attachable feature of the scene counts, for either task."""
+    if not ctx.features or len(t) == 0:
+        return None
+    P, D = ctx.rw.prickles(Q)
+    capture = ctx.model.robot.prickles.capture_distance_m
+    near = np.zeros(len(t), bool)
+    for f in ctx.features:
+        surface, _ = hook_feature_distances(P, D, f)
+        near |= (surface <= capture).any(axis=1)
+    k = np.nonzero(near)[0]
+    return float(t[k[0]]) if len(k) else None
+
+
 def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths: np.ndarray | None, status: str,
            message: str, attachment: dict | None, contacts: list[ContactEvent], allowed: AllowedContacts,
            solve_time: float, reference_tip: np.ndarray | None = None, extra: dict | None = None) -> PlanResult:
@@ -246,6 +263,7 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
     metrics = compute_metrics(t, ctx.rw.tip(Q), lengths, clear.distance, ctx.rw.entry_direction, attached,
                               None if first is None else first.t_s, solve_time)
     # the figures of the acceptance check, so messages, metrics and verify agree
+    metrics["time_to_touch_s"] = time_to_touch(ctx, t, Q)
     metrics["min_clearance_m"] = verdict.min_clearance_m
     metrics["collision_free"] = bool(verdict.min_clearance_m > 0.0)
     if verdict.limit_margin:
