@@ -88,6 +88,9 @@ def test_circumnutation_brushes_the_bar_and_keeps_clear_of_the_panel(brush):
     surface, cos_f = hook_feature_distances(P, D, ctx.features[0])
     capture = ctx.model.robot.prickles.capture_distance_m
     assert float(surface.min()) <= capture
+    # the touch (a hook within the capture distance, whichever way it faces) is recorded
+    near = np.nonzero((surface <= capture).any(axis=1))[0]
+    assert res.metrics["time_to_touch_s"] == pytest.approx(float(res.t[near[0]]))
     # the time to contact is the first knot where a hook within it also faces the bar
     held = np.nonzero(holds(surface, cos_f, capture).any(axis=1))[0]
     expected = float(res.t[held[0]]) if len(held) else None

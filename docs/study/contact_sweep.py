@@ -54,11 +54,26 @@ def _contact(r: dict) -> bool:
     return t is not None and t <= HORIZON_S + 1e-9
 
 
+def touch_time(r: dict) -> float | None:
+    """metrics.time_to_touch_s (in the row's metrics_extra), s."""
+    extra = json.loads(r["metrics_extra"]) if r.get("metrics_extra") else {}
+    return extra.get("time_to_touch_s")
+
+
+def _touch(r: dict) -> bool:
+    t = touch_time(r)
+    return t is not None and t <= HORIZON_S + 1e-9
+
+
 def cell(rows: list[dict]) -> dict:
     n = len(rows)
     t = [r["time_to_contact_s"] for r in rows if _contact(r)]
     return {"n": n, "ok": sum(r["status"] == "ok" for r in rows) / n if n else None,
             "contact": len(t) / n if n else None,
+            "touch": sum(_touch(r) for r in rows) / n if n else None,
+            "safe_touch": sum(_touch(r) and r["status"] == "ok" for r in rows) / n if n else None,
+            "t_touch_median": statistics.median([touch_time(r) for r in rows if _touch(r)])
+            if any(_touch(r) for r in rows) else None,
             "safe_contact": sum(_contact(r) and r["status"] == "ok" for r in rows) / n if n else None,
             "collision": sum(r.get("collision_free") is False for r in rows) / n if n else None,
             "t_median": statistics.median(t) if t else None,
@@ -82,23 +97,26 @@ def markdown(grids: dict[str, tuple[dict, list, list[int]]]) -> str:
             continue
         span = f"{len(seeds)} racks (seeds {seeds[0]}-{seeds[-1]}" + ("" if len(seeds) == seeds[-1] - seeds[0] + 1
                                                                        else ", not contiguous") + ")"
-        for key, words in (("contact", "runs with a first contact within 40 s"),
-                           ("safe_contact", "runs that are `ok` and have a first contact within 40 s"),
-                           ("ok", "runs that are `ok`")):
+        for key, words in (("touch", "runs in which a prickle came within the capture distance of an attachable "
+                                     "feature (touch) within 40 s"),
+                           ("safe_touch", "runs that are `ok` and touched within 40 s"),
+                           ("contact", "runs with a first contact (a hook within the capture distance, facing the "
+                                       "feature) within 40 s"),
+                           ("ok", "runs that are `ok` (accepted)")):
             out.append(f"**{m}**, {span}: {words} (%)\n")
             out.append("| amplitude mm \\ period s | " + " | ".join(f"{p:g}" for p in periods) + " |")
             out.append("|---|" + "---|" * len(periods))
             for a in AMPLITUDES:
                 out.append(f"| {a:g} | " + " | ".join(pct(g[(p, a)][key]) for p in periods) + " |")
             out.append("")
-        out.append(f"**{m}**: median time to first contact s (runs with one) / median solve s\n")
+        out.append(f"**{m}**: median time to first touch s (runs with one) / median solve s\n")
         out.append("| amplitude mm \\ period s | " + " | ".join(f"{p:g}" for p in periods) + " |")
         out.append("|---|" + "---|" * len(periods))
         for a in AMPLITUDES:
             cells = []
             for p in periods:
                 c = g[(p, a)]
-                t = "-" if c["t_median"] is None else f"{c['t_median']:.1f}"
+                t = "-" if c["t_touch_median"] is None else f"{c['t_touch_median']:.1f}"
                 cells.append(f"{t} / {c['solve_median']:.2g}")
             out.append(f"| {a:g} | " + " | ".join(cells) + " |")
         out.append("")
@@ -111,9 +129,11 @@ def figure(grids: dict[str, tuple[dict, list, list[int]]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), constrained_layout=True)
-    panels = (("contact", "first contact within 40 s"), ("safe_contact", "ok plan with a first contact"),
-              ("ok", "plan ok (accepted)"))
+    fig, axes = plt.subplots(2, 2, figsize=(12, 9), constrained_layout=True)
+    axes = axes.ravel()
+    panels = (("touch", "touch within 40 s (hook within 5 mm of a bar)"),
+              ("safe_touch", "touch, in an accepted (ok) plan"),
+              ("contact", "contact within 40 s (hook also facing the bar)"), ("ok", "plan ok (accepted)"))
     colors = {10.0: "tab:blue", 20.0: "tab:orange", 40.0: "tab:green"}
     for ax, (key, title) in zip(axes, panels, strict=True):
         for m, (g, periods, seeds) in grids.items():
