@@ -134,7 +134,8 @@ def figure(grids: dict[str, tuple[dict, list, list[int]]], path: Path) -> None:
     panels = (("touch", "touch within 40 s (hook within 5 mm of a bar)"),
               ("safe_touch", "touch, in an accepted (ok) plan"),
               ("contact", "contact within 40 s (hook also facing the bar)"), ("ok", "plan ok (accepted)"))
-    colors = {10.0: "tab:blue", 20.0: "tab:orange", 40.0: "tab:green"}
+    # distinct markers and sizes, so that equal values (lines on top of each other) stay visible
+    style = {10.0: ("tab:blue", "o", 11), 20.0: ("tab:orange", "^", 8), 40.0: ("tab:green", "v", 5)}
     for ax, (key, title) in zip(axes, panels, strict=True):
         for m, (g, periods, seeds) in grids.items():
             if not seeds:
@@ -142,7 +143,8 @@ def figure(grids: dict[str, tuple[dict, list, list[int]]], path: Path) -> None:
             for p in periods:
                 y = [100 * g[(p, a)][key] for a in AMPLITUDES]
                 if m == "optimal":
-                    ax.plot(AMPLITUDES, y, "o-", color=colors[p], lw=2, label=f"optimal, period {p:g} s")
+                    c, mk, ms = style[p]
+                    ax.plot(AMPLITUDES, y, marker=mk, ms=ms, color=c, lw=2, label=f"optimal, period {p:g} s")
                 else:
                     ax.plot(AMPLITUDES, y, "s--", color="black", lw=1.5, label="heuristic (matched size)")
         ax.set_xscale("log", base=2)
