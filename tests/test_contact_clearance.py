@@ -135,3 +135,17 @@ def test_verify_applies_the_rule_plan_json_records(brush, tmp_path):
     assert not verdict.ok
     refusal = "from object bar, closer than the 4 mm the acceptance requires"
     assert any(refusal in p for p in verdict.problems), verdict.problems
+
+
+def test_the_batch_summary_counts_touches_and_contacts():
+    from planner.batch.summary import method_stats
+
+    rows = [{"status": "ok", "time_to_contact_s": 12.0, "metrics_extra": '{"time_to_touch_s": 10.0}'},
+            {"status": "ok", "time_to_contact_s": None, "metrics_extra": '{"time_to_touch_s": 30.0}'},
+            {"status": "infeasible", "time_to_contact_s": None, "metrics_extra": '{"time_to_touch_s": null}'},
+            {"status": "error", "time_to_contact_s": None, "metrics_extra": None}]
+    s = method_stats(rows)
+    assert s["runs_with_contact"] == 1 and s["median_time_to_contact_s"] == 12.0
+    assert s["runs_with_touch"] == 2 and s["median_time_to_touch_s"] == 20.0
+    assert s["touch_probability"] == pytest.approx(0.25)  # within CONTACT_WITHIN_S = 20 s
+    assert s["contact_probability"] == pytest.approx(0.25)

@@ -70,6 +70,19 @@ def contact_curve(rows: Sequence[dict], t_max_s: float, dt_s: float = CURVE_DT_S
     return {"t_s": times, "fraction": [contact_fraction(rows, t) or 0.0 for t in times]}
 
 
+def touch_time(row: dict) -> float | None:
+    """The row's ``time_to_touch_s`` (s; in its ``metrics_extra`` JSON): the first knot a prickle
+    hook tip was within the capture distance of an attachable feature, facing it or not."""
+    extra = row.get("metrics_extra")
+    if not extra:
+        return None
+    try:
+        value = json.loads(extra).get("time_to_touch_s") if isinstance(extra, str) else extra.get("time_to_touch_s")
+    except (ValueError, AttributeError):
+        return None
+    return float(value) if value is not None else None
+
+
 def _collided(r: dict) -> bool:
     return r["status"] not in UNMEASURED and r.get("collision_free") is False
 
@@ -77,6 +90,7 @@ def _collided(r: dict) -> bool:
 def method_stats(rows: Sequence[dict]) -> dict[str, Any]:
     """Rates (fractions 0-1), medians and quartiles (SI) over the rows of one method."""
     contact = [r["time_to_contact_s"] for r in rows if r.get("time_to_contact_s") is not None]
+    touch = [t for t in (touch_time(r) for r in rows) if t is not None]
     statuses = Counter(r["status"] for r in rows)
     return {
         "runs": len(rows),
@@ -96,6 +110,10 @@ def method_stats(rows: Sequence[dict]) -> dict[str, Any]:
         "median_explored_area_m2": _median([r.get("explored_area_m2") for r in rows]),
         "contact_within_s": CONTACT_WITHIN_S,
         "contact_probability": contact_fraction(rows, CONTACT_WITHIN_S),
+        # a touch: a hook tip within the capture distance of an attachable feature, facing it or not
+        "runs_with_touch": len(touch),
+        "median_time_to_touch_s": _median(touch),
+        "touch_probability": _rate(rows, lambda r: (touch_time(r) or math.inf) <= CONTACT_WITHIN_S + 1e-9),
     }
 
 
