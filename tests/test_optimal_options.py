@@ -131,3 +131,14 @@ def test_expand_defaults_per_command_and_the_flags_override_them() -> None:
 
     with pytest.raises(PlanInputError, match="not a sweepable plan option"):
         parse_sweeps(["no-expand=true"])  # would read backwards
+
+
+def test_plan_json_options_keep_the_earlier_target_distance_name():
+    """plan.json ``options.solver`` keeps ``d_safe_target_m`` (docs/interfaces-additions.md) beside
+    ``d_safe_attachable_m``, with its value."""
+    from planner.optimal.params import OptimalOptions, SolverSettings
+
+    solver = OptimalOptions().to_json()["solver"]
+    assert solver["d_safe_target_m"] == solver["d_safe_attachable_m"] == SolverSettings().d_safe_attachable_m
+    custom = OptimalOptions(solver=SolverSettings(d_safe_attachable_m=0.001)).to_json()["solver"]
+    assert custom["d_safe_target_m"] == 0.001

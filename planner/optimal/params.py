@@ -233,8 +233,12 @@ class OptimalOptions:
     solver: SolverSettings = field(default_factory=SolverSettings)
 
     def to_json(self) -> dict:
-        """plan.json ``options``: {"task": {...}, "problem": {..., "weights", "ipopt"}, "solver": {...}}."""
-        return _as_json(self)
+        """plan.json ``options``: {"task": {...}, "problem": {..., "weights", "ipopt"}, "solver": {...}}.
+        ``solver.d_safe_target_m``, a name of the earlier release (the attach target's safety
+        distance, now that of every attachable feature), is kept with the same value."""
+        out = _as_json(self)
+        out["solver"]["d_safe_target_m"] = self.solver.d_safe_attachable_m
+        return out
 
 
 def _as_json(obj: Any) -> Any:
