@@ -17,6 +17,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+import tomli_w
 
 from planner.cli.main import main
 from planner.core.acceptance import accept_schedule
@@ -130,6 +131,31 @@ def test_round_trip_plan_invert_counts_predict(folders, sm, name):
     # the kinematic model would put these lengths elsewhere: the statics layer matters here
     q_kin = sm.model.evaluate(sm.model.q_from_lengths, Lp)[0]
     assert np.linalg.norm(ctx.rw.backbone(q_kin) - planned, axis=-1).max() > 10 * ROUND_TRIP_M
+
+
+def test_round_trip_within_a_tenth_of_a_mm_where_the_encoders_resolve_it(tmp_path):
+    """The issue's 0.1 mm at every knot, through the counts as written, on a rack scene: it holds
+    once the encoders resolve it. The same statics robot with 100 counts/mm (the floor falls as
+    1 / counts per mm: 0.19 mm at 38.2, about 0.07 mm here; docs/statics.md §8) and the same
+    pay-out speed (rate limits scaled with it)."""
+    doc = tomllib.loads(ROBOT.read_text())
+    scale = 100.0 / 38.2
+    doc["motors"]["counts_per_mm"] = [100.0] * 9
+    doc["motors"]["rate_limit_counts_per_s"] = [round(r * scale, 3) for r in doc["motors"]["rate_limit_counts_per_s"]]
+    fine = tmp_path / "fine_encoders.toml"
+    fine.write_bytes(tomli_w.dumps(doc).encode())
+    out = tmp_path / "plan"
+    assert _plan(out, RACKS[0], "--task", "attach", robot=fine) == 0
+    plan = json.loads((out / "plan.json").read_text())
+    robot = parse_robot(doc, source=str(fine))
+    sm_fine = StaticsModel(TendrilModel(robot))
+    ctx = _context(robot, plan["scene"]["source"])
+    sched = read_schedule_csv(out / "schedule.csv")
+    q, _, res = (np.asarray(a) for a in sm_fine.model.evaluate(sm_fine.equilibrium,
+                                                               ctx.act.lengths_from_counts(sched.counts)))
+    assert res.max() < 1e-8
+    err = np.linalg.norm(ctx.rw.backbone(q) - np.array(plan["backbone_m"]), axis=-1).max(axis=1)
+    assert err.max() < ROUND_TRIP_M, f"worst knot {int(err.argmax())}: {err.max() * 1e3:.4f} mm"
 
 
 def test_tensions_are_recorded_in_plan_and_schedule(folders, sm):
