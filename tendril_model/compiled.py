@@ -57,21 +57,11 @@ def _compile(fn: ca.Function) -> ca.Function:
     name = fn.name()
     lib = cache_dir() / f"{name}_{digest}.so"
     if not lib.exists():
-        lib.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            src = Path(tmp) / f"{name}.c"
-            gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "main": False})
-            gen.add(fn)
-            gen.generate(tmp + "/")
-            tmp_lib = Path(tmp) / "lib.so"
-            proc = subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(tmp_lib), "-lm"],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:
+        try:
+            if _build_group({name: fn}, name, lib, cc, "-O2"):
                 return fn
-            # atomic publish, safe against concurrent processes
-            staged = lib.with_suffix(f".{os.getpid()}.tmp")
-            shutil.copyfile(tmp_lib, staged)
-            os.replace(staged, lib)
+        except OSError:             # an unwritable cache: stay interpreted
+            return fn
     out = ca.external(name, str(lib))
     _loaded[digest] = out
     return out

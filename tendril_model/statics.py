@@ -159,7 +159,8 @@ class StaticsModel:
         self.solve = ca.Function("statics_solve", [l_cmd, P], [self.geometric(x_star), res],
                                  ["l_cmd", "P"], ["q_g", "residual"])
         self._grad_hess = ca.Function("statics_grad_hess", [x, l_cmd, P], [g, H], ["x", "l_cmd", "P"], ["g", "H"])
-        self._effective = ca.Function("statics_effective", [q_g], [calibrated_from_geometric(
+        # the calibrated shape q (the planner's) of a geometric configuration q_g
+        self.effective = ca.Function("statics_effective", [q_g], [calibrated_from_geometric(
             q_g, ca.DM(self.model.calibration))], ["q_g"], ["q"])
         self.polish = ca.Function("statics_polish", [x, l_cmd, P], [self.geometric(x - ca.solve(H, g))],
                                   ["x", "l_cmd", "P"], ["q_g"])
@@ -284,7 +285,7 @@ class StaticsModel:
         start of a neighbouring solve."""
         q_g, res = self.solve_numeric(l_cmd, x0=x0)
         m = self.model
-        q = m.evaluate(self._effective, q_g)[0]
+        q = m.evaluate(self.effective, q_g)[0]
         T = m.evaluate(self.tensions_generic, q_g, np.atleast_2d(l_cmd), self.params)[0]
         return q, T, res, q_g[:, 1:]
 

@@ -2,10 +2,10 @@
 numbers; it is built once, then loaded from the cache; without a compiler it falls back."""
 
 import shutil
+import sys
 
 import casadi as ca
 import numpy as np
-import pytest
 
 from tendril_model.compiled import compiled_group
 
@@ -17,8 +17,9 @@ def _functions() -> dict[str, ca.Function]:
             "grp_b": ca.Function("grp_b", [x, y], [ca.jacobian(ca.vertcat(f, y[0] * x[2], ca.cos(y[1])), x)])}
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler")
 def test_group_compiles_once_then_loads_and_matches(tmp_path, monkeypatch):
+    """Needs the C compiler the README asks for (CI installs gcc)."""
+    assert shutil.which("gcc") or shutil.which("cc"), "no C compiler: install gcc (README, Two commands)"
     monkeypatch.setenv("TENDRIL_CACHE", str(tmp_path))
     monkeypatch.delenv("TENDRIL_NO_JIT", raising=False)
     fns = _functions()
@@ -55,8 +56,7 @@ def test_group_stays_interpreted_when_the_cache_is_not_writable(tmp_path, monkey
     blocker.write_text("not a directory")
     monkeypatch.setenv("TENDRIL_CACHE", str(blocker / "cache"))
     monkeypatch.delenv("TENDRIL_NO_JIT", raising=False)
-    if shutil.which("gcc") is None and shutil.which("cc") is None:
-        pytest.skip("no C compiler")
+    monkeypatch.setenv("CC", sys.executable)   # any program will do: the cache fails before it runs
     fns = _functions()
     out, report = compiled_group(fns, "grp")
     assert report.status == "interpreted" and "not writable" in report.reason

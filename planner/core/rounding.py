@@ -172,7 +172,7 @@ def _stack_shapes(ctx: Context, counts: np.ndarray, x0: np.ndarray | None) -> Sh
         x -= np.linalg.solve(H, g[:, :, None])[:, :, 0]
     res = np.abs(m.evaluate(sm.gradient, x, L, sm.params)[0]).max(axis=1)
     q_g = np.column_stack([np.full(len(L), sm.s_base), x])
-    Q = m.evaluate(sm._effective, q_g)[0]
+    Q = m.evaluate(sm.effective, q_g)[0]
     T = m.evaluate(sm.tensions_generic, q_g, L, sm.params)[0]
     bad = np.nonzero(~(res < RESIDUAL_TOL))[0]
     problems: list[str] = []
@@ -335,9 +335,9 @@ def _statics_secants(sm, x: np.ndarray, L: np.ndarray, dl: np.ndarray) -> tuple[
     x1 = xb + dx.transpose(2, 0, 1).reshape(9 * K, 8)
     q_g = np.column_stack([np.full(9 * K, sm.s_base), x1])
     q_g0 = np.column_stack([np.full(K, sm.s_base), x])
-    Q0 = m.evaluate(sm._effective, q_g0)[0]
+    Q0 = m.evaluate(sm.effective, q_g0)[0]
     T0 = m.evaluate(sm.tensions_generic, q_g0, L, sm.params)[0]
-    dQ = (m.evaluate(sm._effective, q_g)[0].reshape(9, K, 9) - Q0[None]).transpose(1, 2, 0)
+    dQ = (m.evaluate(sm.effective, q_g)[0].reshape(9, K, 9) - Q0[None]).transpose(1, 2, 0)
     dT = (m.evaluate(sm.tensions_generic, q_g, Lb, sm.params)[0].reshape(9, K, 9) - T0[None]).transpose(1, 2, 0)
     return dx, dQ, dT
 

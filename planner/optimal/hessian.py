@@ -26,8 +26,9 @@ from planner.optimal.params import Q_SCALE
 
 
 class OCProblem(Protocol):
-    """What the assembly reads of a problem (planner.optimal.problem.OCProblem, which imports
-    this module, so it is described here rather than imported)."""
+    """What the stage-wise assemblies (this module and planner.optimal.jacobian) read of a
+    problem (planner.optimal.problem.OCProblem, which imports them, so it is described here
+    rather than imported)."""
 
     model: Any          # the TendrilModel
     settings: Any       # its ProblemSettings

@@ -19,24 +19,12 @@ Units follow the problem: q in SI, u in 1/s, dt in s, slacks in m.
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-
-class OCProblem(Protocol):
-    """What the assembly reads of a problem (planner.optimal.problem.OCProblem imports this
-    module, so it is described here rather than imported)."""
-
-    model: Any          # the TendrilModel
-    settings: Any       # its ProblemSettings
-    lay: Any            # its Layout
-    H: int              # number of hooks
-    z: ca.MX            # decision vector
-    p: ca.MX            # parameter vector
-    stage_fn: ca.Function
-    hook_fn: ca.Function
+from planner.optimal.hessian import OCProblem
 
 
 # ----------------------------------------------------------------------------- stage functions
