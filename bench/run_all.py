@@ -1,4 +1,4 @@
-"""Run every benchmark (model, collision, ocp, ompl) in one process and combine the results.
+"""Run every benchmark (model, collision, mesh, cli, statics, ocp, solver, ompl) in one process and combine the results.
 
 ``python -m bench.run_all`` (``make bench``). Each benchmark prints its own table; this
 prints a summary at the end and writes bench/results/all.json with every benchmark's
@@ -23,7 +23,16 @@ RESULTS = Path(__file__).resolve().parent / "results" / "all.json"
 
 
 def _benches(results: dict[str, Any]):
-    from bench import bench_cli, bench_collision, bench_mesh, bench_model, bench_ocp, bench_ompl, bench_statics
+    from bench import (
+        bench_cli,
+        bench_collision,
+        bench_mesh,
+        bench_model,
+        bench_ocp,
+        bench_ompl,
+        bench_solver,
+        bench_statics,
+    )
 
     return [
         ("model", bench_model.main),
@@ -32,6 +41,7 @@ def _benches(results: dict[str, Any]):
         ("cli", lambda: bench_cli.main(["--runs", "5"])),
         ("statics", bench_statics.main),
         ("ocp", bench_ocp.main),
+        ("solver", bench_solver.main),
         ("ompl", lambda: bench_ompl.main(ocp=results.get("ocp") if "error" not in results.get("ocp", {}) else None)),
     ]
 
@@ -65,6 +75,18 @@ def summary_lines(results: dict[str, Any]) -> list[str]:
         out.append(f"ocp        log-log slope {o['loglog_slope_loop']:.3f} over knots "
                    f"{[x['knots'] for x in o['scaling']]} (target <= {o['target_slope']}: "
                    f"{'met' if o['meets_slope_target'] else 'NOT met'})")
+    v = results.get("solver", {})
+    if "error" not in v and v:
+        t = v["targets"]
+        i200 = v["knots"].index(200) if 200 in v["knots"] else 0
+        out.append(f"solver     200 knots: SCP loop ipopt {v['ipopt_loop_s'][i200]:.3f} s, fatrop "
+                   f"{v['new_loop_s'][i200]:.3f} s (ratio {v['ratio'][i200]:.2f}; targets <= {t['loop_s']} s, "
+                   f"<= {t['ratio']}); slope ipopt {v['slope_ipopt']:.2f}, fatrop {v['slope_new']:.2f} "
+                   f"(target <= {t['slope']})")
+        out.append(f"solver     fatrop build {v['build_s']:.2f} s (+ C compile {v['compile_s']:.1f} s once), "
+                   f"cached {v['cached_build_s']:.3f} s; receding re-solve 50 knots fatrop "
+                   f"{1e3 * v['receding_resolve_s']:.1f} ms, ipopt {1e3 * v['receding_resolve_ipopt_s']:.1f} ms "
+                   f"(target <= {1e3 * t['receding_resolve_s']:.0f} ms); same answers {v['same_answers']}")
     p = results.get("ompl", {})
     if p.get("available") is False:
         out.append(f"ompl       NOT run: {p.get('error')}")

@@ -297,6 +297,9 @@ OPTIONS: tuple[Option, ...] = (
            "at 200 knots) or keep them an MX graph (builds in about 0.4 s; its derivatives are assembled knot by "
            "knot, so it solves as fast: docs/ocp.md)", group="optimal",
            methods=_OPTIMAL, kind="switch", default_text="--no-expand"),
+    Option("solver", _choice("ipopt", "fatrop"), "ipopt", "NLP solver: ipopt (sparse interior point) or fatrop "
+           "(the OCP lifted stage by stage for FATROP's Riccati interior point; its C library is compiled once "
+           "per problem and knot count, docs/ocp.md)", group="optimal", methods=_OPTIMAL, metavar="ipopt|fatrop"),
 )
 
 #: How the PNG plots are written (``--plots``): in a detached process once the rest of the
@@ -435,7 +438,8 @@ def optimal_options(values: Mapping[str, Any], expand_default: bool = False) -> 
             "initial_guess": values["initial_guess"], "d_safe_mm": values["d_safe_mm"],
             "d_safe_attachable_mm": values["d_safe_attachable_mm"],
             "max_scp_iterations": values["max_scp_iterations"],
-            "expand": expand_default if values["expand"] is None else bool(values["expand"])}
+            "expand": expand_default if values["expand"] is None else bool(values["expand"]),
+            "solver": values["solver"]}
     from planner.optimal.params import optimal_options as build  # lazy: see the comment above
 
     return build(flat)

@@ -99,30 +99,47 @@ def compiled_group(functions: dict[str, ca.Function], prefix: str,
     there is no compiler (or ``TENDRIL_NO_JIT``) or the build fails, with the reason. One C
     file for the group: gcc's start-up and the shared helpers are paid once (``-O1``: the
     OCP's stage functions compile in about 3 s, ``-O2`` takes about 5 s for no measured gain)."""
-    key = group_key(functions)
+    lib, report = compiled_library(functions, prefix, optimisation)
+    if lib is None:
+        return functions, report
+    t = time.perf_counter()
+    try:
+        loaded = {name: ca.external(name, str(lib)) for name in functions}
+    except RuntimeError as exc:
+        return functions, GroupReport("interpreted", report.key, report.compile_s,
+                                      reason=f"loading {lib} failed: {str(exc)[:200]}")
+    return loaded, GroupReport(report.status, report.key, report.compile_s, time.perf_counter() - t)
+
+
+def compiled_library(functions: dict[str, ca.Function], prefix: str, optimisation: str = "-O1",
+                     key: str | None = None, link: tuple[Path, ...] = ()) -> tuple[Path | None, GroupReport]:
+    """The path of the cached library ``prefix_<key>.so`` holding ``functions`` (by their
+    names), compiled now if it is not there yet; None and the reason when there is no
+    compiler (or ``TENDRIL_NO_JIT``) or the build fails. ``key`` defaults to ``group_key``
+    (the functions' serialisation); a caller with a cheaper key that still changes with every
+    formula may pass it. ``link``: libraries the functions call into (``casadi.external``
+    functions of another cached library), linked by absolute path. ``load_s`` is left to the
+    caller."""
+    key = key or group_key(functions)
     cc = compiler()
     if cc is None:
-        return functions, GroupReport("interpreted", key, reason="no C compiler, or TENDRIL_NO_JIT is set")
+        return None, GroupReport("interpreted", key, reason="no C compiler, or TENDRIL_NO_JIT is set")
     lib = cache_dir() / f"{prefix}_{key}.so"
     status, compile_s = "loaded", 0.0
     if not lib.exists():
         t = time.perf_counter()
         try:
-            why = _build_group(functions, prefix, lib, cc, optimisation)
+            why = _build_group(functions, prefix, lib, cc, optimisation, link)
         except OSError as exc:          # an unwritable cache, a full disk: stay interpreted
             why = f"the cache {lib.parent} is not writable: {exc}"
         if why:
-            return functions, GroupReport("interpreted", key, reason=why)
+            return None, GroupReport("interpreted", key, reason=why)
         status, compile_s = "compiled", time.perf_counter() - t
-    t = time.perf_counter()
-    try:
-        loaded = {name: ca.external(name, str(lib)) for name in functions}
-    except RuntimeError as exc:
-        return functions, GroupReport("interpreted", key, compile_s, reason=f"loading {lib} failed: {str(exc)[:200]}")
-    return loaded, GroupReport(status, key, compile_s, time.perf_counter() - t)
+    return lib, GroupReport(status, key, compile_s)
 
 
-def _build_group(functions: dict[str, ca.Function], prefix: str, lib: Path, cc: str, optimisation: str) -> str:
+def _build_group(functions: dict[str, ca.Function], prefix: str, lib: Path, cc: str, optimisation: str,
+                 link: tuple[Path, ...] = ()) -> str:
     """Compile ``functions`` into ``lib`` (published atomically); "" or why it failed."""
     lib.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
@@ -132,7 +149,7 @@ def _build_group(functions: dict[str, ca.Function], prefix: str, lib: Path, cc: 
         gen.generate(tmp + "/")
         tmp_lib = Path(tmp) / "lib.so"
         proc = subprocess.run([cc, optimisation, "-shared", "-fPIC", str(Path(tmp) / f"{prefix}.c"), "-o",
-                               str(tmp_lib), "-lm"], capture_output=True, text=True)
+                               str(tmp_lib), *(str(p) for p in link), "-lm"], capture_output=True, text=True)
         if proc.returncode != 0:
             return f"compilation failed: {proc.stderr[:200]}"
         staged = lib.with_suffix(f".{os.getpid()}.tmp")   # atomic publish, safe against concurrent processes

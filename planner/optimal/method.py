@@ -197,10 +197,16 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
                    "merit": res.merit, "max_violation_m": res.max_violation_m,
                    "time_build_s": grid.t_build, "time_query_s": res.time_query_s, "time_solve_s": res.time_solve_s,
                    "history": res.history}
-    report = grid.problem.compile_report
-    if grid.t_build and report is not None and report.status == "compiled":
-        # the stage functions' C build, once per machine (tendril_model.compiled); reported apart
-        info.setdefault("timing", {})["compile_s"] = report.compile_s
+    info["scp"]["solver"] = grid.problem.solver_name
+    if grid.problem.solver_note:
+        info["scp"]["solver_note"] = grid.problem.solver_note
+    stage = grid.problem.stage_problem
+    reports = [grid.problem.compile_report, stage.compile_report if stage is not None else None]
+    compile_s = sum(r.compile_s for r in reports if r is not None and r.status == "compiled")
+    if grid.t_build and compile_s:
+        # the C builds (stage functions once per machine, FATROP's NLP once per problem and knot
+        # count; tendril_model.compiled), reported apart
+        info.setdefault("timing", {})["compile_s"] = compile_s
     status, message = _loop_outcome(res, opt.solver.cnt_tolerance_m)
     solve_time = time.perf_counter() - t_start
     attachment, contacts, allowed = None, [], AllowedContacts()

@@ -123,6 +123,22 @@ class IpoptSettings:
 
 
 @dataclass(frozen=True)
+class FatropSettings:
+    """FATROP's options (``ProblemSettings.solver == "fatrop"``, planner.optimal.fatrop). Its
+    tolerance is IPOPT's (``IpoptSettings.tol``, the same knot-scaled objective), so the two
+    stop alike; FATROP takes no multipliers, so one solver serves cold and warm starts."""
+
+    max_iter: int = 150
+    # the barrier's start: the SCP loop's starts are consistent (see IpoptSettings.mu_init), and
+    # without IPOPT's dual warm start a smaller barrier saves the re-solves their first
+    # barrier phase (measured, standard attach: warm re-solve 11 -> 5 iterations at 200 knots,
+    # 10 -> 5 at 100; 1e-7 and below add iterations to the first solve)
+    mu_init: float = 1e-6
+    bound_push: float = 1e-6
+    bound_frac: float = 1e-6
+
+
+@dataclass(frozen=True)
 class ProblemSettings:
     """Everything that shapes the NLP: the problem cache key (with the robot and the moving set).
 
@@ -141,6 +157,10 @@ class ProblemSettings:
     # evaluate the per-knot derivative functions from C compiled once per machine and kept on
     # disk (tendril_model.compiled; interpreted without a C compiler or with TENDRIL_NO_JIT=1)
     compiled: bool = True
+    # the NLP solver: "ipopt" (general sparse interior point, MUMPS) or "fatrop" (the same
+    # problem lifted stage by stage for FATROP's Riccati-based interior point,
+    # planner.optimal.fatrop; needs a C compiler, else IPOPT runs and the plan says why)
+    solver: str = "ipopt"
     weights: CostWeights = field(default_factory=CostWeights)
     contacts_per_knot: int = 2           # collision slots per knot and moving section
     # the clearance reward acts on margins up to this far beyond the safety distance, m; the
@@ -159,6 +179,7 @@ class ProblemSettings:
     # bound relaxation could otherwise end a hair outside)
     bend_margin_rad: float = 1e-6
     ipopt: IpoptSettings = field(default_factory=IpoptSettings)
+    fatrop: FatropSettings = field(default_factory=FatropSettings)
 
 
 # ----------------------------------------------------------------------------- loop
@@ -221,6 +242,9 @@ class SCPResult:
     time_query_s: float
     time_solve_s: float
     history: list[dict] = field(default_factory=list)
+    # the NLP parameters of the best iterate (its contact slots and penalty): what a re-solve
+    # from it (planner.optimal.receding) starts from; planner.optimal.problem.Parameters
+    params: Any = None
 
 
 # ----------------------------------------------------------------------------- together
@@ -311,9 +335,10 @@ def _sections(values: Mapping[str, Any], name: str, default: tuple[str, ...]) ->
     return out
 
 
+SOLVERS = ("ipopt", "fatrop")
 OPTION_NAMES = ("knots", "bend_sections", "grow_sections", "period_s", "amplitude_mm", "growth_per_cycle_mm",
                 "amplitude_growth_mm", "cycles", "direction", "initial_guess", "d_safe_mm", "d_safe_attachable_mm",
-                "max_scp_iterations", "expand")
+                "max_scp_iterations", "expand", "solver")
 
 
 def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
@@ -329,6 +354,7 @@ def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
     * ``d_safe_mm`` (>= 0): safety distance; ``d_safe_attachable_mm`` (>= 0): the safety distance
       to attachable features; ``max_scp_iterations`` (>= 1): collision iterations.
     * ``expand``: build the NLP as CasADi SX (True) or keep it MX (False).
+    * ``solver``: "ipopt" or "fatrop" (ProblemSettings.solver).
 
     A missing name or None takes the default. Raises PlanInputError naming the option's
     command-line flag for a value out of range, ValueError for an unknown name.
@@ -350,7 +376,8 @@ def optimal_options(values: Mapping[str, Any]) -> OptimalOptions:
         initial_guess=_choice(values, "initial_guess", t.initial_guess, ("reference", "straight", "heuristic")))
     expand = values.get("expand")
     problem = ProblemSettings(knots=_integer(values, "knots", p.knots, 10, 5000, "10 to 5000 knots"),
-                              expand=p.expand if expand is None else bool(expand))
+                              expand=p.expand if expand is None else bool(expand),
+                              solver=_choice(values, "solver", p.solver, SOLVERS))
     solver = SolverSettings(
         max_iterations=_integer(values, "max_scp_iterations", s.max_iterations, 1, None, "at least 1"),
         d_safe_m=_number(values, "d_safe_mm", s.d_safe_m, positive=False, scale=1e-3),

@@ -136,6 +136,17 @@ class OCProblem:
         hook_err = self.hook_fn(v["x"][:, N], par["q0"]) @ par["hook_select"] - par["target"]
         residuals, r_clear = self._objective_terms(v, par, tip, margins, hook_err)
         self._solvers(residuals, r_clear, v, par, margins)
+        # FATROP: the same problem lifted stage by stage (planner.optimal.fatrop); IPOPT stays
+        # the fallback (no C compiler) and the reference
+        self.stage_problem, self.solver_name, self.solver_note = None, "ipopt", ""
+        if settings.solver == "fatrop":
+            from planner.optimal.fatrop import StageProblem
+
+            stage = StageProblem(self)
+            if stage.solver is None:
+                self.solver_note = f"fatrop unavailable, IPOPT used: {stage.compile_report.reason}"
+            else:
+                self.stage_problem, self.solver_name = stage, "fatrop"
 
     # ---------------------------------------------------------------- stage kinematics
     def _slots(self, par: dict[str, ca.MX]) -> ca.MX:
@@ -312,8 +323,13 @@ class OCProblem:
         return lbx, ubx
 
     def solve(self, z0: np.ndarray, params: Parameters, lbx: np.ndarray, ubx: np.ndarray, warm: dict | None):
-        """One NLP solve; returns (z, f, stats, multipliers)."""
+        """One NLP solve; returns (z, f, stats, multipliers). FATROP starts from z0 alone (its
+        interface takes no multipliers) and returns none (``warm`` stays None for it)."""
         lbg, ubg = self.constraint_bounds(params.dt)
+        if self.stage_problem is not None:
+            z, f, stats = self.stage_problem.solve(z0, self.lay.parameter_vector(params), params.q0, lbx, ubx,
+                                                   lbg, ubg)
+            return z, f, stats, None
         args = {"x0": z0, "p": self.lay.parameter_vector(params), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         solver = self.solver_cold
         if warm is not None:

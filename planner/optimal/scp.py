@@ -231,4 +231,4 @@ def solve_scp(problem: OCProblem, lin: CollisionLinearizer, params: Parameters, 
             cur.merit, cur.viol = true_merit(problem, cur.z, dataclasses.replace(p, mu=mu), cur.cs)
     return SCPResult(status=status, z=cur.z, iterations=it, solves=solves, merit=cur.merit, max_violation_m=cur.viol,
                      min_distance_m=float(np.min(cur.cs.distance)), time_query_s=t_query, time_solve_s=t_solve,
-                     history=history)
+                     history=history, params=dataclasses.replace(params, slots=cur.cs.slots, mu=mu))
