@@ -92,14 +92,15 @@ def group_key(functions: dict[str, ca.Function]) -> str:
     return h.hexdigest()[:24]
 
 
-def compiled_group(functions: dict[str, ca.Function], prefix: str,
-                   optimisation: str = "-O1") -> tuple[dict[str, ca.Function], GroupReport]:
+def compiled_group(functions: dict[str, ca.Function], prefix: str, optimisation: str = "-O1",
+                   key: str | None = None) -> tuple[dict[str, ca.Function], GroupReport]:
     """``functions`` (by their names) compiled together into one library, ``prefix_<key>.so``
     in the cache, built on first use and loaded afterwards; the functions themselves when
     there is no compiler (or ``TENDRIL_NO_JIT``) or the build fails, with the reason. One C
     file for the group: gcc's start-up and the shared helpers are paid once (``-O1``: the
-    OCP's stage functions compile in about 3 s, ``-O2`` takes about 5 s for no measured gain)."""
-    lib, report = compiled_library(functions, prefix, optimisation)
+    OCP's stage functions compile in about 3 s, ``-O2`` takes about 5 s for no measured gain).
+    ``key``: as for ``compiled_library``."""
+    lib, report = compiled_library(functions, prefix, optimisation, key=key)
     if lib is None:
         return functions, report
     t = time.perf_counter()

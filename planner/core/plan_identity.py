@@ -8,23 +8,27 @@ quantities carry their units in their key names (interfaces.md).
 from __future__ import annotations
 
 import json
-
-import numpy as np
+import math
 
 
 def json_safe(x):
-    """JSON has no inf/nan: non-finite numbers become null."""
+    """JSON has no inf/nan: non-finite numbers become null (in nested dicts, lists, tuples)."""
     if isinstance(x, float):
-        return x if np.isfinite(x) else None
+        return x if math.isfinite(x) else None
     if isinstance(x, dict):
         return {k: json_safe(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
+        # the plan's long per-knot arrays: one pass over a flat list of Python floats
+        if x and all(type(v) is float for v in x):
+            return list(x) if all(map(math.isfinite, x)) else [v if math.isfinite(v) else None for v in x]
         return [json_safe(v) for v in x]
     return x
 
 
 def plan_bytes(plan: dict) -> bytes:
-    """plan.json as written: indented JSON, non-finite numbers as null."""
+    """plan.json as written: indented JSON, non-finite numbers as null. (The indented layout is
+    what plan_sha256 hashes, so independent checkers recompute it with ``json.dumps(plan,
+    indent=1)``; keep it.)"""
     return (json.dumps(json_safe(plan), indent=1, allow_nan=False) + "\n").encode()
 
 

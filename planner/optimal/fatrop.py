@@ -33,8 +33,6 @@ Units follow the problem: q in SI, u in 1/s, dt in s, slacks in m.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
-import hashlib
 import os
 import tempfile
 import time
@@ -44,6 +42,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.optimal.keys import problem_key
 from planner.optimal.params import Q_SCALE
 from tendril_model.compiled import GroupReport, cache_dir, compiled_library, compiler
 
@@ -77,8 +76,8 @@ class StageProblem:
         self.n = (N + 1) * self.nx + N * self.nu + M
         self.m = N * (self.nx + self.n_path) + self.n_last
         self._indices()
-        self.key = problem_key(ocp)
-        self.stage_key = problem_key(ocp, False, stage_only=True)
+        self.key = problem_key(ocp, tag="fatrop solver")
+        self.stage_key = problem_key(ocp, knots=False, solver_options=False, tag="fatrop stages")
         self.build_s, self.load_s = 0.0, 0.0
         if not build_solver:
             self._stage_functions()
@@ -116,8 +115,8 @@ class StageProblem:
         compiled_stage = {name: ca.external(f.name(), str(stage_lib)) for name, f in used.items()}
         functions = self._nlp_functions(compiled_stage)
         self.build_s += time.perf_counter() - t
-        library, report = compiled_library(functions, "ocp_fatrop", key=problem_key(self.ocp, False),
-                                           link=(stage_lib,))
+        nlp_key = problem_key(self.ocp, solver_options=False, tag="fatrop nlp")
+        library, report = compiled_library(functions, "ocp_fatrop", key=nlp_key, link=(stage_lib,))
         if library is None:
             return None, report
         report = GroupReport(report.status if stage_report.status == "loaded" else "compiled", report.key,
@@ -401,31 +400,6 @@ class StageProblem:
         stats = self.solver.stats()
         scale = self.ocp.settings.objective_scaling_per_knot * (self.N + 1)
         return self.from_stage(np.asarray(sol["x"]).ravel(), q0), float(sol["f"]) / scale, stats
-
-
-# the code that defines the lifted NLP's formulas: a change to any of it changes the key
-_SOURCES = (Path(__file__).parent, Path(__file__).parents[2] / "tendril_model")
-
-
-def problem_key(ocp: Any, with_solver_options: bool = True, stage_only: bool = False) -> str:
-    """SHA-256 (hex, 24 digits) of everything the compiled NLP depends on: CasADi's version,
-    the robot description, the problem settings (knot count, weights and, with
-    ``with_solver_options``, the solver's options, which the serialised solver holds but the C
-    library does not), the moving set and the source of the modules that write the formulas.
-    Cheap (no symbolic serialisation), so a cached solver loads without building anything.
-    ``stage_only``: the key of the stage functions, which hold no knot count."""
-    h = hashlib.sha256(ca.__version__.encode())
-    h.update(ocp.model.robot.sha256().encode())
-    settings = ocp.settings if with_solver_options else dataclasses.replace(ocp.settings, ipopt=None, fatrop=None)
-    if stage_only:      # the stage functions do not depend on the knot count
-        settings = dataclasses.replace(settings, knots=0)
-        h.update(b"stage")
-    h.update(repr(settings).encode())
-    h.update(np.asarray(ocp.moving, bool).tobytes())
-    for folder in _SOURCES:
-        for path in sorted(folder.glob("*.py")):
-            h.update(path.name.encode() + path.read_bytes())
-    return h.hexdigest()[:24]
 
 
 def _nonzeros(A: ca.MX) -> ca.MX:

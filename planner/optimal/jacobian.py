@@ -150,9 +150,9 @@ def stagewise_jacobian(ocp: OCProblem, fns: dict[str, ca.Function]) -> ca.Functi
     r, cc = _gather(sp_N, rows_N, cols_N)
     r_all, c_all = np.concatenate([*r_all, r]), np.concatenate([*c_all, cc])
     key = c_all.astype(np.int64) * lay.constraints.n + r_all
-    if len(np.unique(key)) != len(key):
-        raise AssertionError("two stages claim one Jacobian entry: the stage rows must be disjoint")
     order = np.argsort(key)                                  # column-major, as Sparsity.triplet orders
+    if np.any(np.diff(key[order]) == 0):
+        raise AssertionError("two stages claim one Jacobian entry: the stage rows must be disjoint")
     pattern = ca.Sparsity.triplet(lay.constraints.n, lay.n, r_all[order].tolist(), c_all[order].tolist())
     # the mapped Jacobian's nonzeros: stage 0's, stage 1's, ... (one pattern per stage), then the last's
     values = ca.vertcat(_nonzeros(J), _nonzeros(J_N))

@@ -35,6 +35,7 @@ from planner.optimal.hessian import linear_gauss_newton, reference_hessian, stag
 from planner.optimal.hessian import stage_functions as hessian_stage_functions
 from planner.optimal.jacobian import constraint_vector, stagewise_gradient, stagewise_jacobian
 from planner.optimal.jacobian import stage_functions as jacobian_stage_functions
+from planner.optimal.keys import problem_key
 from planner.optimal.layout import Block, Stack
 from planner.optimal.params import Q_SCALE, ProblemSettings
 from tendril_model import Actuation, TendrilModel
@@ -129,7 +130,8 @@ class OCProblem:
         # objective and constraints) and compiled where possible (the derivatives IPOPT calls)
         self.stage_functions = {"stage": self.stage_fn, **jacobian_stage_functions(self),
                                 **hessian_stage_functions(self)}
-        self.fast_functions, self.compile_report = (compiled_group(self.stage_functions, "ocp_stages")
+        key = problem_key(self, knots=False, solver_options=False, tag="ocp stages")
+        self.fast_functions, self.compile_report = (compiled_group(self.stage_functions, "ocp_stages", key=key)
                                                     if settings.compiled else (self.stage_functions, None))
         tip, margins = self.stage_fn.map(N + 1)(v["x"], par["q0"], self._slots(par))
         # the engaging hook at the last knot vs its target: (6,) point (m), lever * direction

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.core.plan_identity import json_safe
 from planner.output.atomic import write_text_atomic
 from planner.output.plots import (
     FeatureList,
@@ -413,20 +414,9 @@ def _summary_rows(plan: Mapping[str, Any]) -> list[tuple[str, Any]]:
     return rows
 
 
-def _finite(x: Any) -> Any:
-    """``x`` with non-finite floats (in nested lists and dicts) as None (JSON null)."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_finite(v) for v in x]
-    return x
-
-
 def _json_for_script(obj: Any) -> str:
     """JSON safe inside a ``<script>`` element (no ``</``), non-finite numbers as null."""
-    return json.dumps(_finite(obj), separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    return json.dumps(json_safe(obj), separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
 
 
 def _view_section(spec: Mapping[str, Any]) -> list[str]:
