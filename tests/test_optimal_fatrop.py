@@ -67,7 +67,7 @@ def test_lifted_problem_equals_reference_problem(model: TendrilModel, move_base:
     sp = StageProblem(pb, build_solver=False)
     fn = sp.nlp_functions
     scale = pb.settings.objective_scaling_per_knot * (pb.lay.N + 1)
-    g_ref_fn = pb.solver_cold.get_function("nlp_g")
+    g_ref_fn = pb.reference_nlp
     rng = np.random.default_rng(2)
     for _ in range(3):
         z, p = _point(pb, rng)
@@ -75,7 +75,7 @@ def test_lifted_problem_equals_reference_problem(model: TendrilModel, move_base:
         f_ref = float(sum(np.asarray(v).item() for v in pb.objective(z, p)))
         np.testing.assert_allclose(float(fn["nlp_f"](w, p)) / scale, f_ref, rtol=1e-12)
         g = np.asarray(fn["nlp_g"](w, p)).ravel()
-        g_ref = pb.lay.constraints.split(np.asarray(g_ref_fn(x=z, p=p)["g"]).ravel())
+        g_ref = pb.lay.constraints.split(np.asarray(g_ref_fn(z, p)[1]).ravel())
         gap = g[sp.r_gap]                                       # (N, nx)
         np.testing.assert_allclose(gap[:, :sp.nq], g_ref["gap"][sp.mov].T, atol=1e-14)
         np.testing.assert_allclose(gap[:, sp.nq:], 0.0, atol=0)  # the lags are consistent

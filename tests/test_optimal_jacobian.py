@@ -34,10 +34,8 @@ def test_stagewise_jacobian_and_gradient_match_automatic_differentiation(order: 
     model = TendrilModel(load_default_robot())
     pb = OCProblem(model, ProblemSettings(knots=12, expand=False), moving_mask(TaskSettings()), order=order)
     z, p = pb.z, pb.p
-    nlp_g = pb.solver_cold.get_function("nlp_g")
-    nlp_f = pb.solver_cold.get_function("nlp_f")
-    g_expr = nlp_g(x=z, p=p)["g"]
-    f_expr = nlp_f(x=z, p=p)["f"]
+    ref = pb.reference_nlp          # the problem's own objective and rows, interpreted
+    f_expr, g_expr = ref(z, p)
     jac_ref = ca.Function("jac_ref", [z, p], [ca.jacobian(g_expr, z)])
     grad_ref = ca.Function("grad_ref", [z, p], [ca.gradient(f_expr, z)])
     rng = np.random.default_rng(3)
@@ -46,11 +44,12 @@ def test_stagewise_jacobian_and_gradient_match_automatic_differentiation(order: 
         g_new, J_new = pb.jacobian_stagewise(zv, pv)
         f_new, G_new = pb.gradient_stagewise(zv, pv)
         A = jac_ref(zv, pv).full()
-        np.testing.assert_allclose(np.asarray(g_new).ravel(), np.asarray(nlp_g(x=zv, p=pv)["g"]).ravel(), atol=1e-12)
+        f_ref, g_ref = ref(zv, pv)
+        np.testing.assert_allclose(np.asarray(g_new).ravel(), np.asarray(g_ref).ravel(), atol=1e-12)
         assert np.abs(A).max() > 0
         np.testing.assert_allclose(J_new.full(), A, rtol=1e-10, atol=1e-10 * np.abs(A).max())
         G = grad_ref(zv, pv).full().ravel()
-        np.testing.assert_allclose(float(f_new), float(nlp_f(x=zv, p=pv)["f"]), rtol=1e-12)
+        np.testing.assert_allclose(float(f_new), float(f_ref), rtol=1e-12)
         np.testing.assert_allclose(np.asarray(G_new).ravel(), G, rtol=1e-9, atol=1e-9 * np.abs(G).max())
 
 

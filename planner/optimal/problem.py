@@ -251,7 +251,9 @@ class OCProblem:
         J_slack = par["mu"] * ca.sum1(ca.sum2(v["slack"])) / self.settings.slack_scale_m
         g_all = constraint_vector(self, self.stage_functions)
         f = J_cost + J_clear + J_slack
-        nlp = {"x": z, "p": p, "f": f, "g": g_all}
+        # the problem's own objective and rows, interpreted: CasADi's AD of these is what the
+        # tests check the stage-wise derivatives against
+        self.reference_nlp = ca.Function("nlp_reference", [z, p], [f, g_all], ["x", "p"], ["f", "g"])
         self.lbg, self.ubg = self._constraint_bounds()
         cold, warm = self._ipopt_options()
         if self.settings.hessian == "gauss-newton":
@@ -267,6 +269,14 @@ class OCProblem:
         self.jacobian_stagewise = stagewise_jacobian(self, self.fast_functions)
         diagonal, jerk = linear_gauss_newton(self)
         self.gradient_stagewise = stagewise_gradient(self, self.fast_functions, diagonal, jerk)
+        # IPOPT evaluates f and g from the same (compiled) stage functions as their derivatives
+        # (0.11 -> 0.05 s of function time in the default attach's first solve); it needs no AD
+        # of them (every derivative is given; the bound multipliers are IPOPT's own)
+        if not self.settings.expand:           # compiled functions do not expand to SX
+            nlp = {"x": z, "p": p, "f": self.gradient_stagewise(z, p)[0],
+                   "g": constraint_vector(self, self.fast_functions)}
+            for opts in (cold, warm):
+                opts.update(calc_lam_x=False, no_nlp_grad=True)
         cold["jac_g"] = warm["jac_g"] = self.jacobian_stagewise
         cold["grad_f"] = warm["grad_f"] = self.gradient_stagewise
         self.solver_cold = ca.nlpsol("ocp_cold", "ipopt", nlp, cold)
