@@ -20,6 +20,10 @@ from planner.core.cycles import SAMPLES_PER_CYCLE
 from planner.optimal.params import TaskSettings
 from tendril_model import SECTION_INDEX, TendrilModel
 
+# the bend-angle table of bend_for_amplitude: angles from 0 to the limit, filled this many at a time
+BEND_TABLE_ANGLES = 121
+BEND_TABLE_BLOCK = 12
+
 
 def smoothstep(x: np.ndarray) -> np.ndarray:
     """C2 ramp from 0 to 1 on [0, 1] (quintic), flat at both ends."""
@@ -40,21 +44,44 @@ def growth_split(model: TendrilModel, sections: tuple[str, ...], total: float) -
 def bend_for_amplitude(model: TendrilModel, Q: np.ndarray, bend_sections: list[int], amplitude: np.ndarray
                        ) -> np.ndarray:
     """Per knot, the common bend angle (rad) of ``bend_sections`` that moves the tip sideways
-    by ``amplitude`` (m), from the forward kinematics on a table of angles."""
+    by ``amplitude`` (m), from the forward kinematics on a table of 121 angles up to the bend
+    limit: the linear interpolation of the running maximum of the sideways displacement.
+
+    The table is filled in blocks of angles and only as far as each knot needs: the
+    interpolation reads the table up to the first angle whose running maximum exceeds the
+    amplitude, so the answer is the whole table's (a knot that never gets there gets the limit).
+    """
     gmax = min(model.robot.sections[j].bend_max_rad for j in bend_sections)
-    grid = np.linspace(0.0, gmax, 121)
+    grid = np.linspace(0.0, gmax, BEND_TABLE_ANGLES)
     K = len(Q)
-    trial = np.repeat(Q[None, :, :], len(grid), axis=0).reshape(-1, 9).copy()
+    amplitude = np.asarray(amplitude, float)
+    gamma = np.full(K, gmax)
+    open_ = np.arange(K)                       # knots whose crossing is not found yet
+    running = np.zeros(K)                      # running maximum of the displacement, m
+    straight = np.array(Q, float, copy=True)
     for j in bend_sections:
-        trial[:, 3 * j + 1] = np.repeat(grid, K)
-        trial[:, 3 * j + 2] = 0.0
-    p = model.evaluate(model.tip_pose, trial)[0].reshape(len(grid), K, 3)
-    p0 = p[0]
-    lateral = np.linalg.norm((p - p0[None])[:, :, :2], axis=2)  # (G, K)
-    gamma = np.empty(K)
-    for k in range(K):
-        lat = np.maximum.accumulate(lateral[:, k])
-        gamma[k] = np.interp(amplitude[k], lat, grid) if amplitude[k] < lat[-1] else gmax
+        straight[:, 3 * j + 1:3 * j + 3] = 0.0
+    p0 = model.evaluate(model.tip_pose, straight)[0]  # angle 0: the bend sections straight
+    tables: list[np.ndarray] = [np.zeros((1, K))]
+    for start in range(1, len(grid), BEND_TABLE_BLOCK):
+        if not len(open_):
+            break
+        angles = grid[start:start + BEND_TABLE_BLOCK]
+        trial = np.repeat(Q[None, open_, :], len(angles), axis=0)
+        for j in bend_sections:
+            trial[:, :, 3 * j + 1] = angles[:, None]
+            trial[:, :, 3 * j + 2] = 0.0
+        p = model.evaluate(model.tip_pose, trial.reshape(-1, 9))[0].reshape(len(angles), len(open_), 3)
+        block = np.full((len(angles), K), np.nan)
+        block[:, open_] = np.linalg.norm((p - p0[None, open_])[:, :, :2], axis=2)
+        tables.append(block)
+        acc = np.maximum.accumulate(np.vstack([running[None, open_], block[:, open_]]), axis=0)[1:]
+        running[open_] = acc[-1]
+        crossed = acc[-1] > amplitude[open_]
+        for k in open_[crossed]:
+            lat = np.maximum.accumulate(np.concatenate([t[:, k] for t in tables]))
+            gamma[k] = np.interp(amplitude[k], lat, grid[:len(lat)])
+        open_ = open_[~crossed]
     return gamma
 
 
