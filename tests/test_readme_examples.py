@@ -53,7 +53,7 @@ def in_workdir(workdir, monkeypatch):
 
 def test_the_readme_lists_these_commands():
     heads = [" ".join(c[:2]) if c[0] in ("scene", "schedule", "robot") else c[0] for c in readme_commands()]
-    assert heads == ["plan", "plan", "compare", "verify", "schedule export", "scene build", "scene info",
+    assert heads == ["plan", "plan", "plan", "compare", "verify", "schedule export", "scene build", "scene info",
                      "robot show", "calibrate", "plan", "batch"]
 
 
@@ -75,27 +75,36 @@ def test_plans_verify_and_export(in_workdir, capsys):
     code, out, _ = _run(cmds[0], capsys)  # optimal attach
     assert code == 0 and "optimal attach: ok" in out
     assert (in_workdir / "out/attach/schedule.csv").exists() and (in_workdir / "out/attach/report.html").exists()
-    code, out, _ = _run(cmds[1], capsys)  # the heuristic staircase on the tip
+    code, out, _ = _run(cmds[2], capsys)  # the heuristic staircase on the tip
     assert code == 0 and "heuristic circumnutate: ok" in out
-    code, out, _ = _run(cmds[3], capsys)  # verify
+    code, out, _ = _run(cmds[4], capsys)  # verify
     assert code == 0 and "verify: PASS" in out
-    code, out, _ = _run(cmds[4], capsys)  # schedule export into a folder that does not exist yet
+    code, out, _ = _run(cmds[5], capsys)  # schedule export into a folder that does not exist yet
     assert code == 0 and "#define TENDRIL_SCHEDULE_STEPS" in (in_workdir / "sketch/schedule.h").read_text()
 
 
+def test_the_fatrop_plan(in_workdir, capsys):
+    code, out, _ = _run(readme_commands()[1], capsys)
+    assert code == 0 and "optimal attach: ok" in out
+    plan = json.loads((in_workdir / "out/fatrop/plan.json").read_text())
+    assert plan["details"]["scp"]["solver"] == "fatrop" and plan["options"]["problem"]["solver"] == "fatrop"
+    code, out, _ = _run(["verify", "out/fatrop"], capsys)
+    assert code == 0 and "verify: PASS" in out
+
+
 def test_compare(in_workdir, capsys):
-    code, out, _ = _run(readme_commands()[2], capsys)
+    code, out, _ = _run(readme_commands()[3], capsys)
     assert code == 0
     assert {"optimal", "heuristic", "comparison.json"} <= {p.name for p in (in_workdir / "out/cmp").iterdir()}
 
 
 def test_scene_and_robot_commands(in_workdir, capsys):
     cmds = readme_commands()
-    code, out, _ = _run(cmds[5], capsys)
-    assert code == 0 and (in_workdir / "rack7.glb").stat().st_size > 0
     code, out, _ = _run(cmds[6], capsys)
+    assert code == 0 and (in_workdir / "rack7.glb").stat().st_size > 0
+    code, out, _ = _run(cmds[7], capsys)
     assert code == 0 and "objects: 7" in out
-    for variant in _expand_optional(cmds[7]):
+    for variant in _expand_optional(cmds[8]):
         code, out, _ = _run(variant, capsys)
         assert code == 0
         if "--json" in variant:
@@ -106,15 +115,15 @@ def test_scene_and_robot_commands(in_workdir, capsys):
 
 def test_calibrate_then_plan_with_the_fitted_robot(in_workdir, capsys):
     cmds = readme_commands()
-    code, out, _ = _run(cmds[8], capsys)
+    code, out, _ = _run(cmds[9], capsys)
     assert code == 0 and "RMS per axis" in out
     assert (in_workdir / "robot_cal.toml").exists() and (in_workdir / "cal.json").exists()
-    code, out, _ = _run(cmds[9], capsys)
+    code, out, _ = _run(cmds[10], capsys)
     assert code == 0 and "optimal attach: ok" in out
 
 
 def test_batch_on_a_smaller_range(in_workdir, capsys):
-    argv = readme_commands()[10]
+    argv = readme_commands()[11]
     assert argv[argv.index("--scenes") + 1] == "iss-rack:0-99"
     small = [a if a != "iss-rack:0-99" else "iss-rack:0" for a in argv] + ["--workers", "1", "--quiet"]
     code, out, _ = _run(small, capsys)
