@@ -56,8 +56,8 @@ class AabbTable:
 
     def pairs(
         self,
-        seg_lo: np.ndarray,
-        seg_hi: np.ndarray,
+        seg_lo: np.ndarray | CapsuleBoxes,
+        seg_hi: np.ndarray | None,
         C: int,
         margin: np.ndarray,
         knots: np.ndarray,
@@ -66,25 +66,59 @@ class AabbTable:
         """Blocks of (capsule row, entry) pairs whose boxes lie within the Euclidean gap
         ``margin[k]`` (m) of the capsule's knot; only knots in ``knots``.  Capsule rows are
         k * C + c.  (A pair left out has distance > its gap > margin.)  With ``with_gap``,
-        blocks of (capsule row, entry, box gap (m))."""
+        blocks of (capsule row, entry, box gap (m)).  ``seg_lo`` may be a
+        :class:`CapsuleBoxes` of the capsules (``seg_hi`` then None), reused across calls.
+
+        The knot's box (all its capsules) is tested first, then each group of
+        :data:`GROUP` consecutive capsules, then the capsules; a group's box holds its
+        capsules' boxes, so its gap is never larger (exactly, in floating point) and the
+        pairs, their order (knot, entry, capsule) and their blocks are those of the capsule
+        test alone."""
+        boxes = seg_lo if isinstance(seg_lo, CapsuleBoxes) else CapsuleBoxes(seg_lo, seg_hi, C)
         if len(self) == 0 or len(knots) == 0:
             return
-        lo3 = seg_lo.reshape(-1, C, 3)
-        hi3 = seg_hi.reshape(-1, C, 3)
+        C = boxes.C
         step = max(1, KNOT_BLOCK // len(self))
         for i in range(0, len(knots), step):
             kn = knots[i:i + step]
-            klo = lo3[kn].min(axis=1)
-            khi = hi3[kn].max(axis=1)
-            g = box_gap(klo[:, None, :], khi[:, None, :], self.lo[None], self.hi[None])
+            g = box_gap(boxes.knot_lo[kn][:, None, :], boxes.knot_hi[kn][:, None, :], self.lo[None], self.hi[None])
             kk, ee = np.nonzero(g <= margin[kn][:, None])
             kk = kn[kk]
             pstep = max(1, PAIR_BLOCK // C)
             for j in range(0, len(kk), pstep):
                 kb, eb = kk[j:j + pstep], ee[j:j + pstep]
-                seg = (kb[:, None] * C + np.arange(C)[None, :]).ravel()
-                ent = np.repeat(eb, C)
-                gap = box_gap(seg_lo[seg], seg_hi[seg], self.lo[ent], self.hi[ent])
-                ok = gap <= np.repeat(margin[kb], C)
+                mb = margin[kb]
+                elo, ehi = self.lo[eb][:, None, :], self.hi[eb][:, None, :]
+                gg = box_gap(boxes.group_lo[kb], boxes.group_hi[kb], elo, ehi)        # (n, G)
+                pi, gi = np.nonzero(gg <= mb[:, None])
+                if not len(pi):
+                    continue
+                seg = kb[pi][:, None] * C + boxes.group_caps[gi]                       # (m, GROUP)
+                gap = box_gap(boxes.lo[seg], boxes.hi[seg], elo[pi], ehi[pi])
+                ok = (gap <= mb[pi][:, None]) & boxes.group_valid[gi]
                 if ok.any():
+                    ent = np.broadcast_to(eb[pi][:, None], seg.shape)
                     yield (seg[ok], ent[ok], gap[ok]) if with_gap else (seg[ok], ent[ok])
+
+
+#: Consecutive capsules per group in the middle level of :meth:`AabbTable.pairs`.
+GROUP = 8
+
+
+class CapsuleBoxes:
+    """World AABBs of K knots x C capsules (rows k * C + c; metres) and the boxes
+    :meth:`AabbTable.pairs` tests before them: per knot, and per group of :data:`GROUP`
+    consecutive capsules (the last group may be shorter; ``group_valid`` marks its real
+    members, ``group_caps`` (G, GROUP) the capsule index of each member)."""
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, C: int) -> None:
+        self.lo, self.hi, self.C = lo, hi, int(C)
+        starts = np.arange(0, self.C, GROUP)
+        lo3, hi3 = lo.reshape(-1, self.C, 3), hi.reshape(-1, self.C, 3)
+        self.group_lo = np.minimum.reduceat(lo3, starts, axis=1)
+        self.group_hi = np.maximum.reduceat(hi3, starts, axis=1)
+        self.knot_lo = self.group_lo.min(axis=1)
+        self.knot_hi = self.group_hi.max(axis=1)
+        caps = starts[:, None] + np.arange(GROUP)[None, :]
+        self.group_valid = caps < self.C
+        self.group_caps = np.minimum(caps, self.C - 1)

@@ -31,6 +31,9 @@ from tendril_model.arc import arc_sagitta, arc_transform
 from tendril_model.description import N_SECTIONS, RobotDescription
 
 NQ = 9
+#: Knots per evaluation block of :meth:`TendrilModel.evaluate` (one cached ``fn.map`` of
+#: this size per function serves every longer evaluation).
+MAP_BLOCK = 128
 CALIBRATION_FIELDS = ("extension_gain", "bending_gain", "bending_gain_slope_per_m", "zero_length_m")
 """Order of the per-section calibration vector (dimensionless, dimensionless, 1/m, m)."""
 
@@ -364,21 +367,26 @@ class TendrilModel:
         arrays = [np.atleast_2d(np.asarray(c, dtype=float)) for c in columns]
         K = max(a.shape[0] for a in arrays)
         args = [np.ascontiguousarray(np.broadcast_to(a, (K, a.shape[1]))) for a in arrays]
-        fm = self.mapped(fn, K)
-        buf, run = fm.buffer()
         for i, a in enumerate(args):
             if a.shape[1] != fn.numel_in(i):
                 raise ValueError(f"{fn.name()}: input {i} needs {fn.numel_in(i)} values per knot, got {a.shape[1]}")
-            buf.set_arg(i, memoryview(a))
         outs = []
         for i in range(fn.n_out()):
             if not fn.sparsity_out(i).is_dense():
                 raise ValueError(f"{fn.name()}: output {i} must be dense for evaluate()")
             rows, cols = fn.size_out(i)
-            o = np.empty((K, cols, rows))
-            buf.set_res(i, memoryview(o))
-            outs.append((o, cols))
-        run()
+            outs.append((np.empty((K, cols, rows)), cols))
+        # K knots as blocks of MAP_BLOCK (one cached map) and the rest: building fn.map(n)
+        # costs about 20 us per knot (120 ms for the 5,865 of a heuristic plan's acceptance
+        # check), evaluating it far less; each knot's result is the same either way
+        for a0 in range(0, K, MAP_BLOCK):
+            a1 = min(K, a0 + MAP_BLOCK)
+            buf, run = self.mapped(fn, a1 - a0).buffer()
+            for i, a in enumerate(args):
+                buf.set_arg(i, memoryview(a[a0:a1]))
+            for i, (o, _cols) in enumerate(outs):
+                buf.set_res(i, memoryview(o[a0:a1]))
+            run()
         return [o[:, 0, :] if cols == 1 else o.transpose(0, 2, 1) for o, cols in outs]
 
     def numeric(self, fn: ca.Function) -> ca.Function:
