@@ -64,7 +64,7 @@ REFINE = 2
 #: more than this (m): far below the solvers' agreement, so it only settles ties.
 IMPROVEMENT_M = 1e-9
 #: Knots scored per matrix product (bounds the memory: knots x 45 x 512 doubles).
-CHUNK = 64
+CHUNK = 16
 
 
 def stop_tolerance(ctx: Context) -> float | None:
@@ -93,23 +93,26 @@ _IU = np.triu_indices(9, 1)
 PHI = np.concatenate([COMBINATIONS, COMBINATIONS[:, _IU[0]] * COMBINATIONS[:, _IU[1]]], axis=1).astype(float)
 
 
-def limit_excess(ctx: Context, Q: np.ndarray, tension_n: np.ndarray | None = None) -> np.ndarray:
+def limit_excess(ctx: Context, Q: np.ndarray, tension_n: np.ndarray | None = None, axis: int = -1) -> np.ndarray:
     """How far (m or rad, >= 0) shapes Q (..., 9) are beyond each section's limits, the
     tolerances of ``planner.core.evaluation.limit_violations`` (and, statics, the solid-stop
     tolerance) included: (..., 3) the largest of length-below, length-above and bend-above per
     section; with ``tension_n`` (..., 9, N) also (..., 9) the excess above ``tension_max_n``,
-    concatenated to (..., 12). Zero means within the limit as acceptance checks it."""
+    concatenated to (..., 12). Zero means within the limit as acceptance checks it. ``axis``:
+    the axis of Q (and of ``tension_n``) that holds the 9 values, and of the result."""
     stop = stop_tolerance(ctx)
     out = []
     for j, sec in enumerate(ctx.model.robot.sections):
-        s = Q[..., 3 * j]
-        bend = np.hypot(Q[..., 3 * j + 1], Q[..., 3 * j + 2])
+        s, b1, b2 = (np.take(Q, 3 * j + i, axis=axis) for i in range(3))
+        bend = np.hypot(b1, b2)
         below = LIMIT_TOLERANCE if stop is None or not sec.extensible else max(LIMIT_TOLERANCE, stop)
-        out.append(np.maximum.reduce([sec.length_min_m - below - s, s - sec.length_max_m - LIMIT_TOLERANCE,
-                                      bend - sec.bend_max_rad - LIMIT_TOLERANCE, np.zeros_like(s)]))
-    ex = np.stack(out, axis=-1)
+        # the largest of the three excesses and 0, in this order
+        e = np.maximum(sec.length_min_m - below - s, s - sec.length_max_m - LIMIT_TOLERANCE)
+        np.maximum(e, bend - sec.bend_max_rad - LIMIT_TOLERANCE, out=e)
+        out.append(np.maximum(e, 0.0, out=e))
+    ex = np.stack(out, axis=axis)
     if tension_n is not None:
-        ex = np.concatenate([ex, np.maximum(tension_n - ctx.model.robot.statics.tension_max_n, 0.0)], axis=-1)
+        ex = np.concatenate([ex, np.maximum(tension_n - ctx.model.robot.statics.tension_max_n, 0.0)], axis=axis)
     return ex
 
 
@@ -260,9 +263,9 @@ def round_to_counts(ctx: Context, lengths: np.ndarray, Q: np.ndarray | None = No
         rows = need[a:a + CHUNK]
         qc = base.Q[rows, :, None] + dQ[rows] @ C                           # (k, 9, 512)
         tc = None if dT is None else base.tension_n[rows, :, None] + dT[rows] @ C
-        exc = limit_excess(ctx, qc.transpose(0, 2, 1), None if tc is None else tc.transpose(0, 2, 1))
-        ok[rows] &= (exc <= ex_near[rows, None, :] + 1e-12).all(axis=2)
-        inside[rows] = (exc <= 0.0).all(axis=2)
+        exc = limit_excess(ctx, qc, tc, axis=1)                             # (k, 3 or 12, 512)
+        ok[rows] &= (exc <= ex_near[rows, :, None] + 1e-12).all(axis=1)
+        inside[rows] = (exc <= 0.0).all(axis=1)
     rank = np.where(ok, score + np.where(inside, 0.0, 1e6), np.inf)          # inside every limit first
     top = np.argsort(rank, axis=1, kind="stable")[:, :REFINE]
 
