@@ -12,7 +12,7 @@ from collections.abc import Iterator
 import numpy as np
 
 #: Largest number of (knot, entry) AABB tests held at once.
-KNOT_BLOCK = 1 << 20
+KNOT_BLOCK = 1 << 17
 #: Largest number of (capsule, entry) candidate pairs handed out at once.
 PAIR_BLOCK = 1 << 16
 
@@ -113,12 +113,25 @@ class CapsuleBoxes:
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, C: int) -> None:
         self.lo, self.hi, self.C = lo, hi, int(C)
-        starts = np.arange(0, self.C, GROUP)
-        lo3, hi3 = lo.reshape(-1, self.C, 3), hi.reshape(-1, self.C, 3)
-        self.group_lo = np.minimum.reduceat(lo3, starts, axis=1)
-        self.group_hi = np.maximum.reduceat(hi3, starts, axis=1)
-        self.knot_lo = self.group_lo.min(axis=1)
-        self.knot_hi = self.group_hi.max(axis=1)
-        caps = starts[:, None] + np.arange(GROUP)[None, :]
+        G = -(-self.C // GROUP)
+        self.group_lo = _group_reduce(np.minimum, lo.reshape(-1, self.C, 3), GROUP)
+        self.group_hi = _group_reduce(np.maximum, hi.reshape(-1, self.C, 3), GROUP)
+        self.knot_lo = _group_reduce(np.minimum, self.group_lo, G)[:, 0]
+        self.knot_hi = _group_reduce(np.maximum, self.group_hi, G)[:, 0]
+        caps = np.arange(G)[:, None] * GROUP + np.arange(GROUP)[None, :]
         self.group_valid = caps < self.C
         self.group_caps = np.minimum(caps, self.C - 1)
+
+
+def _group_reduce(op: np.ufunc, x: np.ndarray, size: int) -> np.ndarray:
+    """``op`` (np.minimum or np.maximum) over groups of ``size`` consecutive rows of axis 1
+    of x (K, n, 3), the last group padded with the last row (which changes no minimum or
+    maximum): (K, ceil(n / size), 3)."""
+    G = -(-x.shape[1] // size)
+    if size * G != x.shape[1]:
+        x = np.concatenate([x, np.repeat(x[:, -1:], size * G - x.shape[1], axis=1)], axis=1)
+    x4 = x.reshape(x.shape[0], G, size, 3)
+    out = x4[:, :, 0].copy()
+    for i in range(1, size):
+        op(out, x4[:, :, i], out=out)
+    return out

@@ -29,7 +29,7 @@ import fcl
 import numpy as np
 
 from . import kernels as K
-from .aabb import AabbTable, box_gap, capsule_boxes
+from .aabb import AabbTable, CapsuleBoxes, capsule_boxes
 from .fcl_adapter import mesh_to_bvh, mesh_to_convex, sanitize
 from .fcl_world import FclScene
 from .model import Scene
@@ -304,18 +304,27 @@ class CollisionWorld:
         and grows x4 until a pair closer than it is found (or ``cutoff`` is reached), so the
         work does not depend on how far the robot is from the scene. Over many knots without a
         cutoff, :meth:`_prim_min_seeded` gives the same result with fewer pairs."""
+        return self._prim_min_entry(P0, P1, r, Kn, C, cutoff)[:3]
+
+    def _prim_min_entry(self, P0, P1, r, Kn, C, cutoff):
+        """:meth:`_prim_min` and the entry realising each knot's minimum (-1 where none)."""
         if len(self._ptab) and Kn >= SEED_MIN_KNOTS and not np.isfinite(cutoff):
             return self._prim_min_seeded(P0, P1, r, Kn, C)
-        return self._prim_min_grow(P0, P1, r, Kn, C, cutoff)[:3]
+        return self._prim_min_grow(P0, P1, r, Kn, C, cutoff)
 
-    def _best_pairs(self, P0, P1, r, C, margin, knots, best, bo, bc, be, tie=None) -> None:
+    @staticmethod
+    def _boxes(P0, P1, r, C) -> CapsuleBoxes:
+        """The capsules' boxes for :meth:`AabbTable.pairs` (capsule, group and knot level)."""
+        return CapsuleBoxes(*capsule_boxes(P0, P1, r), C)
+
+    def _best_pairs(self, P0, P1, r, C, margin, knots, best, bo, bc, be, tie=None, boxes=None) -> None:
         """Fold every pair within ``margin`` (per knot, m) of the ``knots`` into the per-knot
         minimum (best, object, capsule, entry; in place). Ties go to the pair found first
         (the lower entry, then the lower capsule, as the pair blocks come). ``tie`` (K,), if
         given: set to a knot's distance where two pairs were found at that distance (a tie
-        at the end when it equals ``best``)."""
-        lo, hi = capsule_boxes(P0, P1, r)
-        for seg, ent in self._ptab.pairs(lo, hi, C, margin, knots):
+        at the end when it equals ``best``). ``boxes``: :meth:`_boxes` of the capsules, if known."""
+        boxes = boxes if boxes is not None else self._boxes(P0, P1, r, C)
+        for seg, ent in self._ptab.pairs(boxes, None, C, margin, knots):
             d, _wr, _ws, _nn, obj = self._narrow(P0, P1, r, seg, ent)
             d = np.where(np.isfinite(d), d, -r[seg])
             k = seg // C
@@ -340,15 +349,18 @@ class CollisionWorld:
 
     def _prim_min_seeded(self, P0, P1, r, Kn, C):
         """:meth:`_prim_min_grow` without a cutoff, the same result: the knots every
-        :data:`SEED_STRIDE` are searched as there; each knot's distance is then at most that
+        :data:`SEED_STRIDE` are searched first (by this same method when they are many, else
+        by the growing search); each knot's distance is then at most that
         of the nearest pair (entry, capsule) of the seeded knots on either side, evaluated at
         this knot; with that bound (a little slack added) as its margin, one pass over the
         pairs within it finds the minimum and its pair; where pairs tie at the minimum, the
         one the growing search meets first (:meth:`_break_ties`). A knot the pass leaves
-        unresolved is searched the growing way."""
+        unresolved is searched the growing way. (The result does not depend on the seeds:
+        any real pair's distance bounds a knot's minimum from above.) Returns (best, object,
+        capsule, entry)."""
         seeds = np.unique(np.r_[np.arange(0, Kn, SEED_STRIDE), Kn - 1])
         rows = (seeds[:, None] * C + np.arange(C)[None, :]).ravel()
-        _, _, s_cap, s_ent = self._prim_min_grow(P0[rows], P1[rows], r[rows], len(seeds), C, np.inf)
+        _, _, s_cap, s_ent = self._prim_min_entry(P0[rows], P1[rows], r[rows], len(seeds), C, np.inf)
         # each knot's bound: the seed pairs of the seeded knots at or before and at or after it
         ks = np.arange(Kn)
         before = np.searchsorted(seeds, ks, side="right") - 1
@@ -368,16 +380,17 @@ class CollisionWorld:
         best, tie = np.full(Kn, np.inf), np.full(Kn, np.nan)
         bo, bc, be = np.full(Kn, -1), np.full(Kn, -1), np.full(Kn, -1)
         known = np.nonzero(np.isfinite(margin))[0]
-        self._best_pairs(P0, P1, r, C, margin, known, best, bo, bc, be, tie)
+        boxes = self._boxes(P0, P1, r, C)
+        self._best_pairs(P0, P1, r, C, margin, known, best, bo, bc, be, tie, boxes=boxes)
         tied = np.nonzero((tie == best) & (best <= margin))[0]
         if len(tied):
-            self._break_ties(P0, P1, r, C, margin, tied, best, bo, bc)
+            self._break_ties(P0, P1, r, C, margin, tied, best, bo, bc, be, boxes)
         left = np.nonzero(~(best <= margin))[0]  # no bound, or (never expected) nothing within it
         if len(left):
             rows = (left[:, None] * C + np.arange(C)[None, :]).ravel()
-            b2, o2, c2, _ = self._prim_min_grow(P0[rows], P1[rows], r[rows], len(left), C, np.inf)
-            best[left], bo[left], bc[left] = b2, o2, c2
-        return best, bo, bc
+            b2, o2, c2, e2 = self._prim_min_grow(P0[rows], P1[rows], r[rows], len(left), C, np.inf)
+            best[left], bo[left], bc[left], be[left] = b2, o2, c2, e2
+        return best, bo, bc, be
 
     def _lower_bound(self, lo, hi, klo, khi, C):
         """Per knot, the AABB lower bound of its distance to the primitives (m): its box's gap,
@@ -390,42 +403,46 @@ class CollisionWorld:
             lb[far] = self._ptab.nearest_gap(lo[rows], hi[rows]).reshape(len(far), C).min(axis=1)
         return lb
 
-    def _break_ties(self, P0, P1, r, C, margin, knots, best, bo, bc) -> None:
+    def _break_ties(self, P0, P1, r, C, margin, knots, best, bo, bc, be, boxes) -> None:
         """For ``knots`` where several pairs are at the minimum distance ``best``: the pair the
-        growing search reports (in place in bo, bc). It meets them in the order of its steps
+        growing search reports (in place in bo, bc, be). It meets them in the order of its steps
         (a pair enters the first step whose margin, the knot's lower bound + 0.05 m x 4^i,
-        holds its box gap), then of its pair blocks (entry, then capsule), and keeps the first."""
-        lo, hi = capsule_boxes(P0, P1, r)
-        lo3, hi3 = lo.reshape(-1, C, 3)[knots], hi.reshape(-1, C, 3)[knots]
-        rows = (knots[:, None] * C + np.arange(C)[None, :]).ravel()
+        holds its box gap), then of its pair blocks (entry, then capsule), and keeps the first.
+
+        The lower bound is :meth:`_lower_bound`'s: the knot box's gap, and for a far knot the
+        smallest capsule box gap, which is the smallest among the pairs within ``margin``
+        (the tied pairs are among them, and a smaller gap is within the margin too)."""
         lb = np.full(len(best), np.nan)
-        lb[knots] = self._lower_bound(lo[rows], hi[rows], lo3.min(axis=1), hi3.max(axis=1), C)
-        key = np.full(len(best), np.inf)  # (step, entry, capsule) of the kept pair, as one number
-        n_ent = len(self._ptab)
-        for seg, ent in self._ptab.pairs(lo, hi, C, margin, knots):
+        lb[knots] = self._ptab.nearest_gap(boxes.knot_lo[knots], boxes.knot_hi[knots])
+        cap_gap = np.full(len(best), np.inf)
+        hits = []
+        for seg, ent, gap in self._ptab.pairs(boxes, None, C, margin, knots, with_gap=True):
+            k = seg // C
+            np.minimum.at(cap_gap, k, gap)
             d, _wr, _ws, _nn, obj = self._narrow(P0, P1, r, seg, ent)
             d = np.where(np.isfinite(d), d, -r[seg])
-            k = seg // C
             hit = np.nonzero(d == best[k])[0]
-            seg, ent, obj, k = seg[hit], ent[hit], obj[hit], k[hit]
-            gap = box_gap(lo[seg], hi[seg], self._ptab.lo[ent], self._ptab.hi[ent])
-            step = np.full(len(seg), -1)
-            delta = np.full(len(seg), MIN_DISTANCE_START_M)
-            i = 0
-            while (step < 0).any():
-                step[(step < 0) & (gap <= lb[k] + delta)] = i
-                delta *= 4.0
-                i += 1
-            kval = (step * n_ent + ent) * C + seg % C
-            order = np.lexsort((kval, k))
-            k_s = k[order]
-            first = np.ones(len(k_s), bool)
-            first[1:] = k_s[1:] != k_s[:-1]
-            kk, kv = k_s[first], kval[order][first]
-            better = kv < key[kk]
-            key[kk[better]] = kv[better]
-            bo[kk[better]] = obj[order][first][better]
-            bc[kk[better]] = (seg[order][first] % C)[better]
+            hits.append((seg[hit], ent[hit], obj[hit], k[hit], gap[hit]))
+        far = knots[lb[knots] > MIN_DISTANCE_START_M]
+        lb[far] = cap_gap[far]
+        seg, ent, obj, k, gap = (np.concatenate([h[i] for h in hits]) for i in range(5))
+        step = np.full(len(seg), -1)
+        delta = np.full(len(seg), MIN_DISTANCE_START_M)
+        i = 0
+        while (step < 0).any():
+            step[(step < 0) & (gap <= lb[k] + delta)] = i
+            delta *= 4.0
+            i += 1
+        n_ent = len(self._ptab)
+        kval = (step * n_ent + ent) * C + seg % C  # (step, entry, capsule) of a pair, as one number
+        order = np.lexsort((kval, k))
+        k_s = k[order]
+        first = np.ones(len(k_s), bool)
+        first[1:] = k_s[1:] != k_s[:-1]
+        kk = k_s[first]
+        bo[kk] = obj[order][first]
+        bc[kk] = (seg[order][first] % C)
+        be[kk] = ent[order][first]
 
     def _prim_min_grow(self, P0, P1, r, Kn, C, cutoff):
         """The growing search of :meth:`_prim_min`: (best, object, capsule, entry), per knot."""
@@ -435,17 +452,16 @@ class CollisionWorld:
         be = np.full(Kn, -1)
         if len(self._ptab) == 0 or Kn == 0:
             return best, bo, bc, be
-        lo, hi = capsule_boxes(P0, P1, r)
-        klo = lo.reshape(Kn, C, 3).min(axis=1)
-        khi = hi.reshape(Kn, C, 3).max(axis=1)
-        lb = self._lower_bound(lo, hi, klo, khi, C)
+        boxes = self._boxes(P0, P1, r, C)
+        klo, khi = boxes.knot_lo, boxes.knot_hi
+        lb = self._lower_bound(boxes.lo, boxes.hi, klo, khi, C)
         ext = np.linalg.norm(khi - klo, axis=1)
         delta = np.full(Kn, MIN_DISTANCE_START_M)
         unresolved = lb < cutoff
         while unresolved.any():
             m = np.minimum(lb + delta, cutoff)
             knots = np.nonzero(unresolved)[0]
-            self._best_pairs(P0, P1, r, C, m, knots, best, bo, bc, be)
+            self._best_pairs(P0, P1, r, C, m, knots, best, bo, bc, be, boxes=boxes)
             done = (best < m) | (m >= cutoff) | (delta > self._diag + ext + 1.0)
             unresolved &= ~done
             delta *= 4.0
