@@ -66,7 +66,16 @@ def merge_vertices(vertices: np.ndarray, faces: np.ndarray) -> TriangleMesh:
     referenced = np.zeros(len(vertices), dtype=bool)
     referenced[faces] = True
     rows = (vertices * (10 ** _MERGE_DIGITS)).round().astype(np.int64)[referenced]
-    _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+    # equal rows grouped by a stable lexicographic sort (np.unique(axis=0) sorts a structured
+    # view, several times slower): ``first`` the first occurrence of each distinct row,
+    # ``inverse`` each row's group (groups in sorted order; only the grouping matters below)
+    o = np.lexsort(rows.T[::-1])
+    s = rows[o]
+    new = np.ones(len(s), dtype=bool)
+    new[1:] = (s[1:] != s[:-1]).any(axis=1)
+    inverse = np.empty(len(rows), dtype=np.int64)
+    inverse[o] = np.cumsum(new) - 1
+    first = o[new]
     order = np.argsort(first, kind="stable")      # unique rows in order of first occurrence
     rank = np.empty(len(order), dtype=np.int64)
     rank[order] = np.arange(len(order))

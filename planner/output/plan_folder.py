@@ -134,14 +134,14 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
     try:
         plan = plan_json(res)
         plan["outputs"] = outputs_record(report, plots)
+        pictures = picture_inputs(res) if report else None  # once, for the report and the PNGs
         if report:
-            plan["timing"].update(write_visuals(plan, res, tmp, pngs=plots == "wait"))
+            plan["timing"].update(write_visuals(plan, res, tmp, pngs=plots == "wait", pictures=pictures))
         if plots == "background":
             from planner.output import plot_writer
 
             token = plot_writer.new_token()
-            meshes, features = picture_inputs(res)
-            plot_writer.write_job(tmp / plot_writer.job_name(token), meshes, features)
+            plot_writer.write_job(tmp / plot_writer.job_name(token), *pictures)
         (tmp / "plan.json").write_bytes(plan_bytes(plan))
         if res.ok and res.schedule is not None:
             (tmp / "schedule.csv").write_text(csv_text(res.schedule))
@@ -178,13 +178,15 @@ def picture_inputs(res: PlanResult) -> tuple[list, list[dict]]:
     return picture_meshes(scene, sections=DISPLAY_SECTIONS), features
 
 
-def write_visuals(plan: dict, res: PlanResult, folder: Path, pngs: bool = True) -> dict[str, float]:
+def write_visuals(plan: dict, res: PlanResult, folder: Path, pngs: bool = True,
+                  pictures: tuple[list, list[dict]] | None = None) -> dict[str, float]:
     """PNG plots (unless ``pngs`` is False) and report.html into ``folder``; returns their wall
     times (s) as ``plots_s`` and ``report_s``. The scene is drawn with primitives tessellated in
-    :data:`DISPLAY_SECTIONS` segments (enough for pictures; collision checks use their own)."""
+    :data:`DISPLAY_SECTIONS` segments (enough for pictures; collision checks use their own).
+    ``pictures``: :func:`picture_inputs` of ``res``, when already made."""
     from planner.output.report import write_report
 
-    meshes, features = picture_inputs(res)
+    meshes, features = pictures if pictures is not None else picture_inputs(res)
     t0 = time.perf_counter()
     paths = []
     if pngs:

@@ -413,6 +413,10 @@ def _summary_rows(plan: Mapping[str, Any]) -> list[tuple[str, Any]]:
     return rows
 
 
+#: Types whose values _finite leaves as they are.
+_EXACT = frozenset({int, str, bool, type(None)})
+
+
 def _finite(x: Any) -> Any:
     """``x`` with non-finite floats (in nested lists and dicts) as None (JSON null)."""
     if isinstance(x, float):
@@ -420,6 +424,11 @@ def _finite(x: Any) -> Any:
     if isinstance(x, dict):
         return {k: _finite(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
+        kinds = set(map(type, x))  # an array's list is checked at C speed
+        if kinds == {float}:
+            return x if all(map(math.isfinite, x)) else [v if math.isfinite(v) else None for v in x]
+        if kinds <= _EXACT:
+            return x
         return [_finite(v) for v in x]
     return x
 
