@@ -195,7 +195,9 @@ def object_diameter(o) -> tuple[float | None, CylinderFit | None, str]:
     if o.shape in ("cylinder", "capsule"):
         return 2.0 * float(o.radius), None, o.shape
     if o.shape == "mesh" and o.mesh is not None:
-        fits = fit_cylinders(o.mesh)
+        from .tessellate import as_trimesh
+
+        fits = fit_cylinders(as_trimesh(o.mesh))
         if fits:
             return fits[0].diameter_m, fits[0], "round mesh"
         return None, None, "mesh without a round section"

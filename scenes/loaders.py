@@ -363,7 +363,8 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
         scene = load_urdf(path, spec)
         hint = "a mesh scale of 0.001"
     else:
-        objs = mesh_objects(path, factor, spec, path.stem, file_ref=path.name, scale=1.0, names_from_file=True)
+        objs = mesh_objects(path, factor, spec, path.stem, file_ref=path.name, scale=1.0, names_from_file=True,
+                            own_glb=True)
         if factor != 1.0:
             for o in objs:
                 o.mesh_scale = factor

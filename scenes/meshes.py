@@ -3,6 +3,9 @@ and convex pieces.  All lengths in metres, world frame unless said otherwise."""
 
 from __future__ import annotations
 
+import json
+import struct
+from collections.abc import Collection
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -13,6 +16,7 @@ if TYPE_CHECKING:  # trimesh is imported where a mesh file is read (it costs ~1 
 
 from .errors import SceneInputError
 from .features import FEATURE_DIAMETER_RANGE_M, FEATURE_MIN_ASPECT, detect_bar
+from .tessellate import TriangleMesh, as_trimesh, merge_vertices
 
 MESH_EXTENSIONS = (".stl", ".obj", ".ply", ".glb", ".gltf")
 
@@ -68,9 +72,112 @@ def read_mesh_file(path: Path, factor: float, source: str | None = None) -> list
     return out
 
 
+_GLB_JSON, _GLB_BIN = 0x4E4F534A, 0x004E4942
+_INDEX_TYPES = {5121: "<u1", 5123: "<u2", 5125: "<u4"}
+
+
+def read_own_glb(path: Path, factor: float, shapes: Collection[str], source: str | None = None
+                 ) -> list[tuple[str, TriangleMesh, dict]] | None:
+    """:func:`read_mesh_file` of a GLB as our export writes it (``scenes.export``), without
+    trimesh (whose import, with scipy.spatial, and processing cost about a second): a flat
+    list of named nodes without transforms, one triangle primitive each (float32 positions,
+    indices), every mesh with our extras of a shape in ``shapes`` and one connected body.
+    The same parts, in the same (sorted) order, the vertices merged as trimesh merges them
+    (:func:`scenes.tessellate.merge_vertices`), as :class:`~scenes.tessellate.TriangleMesh`.
+    None when the file is anything else (then :func:`read_mesh_file` reads it)."""
+    src = source or str(path)
+    try:
+        data = path.read_bytes()
+        if len(data) < 20 or data[:4] != b"glTF" or struct.unpack_from("<II", data, 4) != (2, len(data)):
+            return None
+        chunks: dict[int, bytes] = {}
+        off = 12
+        while off + 8 <= len(data):
+            n, kind = struct.unpack_from("<II", data, off)
+            chunks.setdefault(kind, data[off + 8:off + 8 + n])
+            off += 8 + n
+        doc = json.loads(chunks[_GLB_JSON])
+        blob = chunks[_GLB_BIN]
+        if doc.get("extensionsRequired") or doc.get("extensionsUsed") or len(doc.get("buffers", [])) != 1 \
+                or "uri" in doc["buffers"][0]:
+            return None
+        nodes, meshes, acc, views = doc["nodes"], doc["meshes"], doc["accessors"], doc["bufferViews"]
+        if sorted(doc["scenes"][doc.get("scene", 0)]["nodes"]) != list(range(len(nodes))):
+            return None
+
+        def array(i: int, dtype: str, width: int) -> np.ndarray | None:
+            a = acc[i]
+            bv = views[a["bufferView"]]
+            size = np.dtype(dtype).itemsize * width
+            if a.get("sparse") or a.get("normalized") or bv.get("byteStride", size) != size or bv.get("buffer", 0):
+                return None
+            start = bv.get("byteOffset", 0) + a.get("byteOffset", 0)
+            if start + a["count"] * size > bv.get("byteOffset", 0) + bv["byteLength"]:
+                return None
+            return np.frombuffer(blob, dtype=dtype, count=a["count"] * width, offset=start).reshape(-1, width)
+
+        parts = []
+        for node in nodes:
+            if set(node) != {"name", "mesh"}:
+                return None
+            mesh = meshes[node["mesh"]]
+            ex = (mesh.get("extras") or {}).get(EXTRAS_KEY)
+            if not isinstance(ex, dict) or ex.get("shape") not in shapes or len(mesh["primitives"]) != 1:
+                return None
+            prim = mesh["primitives"][0]
+            if set(prim) - {"attributes", "indices", "mode"} or prim.get("mode", 4) != 4 \
+                    or set(prim["attributes"]) != {"POSITION"} or "indices" not in prim:
+                return None
+            pa, ia = acc[prim["attributes"]["POSITION"]], acc[prim["indices"]]
+            if (pa["componentType"], pa["type"]) != (5126, "VEC3") or ia["type"] != "SCALAR" \
+                    or ia["componentType"] not in _INDEX_TYPES or ia["count"] % 3:
+                return None
+            v = array(prim["attributes"]["POSITION"], "<f4", 3)
+            f = array(prim["indices"], _INDEX_TYPES[ia["componentType"]], 1)
+            f = None if f is None else f.reshape(-1, 3)
+            if v is None or f is None or (len(f) and int(f.max()) >= len(v)):
+                return None
+            parts.append((str(node["name"]), v, f.astype(np.int64), ex))
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError, struct.error):
+        return None
+    if len({p[0] for p in parts}) != len(parts):
+        return None
+    out = []
+    for name, v, f, ex in sorted(parts, key=lambda p: p[0]):
+        v = v.astype(np.float64)
+        if not np.all(np.isfinite(v)):
+            raise SceneInputError(src, "vertices", f"mesh '{name}' has NaN/inf vertices; expected finite numbers")
+        if len(f) == 0:
+            continue
+        m = merge_vertices(v * factor, f)
+        if not len(m.faces) or _body_count(m.faces, len(m.vertices)) != 1:
+            return None
+        out.append((name, m, ex))
+    return out or None
+
+
+def _body_count(faces: np.ndarray, n: int) -> int:
+    """Connected groups of the vertices 0..n-1 joined by the edges of ``faces`` (trimesh's
+    ``body_count``), by label propagation with pointer jumping."""
+    lab = np.arange(n)
+    a, b, c = faces.T
+    while True:
+        low = np.minimum(np.minimum(lab[a], lab[b]), lab[c])  # each face's smallest label
+        new = lab.copy()
+        for k in (a, b, c):
+            np.minimum.at(new, k, low)
+        new = new[new]
+        if np.array_equal(new, lab):
+            return int(len(np.unique(lab)))
+        lab = new
+
+
 def components(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
     """Connected components (face adjacency), in a deterministic order (by bounds).  A mesh
-    of one body is returned as is (no copy)."""
+    of one body is returned as is (no copy; a :class:`~scenes.tessellate.TriangleMesh` from
+    :func:`read_own_glb` is one body)."""
+    if isinstance(mesh, TriangleMesh):
+        return [mesh]
     if mesh.body_count == 1:
         return [mesh]
     comps = mesh.split(only_watertight=False)
@@ -143,6 +250,10 @@ def convex_pieces(
     knows the component is convex (a primitive of our own export, by its glTF extras), which
     skips the convexity test (~4 ms per component: half the load of an exported rack).
     """
+    if isinstance(m, TriangleMesh):
+        if known_convex:
+            return [TriangleMesh(np.array(m.vertices, float), np.array(m.faces))]
+        m = as_trimesh(m)
     if known_convex or m.is_convex:
         return [type(m)(vertices=np.array(m.vertices, float), faces=np.array(m.faces), process=False)]
     if _is_convex_enough(m) or not m.is_watertight:

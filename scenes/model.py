@@ -50,7 +50,10 @@ class SceneObject:
     ``length`` for cylinder/capsule/cone (``length`` = cylindrical part / height along local z,
     without the capsule caps); ``radius`` for a sphere.  ``pose`` places the local frame in the
     world.  Meshes carry ``mesh`` (world frame) and ``convex_pieces`` (world-frame convex
-    meshes used for collision when ``solid``; a non-solid mesh is treated as a surface).
+    meshes used for collision when ``solid``; a non-solid mesh is treated as a surface):
+    ``trimesh.Trimesh``, or, read from a GLB of our own export without trimesh,
+    :class:`~scenes.tessellate.TriangleMesh` (vertices, faces, bounds; :meth:`view_mesh`
+    gives a trimesh either way).
     Attachable objects carry ``diameter_m``, a unit world ``axis`` and ``feature_p0/p1``
     (world endpoints of the centre line).
     """
@@ -62,8 +65,8 @@ class SceneObject:
     size: np.ndarray | None = None
     radius: float | None = None
     length: float | None = None
-    mesh: trimesh.Trimesh | None = None
-    convex_pieces: list[trimesh.Trimesh] = field(default_factory=list)
+    mesh: trimesh.Trimesh | tessellate.TriangleMesh | None = None
+    convex_pieces: list[trimesh.Trimesh | tessellate.TriangleMesh] = field(default_factory=list)
     solid: bool = True
     attachable: bool = False
     diameter_m: float | None = None
@@ -116,7 +119,9 @@ class SceneObject:
             return m
         if self.shape == "mesh":
             assert self.mesh is not None
-            return self.mesh.copy()
+            from .tessellate import as_trimesh
+
+            return as_trimesh(self.mesh).copy()
         raise ValueError(f"unknown shape {self.shape}")
 
     def picture_mesh(self, sections: int = 32) -> tessellate.TriangleMesh:

@@ -46,6 +46,16 @@ class TriangleMesh:
         return TriangleMesh(self.vertices.copy(), self.faces.copy())
 
 
+def as_trimesh(mesh):  # noqa: ANN201 - trimesh.Trimesh, imported lazily
+    """``mesh`` as a ``trimesh.Trimesh`` (a :class:`~scenes.tessellate.TriangleMesh` becomes
+    one with the same vertices and faces, unprocessed)."""
+    import trimesh  # lazy: a mesh library is only needed where a trimesh is asked for
+
+    if isinstance(mesh, trimesh.Trimesh):
+        return mesh
+    return trimesh.Trimesh(vertices=np.array(mesh.vertices, float), faces=np.array(mesh.faces), process=False)
+
+
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``points`` (N, 3) through the 4x4 homogeneous ``matrix`` (the arithmetic of trimesh's)."""
     points = np.asarray(points, dtype=np.float64)

@@ -14,8 +14,9 @@ import tomli_w
 from .errors import SceneInputError
 from .geometry import Pose
 from .meshes import EXTRAS_KEY as _EXTRAS
-from .meshes import components, convex_pieces, read_mesh_file
+from .meshes import components, convex_pieces, read_mesh_file, read_own_glb
 from .model import Scene, SceneObject
+from .tessellate import as_trimesh
 
 FORMAT = "tendril-scene/1"
 UNIT_FACTORS = {"m": 1.0, "mm": 0.001}
@@ -203,6 +204,7 @@ def mesh_objects(
     file_ref: str | None = None,
     scale: float = 1.0,
     names_from_file: bool = False,
+    own_glb: bool = False,
 ) -> list[SceneObject]:
     """Objects from a mesh file: one per connected component (world frame, metres), with
     convex pieces.
@@ -212,10 +214,14 @@ def mesh_objects(
     parts.  A part with several components gives ``<id>.<k>``.  Kind and attachable features
     come from our glTF extras where present; elsewhere features are detected by cylinder fit
     (:mod:`scenes.features`), leaving out fits chained end to end with another of the same
-    diameter (cable and hose links)."""
+    diameter (cable and hose links). ``own_glb``: read a GLB of our own export without
+    trimesh (:func:`scenes.meshes.read_own_glb`; the same objects, their meshes
+    :class:`~scenes.tessellate.TriangleMesh`), any other file as before."""
     from .features import chained, detect_bar
 
-    parts = read_mesh_file(path, factor, source)
+    parts = read_own_glb(path, factor, CONVEX_SHAPES, source) if own_glb and path.suffix.lower() == ".glb" else None
+    if parts is None:
+        parts = read_mesh_file(path, factor, source)
     comps = []  # (part name, k in part, n in part, mesh, extras)
     for name, m, ex in parts:
         cs = components(m)
@@ -243,7 +249,8 @@ def mesh_objects(
         # our export's primitives (extras shape) are convex, one component each
         pieces = convex_pieces(c, known_convex=meta.get("shape") in CONVEX_SHAPES) if solid else []
         for x in (c, *pieces):  # trimesh caches (adjacency, hull tests) would hold ~2 MB/part
-            x._cache.clear()
+            if hasattr(x, "_cache"):
+                x._cache.clear()
         obj = SceneObject(
             id=oid,
             kind=meta.get("kind", kind),
@@ -386,7 +393,7 @@ def scene_to_dict(scene: Scene, mesh_dir: Path | None = None, mesh_stem: str = "
                 if mesh_dir is None:
                     raise ValueError(f"mesh object {o.id} has no file; give mesh_dir")
                 fname = f"{mesh_stem}.{o.id}.stl".replace("/", "_")
-                o.mesh.export(str(mesh_dir / fname))
+                as_trimesh(o.mesh).export(str(mesh_dir / fname))
                 e.update({"file": fname, "scale": 1.0})
             else:
                 e.update({"file": o.mesh_file, "scale": _r(o.mesh_scale)})
