@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
-from .aabb import AabbTable, box_gap, capsule_boxes
+from .aabb import AabbTable, CapsuleBoxes, box_gap, capsule_boxes
 from .fcl_adapter import LOWER_BOUND_SLACK_M, capsule_vs_fcl, robot_object
 from .kernels import closest_segment_segment
 
@@ -176,13 +176,14 @@ class FclScene:
         dc = np.linalg.norm(cp - cq, axis=1) - r[seg] - self._qr[ent]
         return np.maximum(g, dc, out=g)
 
-    def _candidates(self, P0, P1, r, lo, hi, C: int, radius: np.ndarray, inner: np.ndarray,
+    def _candidates(self, P0, P1, r, boxes: CapsuleBoxes, C: int, radius: np.ndarray, inner: np.ndarray,
                     knots: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(seg, entry, bound) of the pairs of ``knots`` whose AABB gap lies in
         (``inner[k]``, ``radius[k]``] and whose lower bound is below ``limit[k]`` (per knot
-        index, m), in bounded blocks."""
+        index, m), in bounded blocks; ``boxes`` the capsules' boxes."""
         parts = []
-        for seg, ent, g in self.table.pairs(lo, hi, C, radius, knots, with_gap=True):
+        lo, hi = boxes.lo, boxes.hi
+        for seg, ent, g in self.table.pairs(boxes, None, C, radius, knots, with_gap=True):
             k = seg // C
             keep = (g > inner[k]) & (g < limit[k])
             if not keep.any():
@@ -239,6 +240,7 @@ class FclScene:
             return FclPairs.empty()
         Kn = len(P0) // C
         lo, hi = capsule_boxes(P0, P1, r)
+        boxes = CapsuleBoxes(lo, hi, C)  # once for every ring's pairs
         best = np.full(Kn, np.inf)
         best[knots] = upper[knots]
         lo3, hi3 = lo.reshape(Kn, C, 3), hi.reshape(Kn, C, 3)
@@ -265,7 +267,7 @@ class FclScene:
             while len(active):
                 limit = np.maximum(best, 0.0) + slack
                 radius = np.minimum(lb + delta, limit)
-                seg, ent, bnd = self._candidates(P0, P1, r, lo, hi, C, radius, inner, active, limit)
+                seg, ent, bnd = self._candidates(P0, P1, r, boxes, C, radius, inner, active, limit)
                 if len(seg):
                     k = seg // C
                     order = np.lexsort((ent, seg, bnd, k))
