@@ -46,6 +46,16 @@ class TriangleMesh:
         return TriangleMesh(self.vertices.copy(), self.faces.copy())
 
 
+def as_trimesh(mesh):  # noqa: ANN201 - trimesh.Trimesh, imported lazily
+    """``mesh`` as a ``trimesh.Trimesh`` (a :class:`~scenes.tessellate.TriangleMesh` becomes
+    one with the same vertices and faces, unprocessed)."""
+    import trimesh  # lazy: a mesh library is only needed where a trimesh is asked for
+
+    if isinstance(mesh, trimesh.Trimesh):
+        return mesh
+    return trimesh.Trimesh(vertices=np.array(mesh.vertices, float), faces=np.array(mesh.faces), process=False)
+
+
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``points`` (N, 3) through the 4x4 homogeneous ``matrix`` (the arithmetic of trimesh's)."""
     points = np.asarray(points, dtype=np.float64)
@@ -66,7 +76,16 @@ def merge_vertices(vertices: np.ndarray, faces: np.ndarray) -> TriangleMesh:
     referenced = np.zeros(len(vertices), dtype=bool)
     referenced[faces] = True
     rows = (vertices * (10 ** _MERGE_DIGITS)).round().astype(np.int64)[referenced]
-    _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+    # equal rows grouped by a stable lexicographic sort (np.unique(axis=0) sorts a structured
+    # view, several times slower): ``first`` the first occurrence of each distinct row,
+    # ``inverse`` each row's group (groups in sorted order; only the grouping matters below)
+    o = np.lexsort(rows.T[::-1])
+    s = rows[o]
+    new = np.ones(len(s), dtype=bool)
+    new[1:] = (s[1:] != s[:-1]).any(axis=1)
+    inverse = np.empty(len(rows), dtype=np.int64)
+    inverse[o] = np.cumsum(new) - 1
+    first = o[new]
     order = np.argsort(first, kind="stable")      # unique rows in order of first occurrence
     rank = np.empty(len(order), dtype=np.int64)
     rank[order] = np.arange(len(order))
