@@ -12,6 +12,9 @@ $(BIN)/python:
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
+	# an editable install leaves our own modules uncompiled (pip compiles only what it copies);
+	# compile them now, so that a machine that writes no bytecode does not recompile every run
+	$(BIN)/python -m compileall -q planner scenes tendril_model
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -22,18 +22,42 @@ Conventions (docs/model.md §2-6, interfaces.md):
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from tendril_model.arc import arc_sagitta, arc_transform
+from tendril_model.compiled import cache_dir
 from tendril_model.description import N_SECTIONS, RobotDescription
 
 NQ = 9
 #: Knots per evaluation block of :meth:`TendrilModel.evaluate` (one cached ``fn.map`` of
 #: this size per function serves every longer evaluation).
 MAP_BLOCK = 128
+
+# every Function (or list of them) _build makes: what the model cache stores
+_MODEL_FUNCTIONS = ("tendon_lengths", "q_from_lengths", "tip_pose", "section_frame", "backbone", "capsules",
+                    "prickles", "strain_jacobian", "qdot_from_strain", "step", "base_inextensibility",
+                    "section_rates_exact", "section_rates_first_order", "to_kappa_phi", "from_kappa_phi",
+                    "section_strain_jacobian")
+
+
+_DIGEST: list[bytes] = []
+
+
+def _package_digest() -> bytes:
+    """SHA-256 of this package's Python source (the formulas), computed once per process."""
+    if not _DIGEST:
+        h = hashlib.sha256()
+        for path in sorted(Path(__file__).parent.glob("*.py")):
+            h.update(path.name.encode() + b"\0" + path.read_bytes())
+        _DIGEST.append(h.digest())
+    return _DIGEST[0]
 CALIBRATION_FIELDS = ("extension_gain", "bending_gain", "bending_gain_slope_per_m", "zero_length_m")
 """Order of the per-section calibration vector (dimensionless, dimensionless, 1/m, m)."""
 
@@ -125,9 +149,53 @@ class TendrilModel:
         self.q_upper = np.array([v for s in secs for v in (s.length_max_m, s.bend_max_rad, s.bend_max_rad)])
         self.bend_max = np.array([s.bend_max_rad for s in secs])
         self.backbone_fractions = np.arange(1, backbone_points_per_section + 1) / backbone_points_per_section
-        self._build()
+        self._build_or_load(backbone_points_per_section)
         self._mapped: dict[tuple[str, int], ca.Function] = {}
         self._keep: list[ca.Function] = []
+
+    # ------------------------------------------------------------------------------------
+    # the built functions, kept on disk
+
+    def _build_or_load(self, points_per_section: int) -> None:
+        """Build the model's functions (``_build``), or read the same functions back from the
+        cache: building them from Python takes about 0.17 s, deserialising them about 0.015 s.
+        The key hashes CasADi's version, the robot description and the source of this package,
+        so a changed robot or formula builds anew. The file is our own CasADi serialisation
+        (never a file a user hands in); an unreadable one is rebuilt, an unwritable cache
+        ignored."""
+        h = hashlib.sha256(f"{ca.__version__}\0{self.robot.sha256()}\0{points_per_section}\0".encode())
+        h.update(_package_digest())
+        path = cache_dir() / f"model_{h.hexdigest()[:24]}.json"
+        try:
+            stored = json.loads(path.read_text())
+            self._restore(stored)
+            return
+        except (OSError, ValueError, KeyError, RuntimeError):
+            pass
+        self._build()
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            staged = path.with_suffix(f".{os.getpid()}.tmp")
+            staged.write_text(json.dumps(self._stored()))
+            os.replace(staged, path)
+        except OSError:
+            pass
+
+    def _stored(self) -> dict:
+        """The built functions (serialised) and the names ``_build`` made alongside them."""
+        fns = {}
+        for name in _MODEL_FUNCTIONS:
+            value = getattr(self, name)
+            fns[name] = [f.serialize() for f in value] if isinstance(value, list) else value.serialize()
+        return {"functions": fns, "prickle_names": list(self.prickle_names)}
+
+    def _restore(self, stored: dict) -> None:
+        for name in _MODEL_FUNCTIONS:
+            value = stored["functions"][name]
+            setattr(self, name, [ca.Function.deserialize(v) for v in value] if isinstance(value, list)
+                    else ca.Function.deserialize(value))
+        self.prickle_names = list(stored["prickle_names"])
+        self.layout = self.capsule_layout()
 
     # ------------------------------------------------------------------------------------
     # symbolic building blocks (SX)
