@@ -272,7 +272,9 @@ class OCProblem:
         # IPOPT evaluates f and g from the same (compiled) stage functions as their derivatives
         # (0.11 -> 0.05 s of function time in the default attach's first solve); it needs no AD
         # of them (every derivative is given; the bound multipliers are IPOPT's own)
-        if not self.settings.expand:           # compiled functions do not expand to SX
+        if self.settings.expand:               # compiled functions do not expand to SX
+            nlp = {"x": z, "p": p, "f": f, "g": g_all}
+        else:
             nlp = {"x": z, "p": p, "f": self.gradient_stagewise(z, p)[0],
                    "g": constraint_vector(self, self.fast_functions)}
             for opts in (cold, warm):
