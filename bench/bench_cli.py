@@ -15,7 +15,10 @@ Commands (each in a fresh folder, in a fresh process):
 
 Wall time is ``time.perf_counter`` around the child; CPU time (user + system) and peak memory
 (``ru_maxrss``, MiB) are the child's own (``os.wait4``); CPU time is the steadier figure when
-other jobs share the cores. The breakdown per command comes from the plan's own timing fields in
+other jobs share the cores. Each command is started by a small launcher process (``LAUNCHER``):
+Linux keeps a process's peak resident size across fork and exec, so a command forked straight
+from this benchmark (hundreds of MiB inside ``make bench``) would report this process's peak
+instead of its own. The breakdown per command comes from the plan's own timing fields in
 plan.json: ``timing`` (any ``*_s`` entries, when the plan has them), ``metrics.solve_time_s``
 (planning) and ``details.*.time_*_s``. The report and the PNGs are timed on their own, in
 one more child, on the default plan's plan.json (``write_plots``, ``write_report``, each the
@@ -59,18 +62,30 @@ COMMANDS = {"default": BASE, "default --plots wait": [*BASE, "--plots", "wait"],
                                        "circumnutate", "--quiet"]}
 
 
+# forks and times the command from a small process (see the module docstring); prints
+# [exit code, wall s, CPU s, peak KiB]; the command's stdout goes to /dev/null
+LAUNCHER = """import os, sys, time
+t0 = time.perf_counter()
+pid = os.fork()
+if pid == 0:
+    os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
+    os.execvp(sys.argv[1], sys.argv[1:])
+_, status, ru = os.wait4(pid, 0)
+print(os.waitstatus_to_exitcode(status), time.perf_counter() - t0, ru.ru_utime + ru.ru_stime, ru.ru_maxrss)
+"""
+
+
 def run_child(argv: list[str]) -> tuple[float, float, float]:
     """Run ``argv``; (wall s, CPU s (user + system), peak resident MiB). Raises unless the exit
     code is 0 or 1 (a plan that is not ok still writes its folder: a result, not a failure)."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-    if proc.returncode not in (0, 1):
-        raise RuntimeError(f"{' '.join(argv)}: exit {proc.returncode}: {err[-2000:]}")
-    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0
+    proc = subprocess.run([sys.executable, "-S", "-I", "-c", LAUNCHER, *argv], capture_output=True, text=True)
+    try:
+        code, wall, cpu, peak_kib = proc.stdout.split()
+    except ValueError:
+        raise RuntimeError(f"{' '.join(argv)}: launcher failed: {proc.stderr[-2000:]}") from None
+    if int(code) not in (0, 1):
+        raise RuntimeError(f"{' '.join(argv)}: exit {code}: {proc.stderr[-2000:]}")
+    return float(wall), float(cpu), float(peak_kib) / 1024.0
 
 
 def plan_timings(plan: dict[str, Any]) -> dict[str, float]:
