@@ -70,19 +70,26 @@ def _flips_winding(matrix: np.ndarray) -> bool:
     return bool(np.linalg.det(np.asarray(matrix, dtype=np.float64)[:3, :3]) < 0.0)
 
 
+def row_groups(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(order, start): a stable lexicographic sort of the integer ``rows`` (N, k), and where
+    each run of equal rows starts in it (bool (N,)): the grouping np.unique(axis=0) computes,
+    without its structured-array sort (several times slower)."""
+    order = np.lexsort(rows.T[::-1])
+    s = rows[order]
+    start = np.ones(len(s), dtype=bool)
+    start[1:] = (s[1:] != s[:-1]).any(axis=1)
+    return order, start
+
+
 def merge_vertices(vertices: np.ndarray, faces: np.ndarray) -> TriangleMesh:
     """Merge vertices equal to :data:`MERGE_TOL` (first occurrence kept, order kept), as
     trimesh does when it builds a mesh with ``process=True``; unreferenced vertices dropped."""
     referenced = np.zeros(len(vertices), dtype=bool)
     referenced[faces] = True
     rows = (vertices * (10 ** _MERGE_DIGITS)).round().astype(np.int64)[referenced]
-    # equal rows grouped by a stable lexicographic sort (np.unique(axis=0) sorts a structured
-    # view, several times slower): ``first`` the first occurrence of each distinct row,
-    # ``inverse`` each row's group (groups in sorted order; only the grouping matters below)
-    o = np.lexsort(rows.T[::-1])
-    s = rows[o]
-    new = np.ones(len(s), dtype=bool)
-    new[1:] = (s[1:] != s[:-1]).any(axis=1)
+    # ``first`` the first occurrence of each distinct row, ``inverse`` each row's group
+    # (groups in sorted order; only the grouping matters below)
+    o, new = row_groups(rows)
     inverse = np.empty(len(rows), dtype=np.int64)
     inverse[o] = np.cumsum(new) - 1
     first = o[new]

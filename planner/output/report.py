@@ -38,6 +38,7 @@ from planner.output.plots import (
     plan_array,
     plan_backbone,
 )
+from scenes.tessellate import row_groups
 
 MAX_FRAMES = 150
 MAX_DISPLAY_TRIANGLES = 50_000
@@ -86,8 +87,11 @@ def decimate_vertex_clustering(vertices: np.ndarray, faces: np.ndarray,
     display (not for collision checks).
     """
     keys = np.floor(vertices / cell).astype(np.int64)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.ravel()
+    # the grid cells in lexicographic order, as np.unique(keys, axis=0) gives them
+    order, start = row_groups(keys)
+    inverse = np.empty(len(keys), dtype=np.int64)
+    inverse[order] = np.cumsum(start) - 1
+    counts = np.diff(np.append(np.nonzero(start)[0], len(keys)))
     new_v = np.zeros((len(counts), 3))
     np.add.at(new_v, inverse, vertices)
     new_v /= counts[:, None]
@@ -95,8 +99,8 @@ def decimate_vertex_clustering(vertices: np.ndarray, faces: np.ndarray,
     keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
     f = f[keep]
     if len(f):
-        _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
-        f = f[np.sort(first)]
+        order, start = row_groups(np.sort(f, axis=1))
+        f = f[np.sort(order[start])]  # the first of each set of duplicate faces
     return new_v, f
 
 
@@ -167,8 +171,8 @@ def _near(parts: Sequence[tuple[str, np.ndarray, np.ndarray]], box: dict[str, An
     hi = np.array([box["x"][1], box["y"][1], box["z"][1]])
     out = []
     for name, v, f in parts:
-        tri = v[f]
-        keep = np.all((tri.max(axis=1) >= lo) & (tri.min(axis=1) <= hi), axis=1)
+        a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+        keep = np.all((np.maximum(np.maximum(a, b), c) >= lo) & (np.minimum(np.minimum(a, b), c) <= hi), axis=1)
         if keep.any():
             out.append((name, v, f[keep]))
     return out
