@@ -12,6 +12,7 @@ long the build took. No physical quantities: functions in, functions out.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
@@ -29,6 +30,16 @@ _by_object: dict[int, tuple[ca.Function, ca.Function]] = {}
 
 def cache_dir() -> Path:
     return Path(os.environ.get("TENDRIL_CACHE", Path.home() / ".cache" / "tendril"))
+
+
+@functools.cache
+def source_digest(folder: Path) -> bytes:
+    """SHA-256 of the Python source in ``folder`` (file names and bytes, sorted), once per
+    process: part of the keys of caches whose contents those modules' formulas define."""
+    h = hashlib.sha256()
+    for path in sorted(Path(folder).glob("*.py")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return h.digest()
 
 
 def compiler() -> str | None:

@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from tendril_model.arc import arc_sagitta, arc_transform
-from tendril_model.compiled import cache_dir
+from tendril_model.compiled import cache_dir, source_digest
 from tendril_model.description import N_SECTIONS, RobotDescription
 
 NQ = 9
@@ -46,18 +46,6 @@ _MODEL_FUNCTIONS = ("tendon_lengths", "q_from_lengths", "tip_pose", "section_fra
                     "section_rates_exact", "section_rates_first_order", "to_kappa_phi", "from_kappa_phi",
                     "section_strain_jacobian")
 
-
-_DIGEST: list[bytes] = []
-
-
-def _package_digest() -> bytes:
-    """SHA-256 of this package's Python source (the formulas), computed once per process."""
-    if not _DIGEST:
-        h = hashlib.sha256()
-        for path in sorted(Path(__file__).parent.glob("*.py")):
-            h.update(path.name.encode() + b"\0" + path.read_bytes())
-        _DIGEST.append(h.digest())
-    return _DIGEST[0]
 CALIBRATION_FIELDS = ("extension_gain", "bending_gain", "bending_gain_slope_per_m", "zero_length_m")
 """Order of the per-section calibration vector (dimensionless, dimensionless, 1/m, m)."""
 
@@ -164,7 +152,7 @@ class TendrilModel:
         (never a file a user hands in); an unreadable one is rebuilt, an unwritable cache
         ignored."""
         h = hashlib.sha256(f"{ca.__version__}\0{self.robot.sha256()}\0{points_per_section}\0".encode())
-        h.update(_package_digest())
+        h.update(source_digest(Path(__file__).parent))
         path = cache_dir() / f"model_{h.hexdigest()[:24]}.json"
         try:
             stored = json.loads(path.read_text())

@@ -42,6 +42,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.optimal.jacobian import nonzeros
 from planner.optimal.keys import problem_key
 from planner.optimal.params import Q_SCALE
 from tendril_model.compiled import GroupReport, cache_dir, compiled_library, compiler
@@ -96,7 +97,7 @@ class StageProblem:
         if path.exists():
             t = time.perf_counter()
             try:
-                with tempfile.TemporaryDirectory() as tmp, _cwd(tmp):
+                with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
                     solver = ca.Function.load(str(path))
                 self.load_s = time.perf_counter() - t
                 return solver, GroupReport("loaded", self.key, load_s=self.load_s)
@@ -126,7 +127,7 @@ class StageProblem:
         self.build_s += time.perf_counter() - t
         try:
             staged = path.with_suffix(f".{os.getpid()}.tmp")
-            with tempfile.TemporaryDirectory() as tmp, _cwd(tmp):
+            with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
                 solver.save(str(staged))
             os.replace(staged, path)
         except OSError:                     # an unwritable cache: the solver still works
@@ -204,7 +205,7 @@ class StageProblem:
     # ------------------------------------------------------------------ stage functions
     def _stage_functions(self) -> None:
         """SX functions of one stage: cost residuals, rows, and their derivatives."""
-        ocp, m, s = self.ocp, self.ocp.model, self.ocp.settings
+        ocp, s = self.ocp, self.ocp.settings
         w_, M, nq, nf = s.weights, self.M, self.nq, self.nf   # no knot count: see coef
         width = ocp.stage_fn.size1_in(2)
         x, u, x_next = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("x_next", self.nx)
@@ -242,57 +243,32 @@ class StageProblem:
         r_k = ca.vertcat(r_track, r_shape, r_clear, r_effort, r_jerk)
         lin_k = mu * ca.sum1(sl) / s.slack_scale_m
         f_k = ca.sumsqr(r_k) + lin_k
-        q_step = m.step(q, full_u(v), dt)
-        F = ca.vertcat(q_step[self.mov.tolist()], v, lag1)
-        bends = [q[3 * j + 1] ** 2 + q[3 * j + 2] ** 2 for j, _ in ocp.lay.bend_blocks]
-        held = [q_fix[int(i)] - q_step[int(i)] for i in self.held]   # the reference gap row of a held component
-        L = m.tendon_lengths(q)
-        rate = ca.vertcat(*[L[int(i)] * (ca.exp(v[j] * dt) - 1) for j, i in enumerate(self.free)])
-        cheap = ca.vertcat(*bends, *held, rate)
-        c_k = ca.vertcat(x_next - F, cheap, margins + sl)
-        wk, xu = ca.vertcat(x, u, x_next), ca.vertcat(x, u)
+        # the rows are the reference problem's own (planner.optimal.jacobian, the one definition
+        # of the NLP's constraints), picked for the lifted variables: gap rows of the moving
+        # components (and of the held ones, as path equalities), bends, the free tendons'
+        # rates, the collision slots
+        rows = ocp.stage_functions["constraint_stage"](ca.vertcat(q, full_u(v), sl, full_q(x_next[:nq])), q_fix,
+                                                       slot, dt)
+        nb, gap = self.nb, rows[:9]
+        bends, rate, collision = rows[9:9 + nb], rows[9 + nb:18 + nb], rows[18 + nb:]
+        lag_gaps = ca.vertcat(x_next[nq:nq + nf] - v, x_next[nq + nf:] - lag1)      # x_{k+1}'s lags
+        cheap = ca.vertcat(bends, gap[self.held.tolist()], rate[self.free.tolist()])
+        c_k = ca.vertcat(gap[self.mov.tolist()], lag_gaps, cheap, collision)
         stage_in = [x, u, x_next, q_fix, slot, dt, ref, wref, qref, jerk_on, mu, coef]
-        lam_f, lam = ca.SX.sym("lam_f"), ca.SX.sym("lam", c_k.numel())
-        n_cheap = self.nx + cheap.numel()
-        Jr = ca.jacobian(r_k, xu)
-        H_k = 2 * lam_f * ca.mtimes(Jr.T, Jr) + ca.hessian(ca.dot(lam[:n_cheap], c_k[:n_cheap]), xu)[0]
-        grad_L = ca.jacobian(ca.vertcat(lam_f * f_k), wk).T + ca.mtimes(ca.jacobian(c_k, wk).T, lam)
+        lam_f = ca.SX.sym("lam_f")
         tag = self.stage_key[:12]   # distinct symbol names per stage library in one process
-
-        def fn(name: str, ins: list, outs: list) -> ca.Function:
-            return ca.Function(f"{name}_{tag}", ins, outs)
-
-        self.stage = {
-            "fs_f": fn("fs_f", stage_in, [f_k]),
-            "fs_grad": fn("fs_grad", stage_in, [ca.gradient(f_k, xu)]),
-            "fs_g": fn("fs_g", stage_in, [c_k]),
-            "fs_jac": fn("fs_jac", stage_in, [c_k, ca.jacobian(c_k, wk)]),
-            "fs_hess": fn("fs_hess", [*stage_in, lam_f, lam], [grad_L, ca.densify(H_k)]),
-            "fs_r": fn("fs_r", stage_in, [r_k]),
-        }
-        # the last knot: x_N and its slacks; bends, the terminal row, collision rows
-        xN, sN = x, ca.SX.sym("s", M)
-        marginsN = margins
+        self.stage = _function_set("fs", tag, stage_in, f_k, r_k, c_k, self.nx + cheap.numel(),
+                                   ca.vertcat(x, u), ca.vertcat(x, u, x_next), lam_f)
+        # the last knot: x_N and its slacks; its rows (bends, the terminal row, collision
+        # slots) the reference problem's
+        sN = ca.SX.sym("s", M)
         err = ocp.hook_fn(q, q_fix) @ hook_sel - target
-        r_N = ca.vertcat(r_track, r_shape, coef[2] * ca.fmax(0, buf - marginsN) / buf,
-                         np.sqrt(w_.terminal) * active * err / w_.tracking_scale_m)
+        r_N = ca.vertcat(r_track, r_shape, r_clear, np.sqrt(w_.terminal) * active * err / w_.tracking_scale_m)
         f_N = ca.sumsqr(r_N) + mu * ca.sum1(sN) / s.slack_scale_m
-        cheap_N = ca.vertcat(*bends, active * ca.sumsqr(err[0:3]) - tol**2)
-        c_N = ca.vertcat(cheap_N, marginsN + sN)
-        wN = ca.vertcat(xN, sN)
-        last_in = [xN, sN, q_fix, slot, dt, ref, wref, qref, mu, hook_sel, target, tol, active, coef]
-        lamN = ca.SX.sym("lam", c_N.numel())
-        JrN = ca.jacobian(r_N, wN)
-        H_N = 2 * lam_f * ca.mtimes(JrN.T, JrN) + ca.hessian(ca.dot(lamN[:cheap_N.numel()], cheap_N), wN)[0]
-        grad_LN = ca.gradient(lam_f * f_N, wN) + ca.mtimes(ca.jacobian(c_N, wN).T, lamN)
-        self.stage.update({
-            "fl_f": fn("fl_f", last_in, [f_N]),
-            "fl_grad": fn("fl_grad", last_in, [ca.gradient(f_N, wN)]),
-            "fl_g": fn("fl_g", last_in, [c_N]),
-            "fl_jac": fn("fl_jac", last_in, [c_N, ca.jacobian(c_N, wN)]),
-            "fl_hess": fn("fl_hess", [*last_in, lam_f, lamN], [grad_LN, ca.densify(H_N)]),
-            "fl_r": fn("fl_r", last_in, [r_N]),
-        })
+        c_N = ocp.stage_functions["constraint_last"](ca.vertcat(q, sN), q_fix, slot, hook_sel, target, tol, active)
+        last_in = [x, sN, q_fix, slot, dt, ref, wref, qref, mu, hook_sel, target, tol, active, coef]
+        wN = ca.vertcat(x, sN)
+        self.stage.update(_function_set("fl", tag, last_in, f_N, r_N, c_N, nb + 1, wN, wN, lam_f))
 
     def coefficients(self) -> np.ndarray:
         """The stage functions' ``coef``: square roots of each weight's per-knot share
@@ -341,7 +317,7 @@ class StageProblem:
         r_all, c_all = np.concatenate(r_all), np.concatenate(c_all)
         order = np.argsort(c_all.astype(np.int64) * self.m + r_all, kind="stable")
         pattern = ca.Sparsity.triplet(self.m, self.n, r_all[order].tolist(), c_all[order].tolist())
-        values = ca.vertcat(_nonzeros(Jk), _nonzeros(JN))
+        values = ca.vertcat(nonzeros(Jk), nonzeros(JN))
         jac = ca.sparsity_cast(values[order.tolist()], pattern)
         g_j = ca.vertcat(ca.vec(Cj), cN)
         # the Hessian: one dense (nx + nu) block per stage, (nx + M) for the last
@@ -386,7 +362,7 @@ class StageProblem:
                 "expand": False, "calc_lam_p": False,
                 "fatrop": {"print_level": ip.print_level, "tol": ip.tol, "max_iter": fo.max_iter,
                            "mu_init": fo.mu_init, "bound_push": fo.bound_push, "bound_frac": fo.bound_frac}}
-        with tempfile.TemporaryDirectory() as tmp, _cwd(tmp):
+        with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
             # the interface saves nlp_hess_l.casadi in the working directory
             return ca.nlpsol("ocp_fatrop", "fatrop", str(library), opts)
 
@@ -402,15 +378,23 @@ class StageProblem:
         return self.from_stage(np.asarray(sol["x"]).ravel(), q0), float(sol["f"]) / scale, stats
 
 
-def _nonzeros(A: ca.MX) -> ca.MX:
-    return ca.sparsity_cast(A, ca.Sparsity.dense(A.nnz(), 1))
+def _function_set(prefix: str, tag: str, inputs: list, f: ca.SX, r: ca.SX, c: ca.SX, n_curved: int, w_own: ca.SX,
+                  w_rows: ca.SX, lam_f: ca.SX) -> dict[str, ca.Function]:
+    """One stage's functions: the objective ``f`` (value, gradient over its variables
+    ``w_own``), the rows ``c`` (value, Jacobian over ``w_rows``, which may reach into the next
+    stage), the Lagrangian's gradient over ``w_rows`` and its Gauss-Newton + cheap-curvature
+    Hessian over ``w_own`` (2 lam_f J_r^T J_r of the residuals ``r`` (f = |r|^2 + linear
+    terms) plus the curvature of the first ``n_curved`` rows), and ``r`` itself (for the tests).
+    Named ``<prefix>_<what>_<tag>``."""
+    lam = ca.SX.sym("lam", c.numel())
+    Jr = ca.jacobian(r, w_own)
+    H = 2 * lam_f * ca.mtimes(Jr.T, Jr) + ca.hessian(ca.dot(lam[:n_curved], c[:n_curved]), w_own)[0]
+    grad_L = ca.gradient(lam_f * f, w_rows) + ca.mtimes(ca.jacobian(c, w_rows).T, lam)
 
+    def fn(what: str, ins: list, outs: list) -> ca.Function:
+        return ca.Function(f"{prefix}_{what}_{tag}", ins, outs)
 
-@contextlib.contextmanager
-def _cwd(path: str):
-    old = os.getcwd()
-    os.chdir(path)
-    try:
-        yield
-    finally:
-        os.chdir(old)
+    return {f"{prefix}_f": fn("f", inputs, [f]), f"{prefix}_grad": fn("grad", inputs, [ca.gradient(f, w_own)]),
+            f"{prefix}_g": fn("g", inputs, [c]), f"{prefix}_jac": fn("jac", inputs, [c, ca.jacobian(c, w_rows)]),
+            f"{prefix}_hess": fn("hess", [*inputs, lam_f, lam], [grad_L, ca.densify(H)]),
+            f"{prefix}_r": fn("r", inputs, [r])}

@@ -99,7 +99,7 @@ def _gather(local_sp: ca.Sparsity, rows: np.ndarray, cols: np.ndarray) -> tuple[
     return rows[np.asarray(lr, dtype=int)], cols[np.asarray(lc, dtype=int)]
 
 
-def _nonzeros(A: ca.MX) -> ca.MX:
+def nonzeros(A: ca.MX) -> ca.MX:
     """The structural nonzeros of ``A`` as a column, in CasADi's (column-major) order."""
     return ca.sparsity_cast(A, ca.Sparsity.dense(A.nnz(), 1))
 
@@ -155,7 +155,7 @@ def stagewise_jacobian(ocp: OCProblem, fns: dict[str, ca.Function]) -> ca.Functi
         raise AssertionError("two stages claim one Jacobian entry: the stage rows must be disjoint")
     pattern = ca.Sparsity.triplet(lay.constraints.n, lay.n, r_all[order].tolist(), c_all[order].tolist())
     # the mapped Jacobian's nonzeros: stage 0's, stage 1's, ... (one pattern per stage), then the last's
-    values = ca.vertcat(_nonzeros(J), _nonzeros(J_N))
+    values = ca.vertcat(nonzeros(J), nonzeros(J_N))
     jac = ca.sparsity_cast(values[order.tolist()], pattern)
     return ca.Function("nlp_jac_g", [ocp.z, ocp.p], [g, jac], ["x", "p"], ["g", "jac_g_x"])
 

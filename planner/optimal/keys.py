@@ -10,7 +10,6 @@ stale library. No units: bytes in, hex out.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 from pathlib import Path
 from typing import Any
@@ -18,17 +17,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from tendril_model.compiled import source_digest
+
 # the code that defines the OCP's formulas: a change to any of it changes every key
 _SOURCES = (Path(__file__).parent, Path(__file__).parents[2] / "tendril_model")
-
-
-@functools.cache
-def _sources_digest() -> bytes:
-    h = hashlib.sha256()
-    for folder in _SOURCES:
-        for path in sorted(folder.glob("*.py")):
-            h.update(path.name.encode() + b"\0" + path.read_bytes())
-    return h.digest()
 
 
 def problem_key(ocp: Any, *, knots: bool = True, solver_options: bool = True, tag: str = "") -> str:
@@ -45,5 +37,6 @@ def problem_key(ocp: Any, *, knots: bool = True, solver_options: bool = True, ta
     h.update(ocp.model.robot.sha256().encode())
     h.update(repr(settings).encode())
     h.update(np.asarray(ocp.moving, bool).tobytes())
-    h.update(_sources_digest())
+    for folder in _SOURCES:
+        h.update(source_digest(folder))
     return h.hexdigest()[:24]
