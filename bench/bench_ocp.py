@@ -80,15 +80,17 @@ def build_once(size: int = 1):
 
 
 # ----------------------------------------------------------------------------- one plan
-def make_request(knots: int, scene=None, robot=None):
+def make_request(knots: int, scene=None, robot=None, **problem):
+    """The standard attach request with ``knots`` knots; ``problem``: further ProblemSettings
+    fields (e.g. ``solver``, ``ipopt``)."""
     from planner.core.plan_types import PlanRequest
     from planner.optimal.params import OptimalOptions, ProblemSettings
     from scenes.loaders import load_scene
     from tendril_model import load_default_robot
 
     return PlanRequest(scene=scene if scene is not None else load_scene(SCENE),
-                       robot=robot if robot is not None else load_default_robot(),
-                       task=TASK, method="optimal", optimal=OptimalOptions(problem=ProblemSettings(knots=knots)))
+                       robot=robot if robot is not None else load_default_robot(), task=TASK, method="optimal",
+                       optimal=OptimalOptions(problem=ProblemSettings(knots=knots, **problem)))
 
 
 def run_plan(knots: int, scene=None, robot=None) -> tuple[dict, Any]:

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.bench_ocp import SCENE, TASK, loglog_slope
+from bench.bench_ocp import SCENE, TASK, loglog_slope, make_request
 
 SOLVERS = ("ipopt", "fatrop")
 KNOTS = (100, 200, 400, 800)
@@ -61,13 +61,10 @@ RESULTS = Path(__file__).resolve().parent / "results" / "solver.json"
 
 
 def _request(knots: int, solver: str, scene: Any, robot: Any, tol: float | None = None) -> Any:
-    from planner.core.plan_types import PlanRequest
-    from planner.optimal.params import IpoptSettings, OptimalOptions, ProblemSettings
+    from planner.optimal.params import IpoptSettings
 
-    problem = ProblemSettings(knots=knots, solver=solver)
-    if tol is not None:
-        problem = ProblemSettings(knots=knots, solver=solver, ipopt=IpoptSettings(tol=tol, acceptable_tol=tol))
-    return PlanRequest(scene=scene, robot=robot, task=TASK, method="optimal", optimal=OptimalOptions(problem=problem))
+    extra = {} if tol is None else {"ipopt": IpoptSettings(tol=tol, acceptable_tol=tol)}
+    return make_request(knots, scene, robot, solver=solver, **extra)
 
 
 class Capture:

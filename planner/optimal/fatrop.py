@@ -42,7 +42,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from planner.optimal.jacobian import nonzeros
+from planner.optimal.jacobian import gathered, nonzeros
 from planner.optimal.keys import problem_key
 from planner.optimal.params import Q_SCALE
 from tendril_model.compiled import GroupReport, cache_dir, compiled_library, compiler
@@ -314,11 +314,8 @@ class StageProblem:
             c_all.append(k * (nx + nu) + np.asarray(cols_k))
         r_all.append(N * n_rows + np.asarray(rows_N))
         c_all.append(N * (nx + nu) + np.asarray(cols_N))
-        r_all, c_all = np.concatenate(r_all), np.concatenate(c_all)
-        order = np.argsort(c_all.astype(np.int64) * self.m + r_all, kind="stable")
-        pattern = ca.Sparsity.triplet(self.m, self.n, r_all[order].tolist(), c_all[order].tolist())
-        values = ca.vertcat(nonzeros(Jk), nonzeros(JN))
-        jac = ca.sparsity_cast(values[order.tolist()], pattern)
+        jac = gathered(ca.vertcat(nonzeros(Jk), nonzeros(JN)), np.concatenate(r_all), np.concatenate(c_all),
+                       (self.m, self.n))
         g_j = ca.vertcat(ca.vec(Cj), cN)
         # the Hessian: one dense (nx + nu) block per stage, (nx + M) for the last
         lam_f, lam = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.m)

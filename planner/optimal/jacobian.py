@@ -99,6 +99,19 @@ def _gather(local_sp: ca.Sparsity, rows: np.ndarray, cols: np.ndarray) -> tuple[
     return rows[np.asarray(lr, dtype=int)], cols[np.asarray(lc, dtype=int)]
 
 
+def gathered(values: ca.MX, rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> ca.MX:
+    """The sparse matrix of ``shape`` whose entry (rows[i], cols[i]) is ``values[i]`` (one
+    indexing node: the values put in the pattern's column-major order). Raises if two values
+    claim one entry (the stage blocks must be disjoint)."""
+    key = np.asarray(cols, np.int64) * shape[0] + np.asarray(rows, np.int64)
+    order = np.argsort(key)                                  # column-major, as Sparsity.triplet orders
+    if np.any(np.diff(key[order]) == 0):
+        raise AssertionError("two stages claim one matrix entry: the stage blocks must be disjoint")
+    pattern = ca.Sparsity.triplet(shape[0], shape[1], np.asarray(rows)[order].tolist(),
+                                  np.asarray(cols)[order].tolist())
+    return ca.sparsity_cast(values[order.tolist()], pattern)
+
+
 def nonzeros(A: ca.MX) -> ca.MX:
     """The structural nonzeros of ``A`` as a column, in CasADi's (column-major) order."""
     return ca.sparsity_cast(A, ca.Sparsity.dense(A.nnz(), 1))
@@ -149,14 +162,8 @@ def stagewise_jacobian(ocp: OCProblem, fns: dict[str, ca.Function]) -> ca.Functi
         c_all.append(cc)
     r, cc = _gather(sp_N, rows_N, cols_N)
     r_all, c_all = np.concatenate([*r_all, r]), np.concatenate([*c_all, cc])
-    key = c_all.astype(np.int64) * lay.constraints.n + r_all
-    order = np.argsort(key)                                  # column-major, as Sparsity.triplet orders
-    if np.any(np.diff(key[order]) == 0):
-        raise AssertionError("two stages claim one Jacobian entry: the stage rows must be disjoint")
-    pattern = ca.Sparsity.triplet(lay.constraints.n, lay.n, r_all[order].tolist(), c_all[order].tolist())
     # the mapped Jacobian's nonzeros: stage 0's, stage 1's, ... (one pattern per stage), then the last's
-    values = ca.vertcat(nonzeros(J), nonzeros(J_N))
-    jac = ca.sparsity_cast(values[order.tolist()], pattern)
+    jac = gathered(ca.vertcat(nonzeros(J), nonzeros(J_N)), r_all, c_all, (lay.constraints.n, lay.n))
     return ca.Function("nlp_jac_g", [ocp.z, ocp.p], [g, jac], ["x", "p"], ["g", "jac_g_x"])
 
 
