@@ -137,7 +137,6 @@ class OCProblem:
         # the engaging hook at the last knot vs its target: (6,) point (m), lever * direction
         hook_err = self.hook_fn(v["x"][:, N], par["q0"]) @ par["hook_select"] - par["target"]
         residuals, r_clear = self._objective_terms(v, par, tip, margins, hook_err)
-        self._solvers(residuals, r_clear, v, par, margins)
         # FATROP: the same problem lifted stage by stage (planner.optimal.fatrop); IPOPT stays
         # the fallback (no C compiler) and the reference
         self.stage_problem, self.solver_name, self.solver_note = None, "ipopt", ""
@@ -149,6 +148,7 @@ class OCProblem:
                 self.solver_note = f"fatrop unavailable, IPOPT used: {stage.compile_report.reason}"
             else:
                 self.stage_problem, self.solver_name = stage, "fatrop"
+        self._solvers(residuals, r_clear, v, par, margins)
 
     # ---------------------------------------------------------------- stage kinematics
     def _slots(self, par: dict[str, ca.MX]) -> ca.MX:
@@ -281,11 +281,24 @@ class OCProblem:
                 opts.update(calc_lam_x=False, no_nlp_grad=True)
         cold["jac_g"] = warm["jac_g"] = self.jacobian_stagewise
         cold["grad_f"] = warm["grad_f"] = self.gradient_stagewise
-        self.solver_cold = ca.nlpsol("ocp_cold", "ipopt", nlp, cold)
-        self.solver_warm = ca.nlpsol("ocp_warm", "ipopt", nlp, warm)
+        self._ipopt_problem = (nlp, cold, warm)
+        if self.stage_problem is None:      # built now (a FATROP problem builds them if it needs them)
+            _ = self.solver_cold, self.solver_warm
         self.objective = ca.Function("objective", [z, p], [J_cost, J_clear, J_slack])
         self.cost_terms = ca.Function("cost_terms", [z, p], list(terms.values()), ["z", "p"], list(terms))
         self.margins_fn = ca.Function("margins", [z, p], [margins])
+
+    @functools.cached_property
+    def solver_cold(self) -> ca.Function:
+        """IPOPT from a cold start (the loop's first solve)."""
+        nlp, cold, _ = self._ipopt_problem
+        return ca.nlpsol("ocp_cold", "ipopt", nlp, cold)
+
+    @functools.cached_property
+    def solver_warm(self) -> ca.Function:
+        """IPOPT warm-started from the previous solve's point and multipliers."""
+        nlp, _, warm = self._ipopt_problem
+        return ca.nlpsol("ocp_warm", "ipopt", nlp, warm)
 
     @functools.cached_property
     def hessian_reference(self) -> ca.Function:
