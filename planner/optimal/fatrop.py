@@ -42,6 +42,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.optimal.costs import knot_coefficients
 from planner.optimal.jacobian import gathered, nonzeros
 from planner.optimal.keys import problem_key
 from planner.optimal.params import Q_SCALE
@@ -213,7 +214,7 @@ class StageProblem:
         ref, wref, qref = ca.SX.sym("ref", 3), ca.SX.sym("ref_weight"), ca.SX.sym("qref", 9)
         jerk_on, mu = ca.SX.sym("jerk_on"), ca.SX.sym("mu")
         # the per-knot shares of the weights (square roots; they hold the knot count, so the
-        # stage functions do not): tracking, shape, clearance, effort, jerk
+        # stage functions do not): tracking, clearance (planner.optimal.costs), shape, effort, jerk
         coef = ca.SX.sym("coef", 5)
         hook_sel, target = ca.SX.sym("hook", ocp.H), ca.SX.sym("target", 6)
         tol, active = ca.SX.sym("target_tol"), ca.SX.sym("terminal_active")
@@ -232,12 +233,9 @@ class StageProblem:
 
         q, v, sl = full_q(x), u[:nf], u[nf:]
         lag1, lag2 = x[nq:nq + nf], x[nq + nf:]
-        tip, margins = ocp.stage_fn(q, q_fix, slot)
-        buf = s.clearance_buffer_m
         # residuals r with J = |r|^2 (the reference problem's per-knot share of each term)
-        r_track = coef[0] * ca.sqrt(wref) * (tip - ref) / w_.tracking_scale_m
-        r_shape = coef[1] * (q - qref) / ca.DM(Q_SCALE)
-        r_clear = coef[2] * ca.fmax(0, buf - margins) / buf
+        r_track, r_clear = ocp.residual_knot(q, q_fix, slot, ref, wref, coef[0:2])   # planner.optimal.costs
+        r_shape = coef[2] * (q - qref) / ca.DM(Q_SCALE)
         r_effort = coef[3] * v / w_.effort_scale_per_s
         r_jerk = coef[4] * jerk_on * (v - 2 * lag1 + lag2) / dt**2 / w_.jerk_scale_per_s3
         r_k = ca.vertcat(r_track, r_shape, r_clear, r_effort, r_jerk)
@@ -262,8 +260,7 @@ class StageProblem:
         # the last knot: x_N and its slacks; its rows (bends, the terminal row, collision
         # slots) the reference problem's
         sN = ca.SX.sym("s", M)
-        err = ocp.hook_fn(q, q_fix) @ hook_sel - target
-        r_N = ca.vertcat(r_track, r_shape, r_clear, np.sqrt(w_.terminal) * active * err / w_.tracking_scale_m)
+        r_N = ca.vertcat(r_track, r_shape, r_clear, ocp.residual_terminal(q, q_fix, hook_sel, target, active))
         f_N = ca.sumsqr(r_N) + mu * ca.sum1(sN) / s.slack_scale_m
         c_N = ocp.stage_functions["constraint_last"](ca.vertcat(q, sN), q_fix, slot, hook_sel, target, tol, active)
         last_in = [x, sN, q_fix, slot, dt, ref, wref, qref, mu, hook_sel, target, tol, active, coef]
@@ -272,10 +269,11 @@ class StageProblem:
 
     def coefficients(self) -> np.ndarray:
         """The stage functions' ``coef``: square roots of each weight's per-knot share
-        (tracking, shape, clearance, effort, jerk), as the reference problem averages them."""
+        (tracking and clearance: planner.optimal.costs.knot_coefficients; shape, effort, jerk),
+        as the reference problem averages them."""
         w, N, M = self.ocp.settings.weights, self.N, self.M
-        return np.sqrt([w.tracking / (N + 1), w.shape / (N + 1), w.clearance / (M * (N + 1)), w.effort / N,
-                        w.jerk / max(N - 2, 1)])
+        return np.concatenate([knot_coefficients(w, N, M),
+                               np.sqrt([w.shape / (N + 1), w.effort / N, w.jerk / max(N - 2, 1)])])
 
     # ------------------------------------------------------------------ the NLP's functions
     def _nlp_functions(self, st: dict[str, ca.Function]) -> dict[str, ca.Function]:

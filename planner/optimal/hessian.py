@@ -22,6 +22,7 @@ from typing import Any, Protocol
 import casadi as ca
 import numpy as np
 
+from planner.optimal.costs import knot_coefficients
 from planner.optimal.params import Q_SCALE
 
 
@@ -38,6 +39,8 @@ class OCProblem(Protocol):
     p: ca.MX            # parameter vector
     stage_fn: ca.Function
     hook_fn: ca.Function
+    residual_knot: ca.Function        # planner.optimal.costs
+    residual_terminal: ca.Function
 
 
 def reference_hessian(z: ca.MX, p: ca.MX, lam_f: ca.MX, lam_g: ca.MX, r_all: ca.MX, g: ca.MX,
@@ -53,22 +56,20 @@ def reference_hessian(z: ca.MX, p: ca.MX, lam_f: ca.MX, lam_g: ca.MX, r_all: ca.
 def stage_functions(ocp: OCProblem) -> dict[str, ca.Function]:
     """SX functions of one knot's Hessian block: ``hess_stage`` over (x_k, u_k) for k < N and
     ``hess_terminal`` over x_N (planner.optimal.compiled may compile them). Their ``coef``
-    input holds the per-knot cost weights (tracking, clearance, terminal), so that they do
-    not depend on the knot count."""
+    input holds the per-knot cost weights (planner.optimal.costs.knot_coefficients), so that
+    they do not depend on the knot count."""
     m, lay = ocp.model, ocp.lay
     M = lay.M
-    buf = ocp.settings.clearance_buffer_m
     q, q_fix = ca.SX.sym("q", 9), ca.SX.sym("q_fixed", 9)
     slot = ca.SX.sym("slot", ocp.stage_fn.size1_in(2), M)
     dt, u, lf, wref = ca.SX.sym("dt"), ca.SX.sym("u", 9), ca.SX.sym("lam_f"), ca.SX.sym("ref_weight")
     l_gap, l_rate = ca.SX.sym("lam_gap", 9), ca.SX.sym("lam_rate", 9)
     l_bend = ca.SX.sym("lam_bend", len(lay.bend_blocks))
-    tip_q, margins_q = ocp.stage_fn(q, q_fix, slot)
-    J_tip = ca.jacobian(tip_q, q)
-    J_m = ca.jacobian(margins_q, q)
-    active = ca.if_else(buf - margins_q > 0, 1.0, 0.0)
-    coef = ca.SX.sym("coef", 3)
-    H_x = 2 * lf * (coef[0] * wref * (J_tip.T @ J_tip) + coef[1] * (J_m.T @ ca.diag(active) @ J_m))
+    coef = ca.SX.sym("coef", 2)     # planner.optimal.costs.knot_coefficients
+    # Gauss-Newton of the knot's residuals (planner.optimal.costs; the reference does not
+    # change their Jacobian)
+    J_r = ca.jacobian(ca.vertcat(*ocp.residual_knot(q, q_fix, slot, ca.SX.zeros(3), wref, coef)), q)
+    H_x = 2 * lf * (J_r.T @ J_r)
     for i, (j, _) in enumerate(lay.bend_blocks):
         H_x += 2 * l_bend[i] * ca.diag(ca.DM([1.0 if r in (3 * j + 1, 3 * j + 2) else 0.0 for r in range(9)]))
     xu = ca.vertcat(q, u)
@@ -78,11 +79,9 @@ def stage_functions(ocp: OCProblem) -> dict[str, ca.Function]:
     blk = ca.Function("hess_stage", [q, u, q_fix, slot, wref, lf, l_gap, l_rate, l_bend, dt, coef], [H_xu])
     l_term, p_term = ca.SX.sym("lam_term"), ca.SX.sym("terminal_active")
     hook_sel, target = ca.SX.sym("hook", ocp.H), ca.SX.sym("target", 6)
-    h = ocp.hook_fn(q, q_fix) @ hook_sel
-    err = h - target
-    J_h = ca.jacobian(h, q)
-    H_N = (H_x + 2 * lf * coef[2] * p_term**2 * (J_h.T @ J_h)
-           + ca.hessian(l_term * p_term * ca.sumsqr(err[0:3]), q)[0])
+    err = ocp.hook_fn(q, q_fix) @ hook_sel - target
+    J_h = ca.jacobian(ocp.residual_terminal(q, q_fix, hook_sel, target, p_term), q)
+    H_N = H_x + 2 * lf * (J_h.T @ J_h) + ca.hessian(l_term * p_term * ca.sumsqr(err[0:3]), q)[0]
     blkN = ca.Function("hess_terminal", [q, q_fix, slot, wref, lf, l_bend, l_term, hook_sel, target, p_term, coef],
                        [ca.densify(H_N)])
     return {"hess_stage": blk, "hess_terminal": blkN}
@@ -101,9 +100,7 @@ def stagewise_hessian(ocp: OCProblem, fns: dict[str, ca.Function], lam_f: ca.MX,
     slots = ca.reshape(par["slots"], ocp.stage_fn.size1_in(2), M * (N + 1))
     lam_bend = ca.vertcat(*(lam[name] for _, name in lay.bend_blocks)) if lay.bend_blocks else ca.MX(0, N + 1)
     blk, blkN = fns["hess_stage"], fns["hess_terminal"]
-    w, buf = ocp.settings.weights, ocp.settings.clearance_buffer_m
-    coef = ca.DM([w.tracking / (N + 1) / w.tracking_scale_m**2, w.clearance / (M * (N + 1)) / buf**2,
-                  w.terminal / w.tracking_scale_m**2])
+    coef = ca.DM(knot_coefficients(ocp.settings.weights, N, M))
     blocks = blk.map(N)(X[:, :N], U, par["q0"], slots[:, :M * N], par["ref_weight"][:, :N], lam_f, lam["gap"],
                         lam["rate"], lam_bend[:, :N], par["dt"], coef)
     last = blkN(X[:, N], par["q0"], slots[:, M * N:], par["ref_weight"][:, N], lam_f, lam_bend[:, N],

@@ -24,6 +24,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.optimal.costs import knot_coefficients
 from planner.optimal.hessian import OCProblem
 
 
@@ -170,21 +171,19 @@ def stagewise_jacobian(ocp: OCProblem, fns: dict[str, ca.Function]) -> ca.Functi
 # ----------------------------------------------------------------------------- objective gradient
 def _objective_functions(ocp: OCProblem) -> dict[str, ca.Function]:
     """``objective_knot(q, q_fixed, slots, ref, ref_weight, coef) -> (f_k, df_k/dq)``: tip
-    tracking and the clearance reward of one knot, ``coef`` = (tracking, clearance) weights
-    per knot (they hold the knot count); ``objective_terminal(q, q_fixed, hook_select, target,
-    terminal_active) -> (f_T, df_T/dq)``: the terminal hook error."""
-    w, s, M = ocp.settings.weights, ocp.settings, ocp.lay.M
+    tracking and the clearance reward of one knot, ``coef`` =
+    planner.optimal.costs.knot_coefficients (they hold the knot count);
+    ``objective_terminal(q, q_fixed, hook_select, target, terminal_active) -> (f_T, df_T/dq)``:
+    the terminal hook error. Both the squares of planner.optimal.costs' residuals."""
+    M = ocp.lay.M
     width = ocp.stage_fn.size1_in(2)
     q, q_fix, ref, wref = ca.SX.sym("q", 9), ca.SX.sym("q_fixed", 9), ca.SX.sym("ref", 3), ca.SX.sym("ref_weight")
     slot, coef = ca.SX.sym("slot", width, M), ca.SX.sym("coef", 2)
-    tip, margins = ocp.stage_fn(q, q_fix, slot)
-    buf = s.clearance_buffer_m
-    f_k = (coef[0] * wref * ca.sumsqr((tip - ref) / w.tracking_scale_m)
-           + coef[1] * ca.sumsqr(ca.fmax(0, buf - margins) / buf))
+    r_track, r_clear = ocp.residual_knot(q, q_fix, slot, ref, wref, coef)
+    f_k = ca.sumsqr(r_track) + ca.sumsqr(r_clear)
     knot = ca.Function("objective_knot", [q, q_fix, slot, ref, wref, coef], [f_k, ca.gradient(f_k, q)])
     hook_sel, target, active = ca.SX.sym("hook", ocp.H), ca.SX.sym("target", 6), ca.SX.sym("terminal_active")
-    err = (ocp.hook_fn(q, q_fix) @ hook_sel - target) / w.tracking_scale_m
-    f_T = w.terminal * active**2 * ca.sumsqr(err)
+    f_T = ca.sumsqr(ocp.residual_terminal(q, q_fix, hook_sel, target, active))
     term = ca.Function("objective_terminal", [q, q_fix, hook_sel, target, active], [f_T, ca.gradient(f_T, q)])
     return {"objective_knot": knot, "objective_terminal": term}
 
@@ -206,7 +205,7 @@ def stagewise_gradient(ocp: OCProblem, fns: dict[str, ca.Function], quadratic_di
     N, M = lay.N, lay.M
     z, v, par = ocp.z, lay.variables.symbolic(ocp.z), lay.parameters.symbolic(ocp.p)
     slots = ca.reshape(par["slots"], ocp.stage_fn.size1_in(2), M * (N + 1))
-    coef = ca.DM([w.tracking / (N + 1), w.clearance / (M * (N + 1))])
+    coef = ca.DM(knot_coefficients(w, N, M))
     F, G = fns["objective_knot"].map(N + 1)(v["x"], par["q0"], slots, par["ref"], par["ref_weight"], coef)
     f_N, g_N = fns["objective_terminal"](v["x"][:, N], par["q0"], par["hook_select"], par["target"],
                                          par["terminal_active"])

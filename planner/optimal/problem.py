@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from planner.core.schedule import motor_speed_m_per_s
+from planner.optimal.costs import knot_coefficients, knot_residual, terminal_residual
 from planner.optimal.hessian import linear_gauss_newton, reference_hessian, stagewise_hessian
 from planner.optimal.hessian import stage_functions as hessian_stage_functions
 from planner.optimal.jacobian import constraint_vector, stagewise_gradient, stagewise_jacobian
@@ -133,10 +134,8 @@ class OCProblem:
         key = problem_key(self, knots=False, solver_options=False, tag="ocp stages")
         self.fast_functions, self.compile_report = (compiled_group(self.stage_functions, "ocp_stages", key=key)
                                                     if settings.compiled else (self.stage_functions, None))
-        tip, margins = self.stage_fn.map(N + 1)(v["x"], par["q0"], self._slots(par))
-        # the engaging hook at the last knot vs its target: (6,) point (m), lever * direction
-        hook_err = self.hook_fn(v["x"][:, N], par["q0"]) @ par["hook_select"] - par["target"]
-        residuals, r_clear = self._objective_terms(v, par, tip, margins, hook_err)
+        margins = self.stage_fn.map(N + 1)(v["x"], par["q0"], self._slots(par))[1]
+        residuals, r_clear = self._objective_terms(v, par)
         # FATROP: the same problem lifted stage by stage (planner.optimal.fatrop); IPOPT stays
         # the fallback (no C compiler) and the reference
         self.stage_problem, self.solver_name, self.solver_note = None, "ipopt", ""
@@ -178,32 +177,33 @@ class OCProblem:
         P_hooks, D_hooks = m.prickles(q_eff)
         lever = self.settings.terminal_direction_lever_m
         self.hook_fn = ca.Function("hook_stage", [q, q_fix], [ca.vertcat(P_hooks, lever * D_hooks)])
+        # the nonlinear cost residuals of a knot and of the last knot (planner.optimal.costs)
+        self.residual_knot, self.residual_terminal = knot_residual(self), terminal_residual(self)
 
     # ---------------------------------------------------------------- objective
-    def _objective_terms(self, v: dict, par: dict, tip: ca.MX, margins: ca.MX, hook_err: ca.MX
-                         ) -> tuple[dict[str, ca.MX], ca.MX]:
+    def _objective_terms(self, v: dict, par: dict) -> tuple[dict[str, ca.MX], ca.MX]:
         """The named least-squares residuals r_i, each scaled by sqrt(weight / count) so that
         J_i = |r_i|^2 and a Gauss-Newton Hessian 2 J_r^T J_r is available (docs/ocp.md
         section 3), and the clearance reward's residual (a hinge on the linearised margin
-        beyond the safety distance, up to the buffer)."""
+        beyond the safety distance, up to the buffer). The nonlinear ones (tracking,
+        clearance, terminal) are planner.optimal.costs' per-knot functions, mapped."""
         w, N, M = self.settings.weights, self.lay.N, self.lay.M
         X, U, dt = v["x"], v["u"], par["dt"]
         qs = ca.DM(Q_SCALE)
-        track = (tip - par["ref"]) / w.tracking_scale_m
+        track, clear = self.residual_knot.map(N + 1)(X, par["q0"], self._slots(par), par["ref"], par["ref_weight"],
+                                                     ca.DM(knot_coefficients(w, N, M)))
         shape = (X - par["qref"]) / ca.repmat(qs, 1, N + 1)
         d2u = (U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]) / dt**2 / w.jerk_scale_per_s3
         residuals = {
-            "tracking": np.sqrt(w.tracking / (N + 1)) * ca.vec(ca.repmat(ca.sqrt(par["ref_weight"]), 3, 1) * track),
+            "tracking": ca.vec(track),
             "shape": np.sqrt(w.shape / (N + 1)) * ca.vec(shape),
             "jerk": np.sqrt(w.jerk / max(N - 2, 1)) * ca.vec(d2u),
             "effort": np.sqrt(w.effort / N) * ca.vec(U / w.effort_scale_per_s),
-            # the hook point must meet the target (_terminal_row), the direction should;
-            # terminal_active is 0 or 1
-            "terminal": np.sqrt(w.terminal) * par["terminal_active"] * hook_err / w.tracking_scale_m,
+            # the hook point must meet the target (_terminal_row), the direction should
+            "terminal": self.residual_terminal(X[:, N], par["q0"], par["hook_select"], par["target"],
+                                               par["terminal_active"]),
         }
-        buf = self.settings.clearance_buffer_m
-        r_clear = np.sqrt(w.clearance / (M * (N + 1))) * ca.vec(ca.fmax(0, buf - margins) / buf)
-        return residuals, r_clear
+        return residuals, ca.vec(clear)
 
     # ---------------------------------------------------------------- constraints
     # The rows (dynamics gaps, bends, motor rates, collision slots, terminal) are defined once,
