@@ -19,6 +19,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +30,9 @@ _by_object: dict[int, tuple[ca.Function, ca.Function]] = {}
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("TENDRIL_CACHE", Path.home() / ".cache" / "tendril"))
+    """``$TENDRIL_CACHE`` (default ``~/.cache/tendril``), absolute: libraries are linked and
+    loaded by this path, sometimes from another working directory."""
+    return Path(os.environ.get("TENDRIL_CACHE", Path.home() / ".cache" / "tendril")).expanduser().absolute()
 
 
 @functools.cache
@@ -40,6 +43,20 @@ def source_digest(folder: Path) -> bytes:
     for path in sorted(Path(folder).glob("*.py")):
         h.update(path.name.encode() + b"\0" + path.read_bytes())
     return h.digest()
+
+
+def publish(path: Path, write: Callable[[Path], object]) -> None:
+    """Put a cache entry at ``path`` atomically: ``write(staged)`` fills a file next to it,
+    which then replaces ``path`` (safe against concurrent processes; a reader sees the old
+    entry or the new one, never a half-written one). Raises OSError if the cache is not
+    writable."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    staged = path.with_suffix(f".{os.getpid()}.tmp")
+    try:
+        write(staged)
+        os.replace(staged, path)
+    finally:
+        staged.unlink(missing_ok=True)
 
 
 def compiler() -> str | None:
@@ -164,7 +181,5 @@ def _build_group(functions: dict[str, ca.Function], prefix: str, lib: Path, cc: 
                                str(tmp_lib), *(str(p) for p in link), "-lm"], capture_output=True, text=True)
         if proc.returncode != 0:
             return f"compilation failed: {proc.stderr[:200]}"
-        staged = lib.with_suffix(f".{os.getpid()}.tmp")   # atomic publish, safe against concurrent processes
-        shutil.copyfile(tmp_lib, staged)
-        os.replace(staged, lib)
+        publish(lib, lambda staged: shutil.copyfile(tmp_lib, staged))
     return ""

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from tendril_model.arc import arc_sagitta, arc_transform
-from tendril_model.compiled import cache_dir, source_digest
+from tendril_model.compiled import cache_dir, publish, source_digest
 from tendril_model.description import N_SECTIONS, RobotDescription
 
 NQ = 9
@@ -162,10 +161,7 @@ class TendrilModel:
             pass
         self._build()
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            staged = path.with_suffix(f".{os.getpid()}.tmp")
-            staged.write_text(json.dumps(self._stored()))
-            os.replace(staged, path)
+            publish(path, lambda staged: staged.write_text(json.dumps(self._stored())))
         except OSError:
             pass
 

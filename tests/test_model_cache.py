@@ -49,3 +49,13 @@ def test_damaged_cache_is_rebuilt(tmp_path, monkeypatch) -> None:
     again = TendrilModel(robot)
     assert _functions(again) == _functions(built)
     assert "not a function" not in path.read_text()      # rewritten from the rebuild
+
+
+def test_cache_dir_is_absolute_for_a_relative_setting(tmp_path, monkeypatch) -> None:
+    """FATROP's libraries are linked and loaded from a temporary working directory, so a
+    relative TENDRIL_CACHE must mean the folder relative to where the command started."""
+    from tendril_model.compiled import cache_dir
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("TENDRIL_CACHE", "rel")
+    assert cache_dir() == tmp_path / "rel" and cache_dir().is_absolute()

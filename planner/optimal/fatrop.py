@@ -33,7 +33,6 @@ Units follow the problem: q in SI, u in 1/s, dt in s, slacks in m.
 from __future__ import annotations
 
 import contextlib
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -46,7 +45,7 @@ from planner.optimal.costs import knot_coefficients
 from planner.optimal.jacobian import gathered, nonzeros
 from planner.optimal.keys import problem_key
 from planner.optimal.params import Q_SCALE
-from tendril_model.compiled import GroupReport, cache_dir, compiled_library, compiler
+from tendril_model.compiled import GroupReport, cache_dir, compiled_library, compiler, publish
 
 _STAGE_INPUTS = ("x", "u", "x_next", "q_fixed", "slot", "dt", "ref", "ref_weight", "qref", "jerk_on", "mu")
 _LAST_INPUTS = ("x", "u", "q_fixed", "slot", "dt", "ref", "ref_weight", "qref", "mu", "hook_select", "target",
@@ -127,10 +126,8 @@ class StageProblem:
         solver = self._solver(library)
         self.build_s += time.perf_counter() - t
         try:
-            staged = path.with_suffix(f".{os.getpid()}.tmp")
             with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
-                solver.save(str(staged))
-            os.replace(staged, path)
+                publish(path, lambda staged: solver.save(str(staged)))
         except OSError:                     # an unwritable cache: the solver still works
             pass
         return solver, report
