@@ -280,10 +280,10 @@ OPTIONS: tuple[Option, ...] = (
     Option("initial_guess", _choice("reference", "straight", "heuristic"), "reference",
            "reference, straight or heuristic (the heuristic's options then shape it)", group="optimal",
            methods=_OPTIMAL, metavar="GUESS"),
-    Option("d_safe_mm", _number("mm", positive=False), 8.0, "safety distance to the scene: the optimal plan "
+    Option("d_safe_mm", _number("mm"), 8.0, "safety distance to the scene: the optimal plan "
            "keeps it, and the acceptance check refuses any plan closer than half of it to an object that is not "
            "attachable", unit="mm"),
-    Option("d_safe_attachable_mm", _number("mm", positive=False), 2.0, "safety distance to attachable features "
+    Option("d_safe_attachable_mm", _number("mm"), 2.0, "safety distance to attachable features "
            "(bars, pipes, handrails: the prickles are meant to touch them; below the capture distance, 5 mm, so a "
            "contact is possible); the attach target's too", unit="mm"),
     Option("max_scp_iterations", _integer(1), 12, "collision (SCP) iterations", group="optimal", methods=_OPTIMAL,
@@ -466,6 +466,12 @@ def load_plan_scene(scene: str, units: str = "m", base_pose: str | Sequence[floa
         from scenes.features import mark_attachable  # lazy: see the comment above
 
         mark_attachable(loaded, [i for i in attachable.split(",") if i.strip()], "--attachable", "attachable")
+    from scenes.record import scene_record  # lazy: see the comment above
+
+    pose_from = "command-line" if pose is not None else "scene" if loaded.base_pose_given else "default"
+    loaded.metadata["record"] = scene_record(
+        loaded, units=units, units_from="default" if units == BY_NAME["units"].default else "command-line",
+        base_pose_from=pose_from, attachable=[i.strip() for i in (attachable or "").split(",") if i.strip()])
     if pose is not None:
         loaded.base_pose = pose
     elif not loaded.base_pose_given:

@@ -22,6 +22,7 @@ from .errors import SceneInputError, SceneUnitsWarning
 from .geometry import Pose, rpy_to_matrix
 from .meshes import FEATURE_DIAMETER_RANGE_M, FEATURE_MIN_ASPECT, MESH_EXTENSIONS
 from .model import DEFAULT_BASE_POSE, Scene, SceneObject
+from .provenance import note_file, recording
 from .rack import build_iss_rack
 from .toml_io import (
     UNIT_FACTORS,
@@ -245,6 +246,7 @@ def load_urdf(path: Path, source: str) -> Scene:
                     objs.append(SceneObject(id=base_id, kind="object", shape="sphere", pose=P, radius=rad))
                 elif g.tag == "mesh":
                     mp = resolve_package_path(g.get("filename") or "", path.parent, source)
+                    note_file(mp, "urdf-mesh")
                     sc = [float(v) for v in (g.get("scale") or "1 1 1").split()]
                     if len(sc) == 1:
                         sc = sc * 3
@@ -320,6 +322,15 @@ def _read_overlay(path: Path, source: str, base_pose: Pose | None) -> Scene:
 
 # ----------------------------------------------------------------------------- entry point
 def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) -> Scene:
+    """Load a scene from ``spec`` (:func:`_load_scene`); ``scene.metadata["files"]``: every
+    file it was built from, with role and sha256 (scenes/provenance.py; [] for builtins)."""
+    with recording() as files:
+        scene = _load_scene(spec, units=units, base_pose=base_pose)
+        scene.metadata = {**scene.metadata, "files": [dict(f) for f in files]}
+    return scene
+
+
+def _load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) -> Scene:
     """Load a scene from ``spec``: ``builtin:iss-rack[?seed=N]``, ``.toml``, a mesh file
     (``.stl .obj .ply .glb .gltf``, in ``units`` m|mm), MoveIt ``.yaml`` or ``.urdf``.
 
@@ -353,8 +364,10 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
             f"expected one of {', '.join(known)} or builtin:iss-rack; got {ext or 'none'!r}",
         )
     _check_file(path, spec)
+    overlay = ext == ".toml" and _is_overlay(path)
+    note_file(path, "overlay" if overlay else "scene")
     if ext == ".toml":
-        scene = _read_overlay(path, spec, base_pose) if _is_overlay(path) else read_scene_toml(path, spec)
+        scene = _read_overlay(path, spec, base_pose) if overlay else read_scene_toml(path, spec)
         hint = 'units = "mm"'
     elif ext in (".yaml", ".yml"):
         scene = load_moveit_yaml(path, spec)

@@ -16,6 +16,7 @@ from .geometry import Pose
 from .meshes import EXTRAS_KEY as _EXTRAS
 from .meshes import components, convex_pieces, read_mesh_file, read_own_glb
 from .model import Scene, SceneObject
+from .provenance import note_file
 from .tessellate import as_trimesh
 
 FORMAT = "tendril-scene/1"
@@ -219,6 +220,7 @@ def mesh_objects(
     :class:`~scenes.tessellate.TriangleMesh`), any other file as before."""
     from .features import chained, detect_bar
 
+    note_file(path, "mesh")
     parts = read_own_glb(path, factor, CONVEX_SHAPES, source) if own_glb and path.suffix.lower() == ".glb" else None
     if parts is None:
         parts = read_mesh_file(path, factor, source)
@@ -375,7 +377,7 @@ def scene_to_dict(scene: Scene, mesh_dir: Path | None = None, mesh_stem: str = "
     meshes without one are written as STL files next to the TOML (needs ``mesh_dir``)."""
     meta = dict(scene.metadata)
     d: dict[str, Any] = {"format": FORMAT, "units": "m", "frame": str(meta.pop("frame", "world"))}
-    for k in ("format", "units"):
+    for k in ("format", "units", "files", "record"):   # files, record: how it was loaded (scenes/record.py)
         meta.pop(k, None)
     if "seed" in meta:
         d["seed"] = int(meta.pop("seed"))

@@ -403,7 +403,7 @@ def test_c_header_export_compiles_and_matches(plan_dir, tmp_path):
                      r"\[TENDRIL_SCHEDULE_MOTORS\]", header)
     assert f"#define TENDRIL_SCHEDULE_STEPS {K}" in header
     # the array rows, parsed as text, are the CSV rows
-    body = header.split("tendril_schedule_counts", 1)[1]
+    body = header.split("tendril_schedule_counts[", 1)[1]
     parsed = [[int(v) for v in m.split(",")] for m in re.findall(r"\{([-\d, ]+)\}", body)]
     np.testing.assert_array_equal(np.array(parsed), counts)
     # a C compiler is a stated requirement (README), so its absence fails here, not skips

@@ -47,27 +47,39 @@ def _plan_status(path: Path) -> str:
     return repr(status) + (f": {message}" if message else "")
 
 
+def _refuse_plan_file(folder: Path, out: Path) -> None:
+    """export never writes over a plan file of the plan folder (plan.json, schedule.csv,
+    schedule.json, report.html, the plots...): only schedule.h may be written there."""
+    from planner.output.plan_folder import PLAN_FILES
+    from planner.output.plot_files import PNG_FILES
+
+    target = out.resolve()
+    if target == folder.resolve() or (target.parent == folder.resolve() and target.name != "schedule.h"
+                                      and (target.name in PLAN_FILES or target.name in PNG_FILES)):
+        raise PlanInputError(f"--out {out}: expected a header file, not a file of the plan folder {folder} "
+                             "(plan.json, schedule.csv, schedule.json, report.html, plots); use schedule.h or "
+                             "another path")
+
+
 def cmd_schedule_export(args: argparse.Namespace) -> int:
-    from planner.core.schedule import c_header_text, read_schedule_csv  # lazy: numpy and the robot model
+    from planner.core.schedule import c_header_text  # lazy: numpy and the robot model
     from planner.core.verify import verify_folder
     from scenes.loaders import parse_base_pose
-    from tendril_model import parse_robot
 
     folder, out, name = _checked_inputs(args)
+    _refuse_plan_file(folder, out)
     text = parse_value(BY_NAME["base_pose"], args.base_pose)
     pose = parse_base_pose(text) if text is not None else None
+    # verify reads plan.json and schedule.csv once; the header is written from those bytes
     verdict = verify_folder(folder, scene_spec=scene_source(args.scene) if args.scene else None, base_pose=pose)
-    if not verdict.ok:
+    if not verdict.ok or verdict.check is None:
         sys.stderr.write(f"tendril: schedule export: {folder} fails verification; no header written:\n"
                          f"{verdict.text()}\n")
         return EXIT_REJECTED
-    plan_path = folder / "plan.json"
-    plan = json.loads(plan_path.read_text())
-    sched = read_schedule_csv(folder / "schedule.csv")
-    robot = parse_robot(plan["robot"], source=f"{plan_path}:robot")
     make_parents(out, "--out")
-    write_text_atomic(out, c_header_text(sched, robot, name=name))
-    print(f"wrote {out} ({len(sched.t_s)} steps x 9 motors; verify: PASS)")
+    write_text_atomic(out, c_header_text(verdict.schedule, verdict.robot, name=name, check=verdict.check))
+    against = "" if verdict.check.planned_scene else f"; checked against {verdict.check.checked_against}"
+    print(f"wrote {out} ({len(verdict.schedule.t_s)} steps x 9 motors; verify: PASS{against})")
     return EXIT_OK
 
 

@@ -32,10 +32,11 @@ from planner.core.evaluation import (
     rule_margins,
     within_limits,
 )
+from planner.core.failures import JUMP_KINDS, Failure, has_kind
 from planner.core.metrics import compute_metrics
 from planner.core.plan_types import Context, PlanRequest, PlanResult
 from planner.core.rounding import discretise_count_aware, rounding_facts, stop_tolerance
-from planner.core.schedule import Schedule, violations
+from planner.core.schedule import Schedule, StartState, violations
 from planner.core.shape_map import Shapes, lengths_for_shapes, shapes_for_lengths, tendon_name
 
 FINE_FACTOR = 4
@@ -87,12 +88,13 @@ def tension_check(ctx: Context, t: np.ndarray, T: np.ndarray) -> tuple[list[str]
     st = ctx.model.robot.statics
     problems: list[str] = []
     for i in range(T.shape[1]):
-        for bad, words in ((T[:, i] > st.tension_max_n, f"above tension_max_n {st.tension_max_n:g} N"),
+        # NaN is above the limit (the first test), never within it
+        for bad, words in ((~(T[:, i] <= st.tension_max_n), f"above tension_max_n {st.tension_max_n:g} N"),
                            (T[:, i] < 0.0, "negative")):
             k = np.nonzero(bad)[0]
             if len(k):
-                problems.append(f"tension: {tendon_name(ctx.model, i)} {T[k[0], i]:.4g} N at t = {t[k[0]]:.3f} s "
-                                f"{words} ({len(k)} checked configurations)")
+                problems.append(Failure("tension", f"tension: {tendon_name(ctx.model, i)} {T[k[0], i]:.4g} N at "
+                                        f"t = {t[k[0]]:.3f} s {words} ({len(k)} checked configurations)"))
     slack = T < st.hinge_width_n
     facts: dict = {"max_tension_n": round(float(T.max()), 4), "min_tension_n": round(float(T[:, 3:].min()), 4),
                    "tension_max_n": st.tension_max_n, "slack_configurations": int(slack.any(axis=1).sum()),
@@ -126,6 +128,15 @@ class Acceptance:
     row_tension_n: np.ndarray | None = None
     rule: ClearanceRule | None = None
     rule_margin: RuleMargins | None = None
+    dense: bool = True
+
+    @property
+    def collision_free(self) -> bool:
+        """Whether the check saw every configuration clear of the scene: checked densely,
+        something checked, and the smallest clearance above 0 (NaN and a refused schedule's
+        unchecked infinity are not)."""
+        return self.dense and self.checked_configurations > 0 and bool(self.min_clearance_m > 0.0) \
+            and not has_kind(self.problems, ("collision",))
 
     def facts(self) -> dict:
         """The figures ``verify`` prints and plan.json records (mm and deg for people)."""
@@ -149,40 +160,65 @@ def rule_problems(tf: np.ndarray, rule: ClearanceRule, margins: RuleMargins) -> 
     """The clearance rule's refusal (one message, the worst configuration) when some checked
     configuration at times ``tf`` (s) comes closer to an object than the rule allows; a
     penetration is reported as a collision instead."""
+    if not len(margins.margin):
+        return []
     k = margins.worst()
     m, d, o = float(margins.margin[k]), float(margins.distance[k]), margins.object_id[k]
+    if np.isnan(m):
+        return [Failure("clearance", f"clearance at t = {tf[k]:.3f} s: capsule {int(margins.capsule[k])} has no "
+                        f"numeric distance to {o} (NaN); the acceptance requires {rule.required_m(o) * 1e3:g} mm")]
     if not m < 0.0 or not d > 0.0:
         return []
     n = int(np.sum(margins.margin < 0.0))
     kind = "attachable feature" if o in rule.attachable_ids else "object"
-    return [f"clearance at t = {tf[k]:.3f} s: capsule {int(margins.capsule[k])} is {d * 1e3:.2f} mm from {kind} {o}, "
-            f"closer than the {rule.required_m(o) * 1e3:g} mm the acceptance requires ({n} checked configurations)"]
+    return [Failure("clearance", f"clearance at t = {tf[k]:.3f} s: capsule {int(margins.capsule[k])} is "
+                    f"{d * 1e3:.2f} mm from {kind} {o}, closer than the {rule.required_m(o) * 1e3:g} mm the "
+                    f"acceptance requires ({n} checked configurations)")]
+
+
+def collision_problems(tf: np.ndarray, clear: Clearance) -> list[Failure]:
+    """The one clearance (penetration) rule: every checked configuration at times ``tf`` (s)
+    has a clearance above 0 m; NaN is a failure (no numeric distance is no evidence)."""
+    if not len(clear.distance):
+        return []
+    k = clear.worst()
+    dmin = float(clear.distance[k])
+    if dmin > 0.0:
+        return []
+    if np.isnan(dmin):
+        return [Failure("collision", f"collision at t = {tf[k]:.3f} s: capsule {int(clear.capsule[k])} has no numeric "
+                        f"clearance to the scene (NaN)")]
+    return [Failure("collision", f"collision at t = {tf[k]:.3f} s: capsule {int(clear.capsule[k])} penetrates "
+                    f"{clear.object_id[k]} by {-dmin * 1e3:.2f} mm")]
 
 
 def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, factor: int = FINE_FACTOR,
-                    rule: ClearanceRule | None = None) -> Acceptance:
-    """The acceptance check of a schedule (counts as written): limits in counts, then shape
-    limits, clearance (and for a statics robot the tensions) of the shapes the counts
-    command (planner/core/shape_map.py), densely between rows. ``rule``: the safety distance
-    of each object (default ``ctx.clearance_rule``, the request's)."""
+                    rule: ClearanceRule | None = None, start: StartState | None = None) -> Acceptance:
+    """The acceptance check of a schedule (counts as written): the start state (``start``,
+    default :func:`planned_start`: a kinematic robot's home, all zeros at t = 0), limits in counts, then shape limits,
+    clearance (and for a statics robot the tensions) of the shapes the counts command
+    (planner/core/shape_map.py), densely between rows. ``rule``: the safety distance of each
+    object (default ``ctx.clearance_rule``, the request's). Failures are typed
+    (planner/core/failures.py); every comparison treats NaN as a failure."""
     rule = rule if rule is not None else ctx.clearance_rule
-    problems = violations(ctx.act, sched)
+    problems: list[str] = list(violations(ctx.act, sched, start or planned_start(ctx, sched)))
     lengths = ctx.act.lengths_from_counts(sched.counts)
     rows = shapes_for_lengths(ctx, lengths, t=sched.t_s)
-    problems += rows.problems
-    if any("rate limit" in p or "does not increase" in p for p in problems):
+    problems += [Failure("shape", p) for p in rows.problems]
+    if has_kind(problems, JUMP_KINDS):
         # a schedule that jumps is already refused; checking its jumps densely could need
         # millions of configurations, so its clearance is reported at the rows only
         cl = clearance(ctx.rw, ctx.world, rows.Q, allowed)
         return Acceptance(False, problems, len(rows.Q), float(cl.distance.min()), limit_margins(ctx.model, rows.Q),
-                          sched.t_s, cl, row_tension_n=rows.tension_n)
+                          sched.t_s, cl, row_tension_n=rows.tension_n, dense=False)
     try:
         tf, fine = fine_configurations(ctx, sched.t_s, lengths, factor, rows)
     except Unverifiable as exc:
-        return Acceptance(False, [*problems, f"unverifiable: {exc}"])
+        return Acceptance(False, [*problems, Failure("unverifiable", f"unverifiable: {exc}")], dense=False)
     Qf = fine.Q
-    problems += fine.problems
-    problems += [f"limit: {p}" for p in within_limits(ctx.model, Qf, times=tf, stop_tol=stop_tolerance(ctx))]
+    problems += [Failure("shape", p) for p in fine.problems]
+    problems += [Failure("limit", f"limit: {p}")
+                 for p in within_limits(ctx.model, Qf, times=tf, stop_tol=stop_tolerance(ctx))]
     tension = None
     if fine.tension_n is not None:
         found, tension = tension_check(ctx, tf, fine.tension_n)
@@ -191,16 +227,24 @@ def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, fac
                                    if allowed.pairs else 0)
     clear = clearance(ctx.rw, ctx.world, Qf, fine_allowed)
     dmin = float(clear.distance.min())
-    if dmin <= 0.0:
-        k = clear.worst()
-        problems.append(f"collision at t = {tf[k]:.3f} s: capsule {int(clear.capsule[k])} penetrates "
-                        f"{clear.object_id[k]} by {-dmin * 1e3:.2f} mm")
+    problems += collision_problems(tf, clear)
     margins = rule_margins(ctx.rw, ctx.world, Qf, rule, clear, fine_allowed)
     problems += rule_problems(tf, rule, margins)
     # the zero reference (the first row) sits on the length limits by definition
     moving = Qf[tf > tf[0]] if len(tf) > 1 else Qf
     return Acceptance(not problems, problems, len(tf), dmin, limit_margins(ctx.model, moving), tf, clear,
                       tension, rows.tension_n, rule, margins)
+
+
+def planned_start(ctx: Context, sched: Schedule) -> StartState:
+    """The start state a plan's schedule is accepted from: the robot's home (all zeros at
+    t = 0) for a kinematic robot; a statics robot's first row holds its straight start shape
+    against the springs' pretension, which needs counts off the zero reference, so its plan
+    declares that row as the start state (the robot is brought there before the schedule
+    runs; plan.json ``start_state``)."""
+    if ctx.statics is None or not len(sched.t_s):
+        return StartState()
+    return StartState(float(sched.t_s[0]), tuple(int(c) for c in sched.counts[0]), True)
 
 
 def time_to_touch(ctx: Context, t: np.ndarray, Q: np.ndarray) -> float | None:
@@ -242,7 +286,10 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
     extra["rounding"] = rounding_facts(rounding)
     extra.setdefault("timing", {})["rounding_s"] = time.perf_counter() - t_round
     t_accept = time.perf_counter()
-    verdict = accept_schedule(ctx, sched, allowed)
+    start = planned_start(ctx, sched)
+    if start.declared:
+        extra["start_state"] = start.to_json()
+    verdict = accept_schedule(ctx, sched, allowed, start=start)
     extra["acceptance"] = verdict.facts()
     extra.setdefault("timing", {})["acceptance_s"] = time.perf_counter() - t_accept
     if verdict.problems:
@@ -258,7 +305,7 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
     # the figures of the acceptance check, so messages, metrics and verify agree
     metrics["time_to_touch_s"] = time_to_touch(ctx, t, Q)
     metrics["min_clearance_m"] = verdict.min_clearance_m
-    metrics["collision_free"] = bool(verdict.min_clearance_m > 0.0)
+    metrics["collision_free"] = verdict.collision_free
     if verdict.limit_margin:
         metrics["min_length_margin_m"] = verdict.limit_margin["length_m"]
         metrics["min_bend_margin_rad"] = verdict.limit_margin["bend_rad"]

@@ -15,6 +15,7 @@ an attachable feature.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,6 +40,13 @@ class SafetyDistances:
 
     d_safe_m: float = 0.008
     d_safe_attachable_m: float = 0.002
+
+    def __post_init__(self) -> None:
+        # a zero safety distance turns acceptance into penetration-only (issue 21): refused
+        for name in ("d_safe_m", "d_safe_attachable_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name}: expected a positive finite distance in m, got {v!r}")
 
     def to_json(self) -> dict[str, float]:
         return {"d_safe_m": self.d_safe_m, "d_safe_attachable_m": self.d_safe_attachable_m}
@@ -82,11 +90,27 @@ class ClearanceRule:
 
     @classmethod
     def from_json(cls, doc: dict | None) -> ClearanceRule:
-        """The rule plan.json records (``clearance_rule``); absent: the penetration-only rule."""
-        if not doc:
-            return cls()
-        return cls(float(doc["d_safe_m"]), float(doc["d_safe_attachable_m"]),
-                   tuple(str(i) for i in doc.get("attachable_ids", [])))
+        """The rule plan.json records (``clearance_rule``). Raises ValueError when it is
+        absent or not a rule a plan is accepted on: ``d_safe_m`` a positive finite distance
+        (m), ``d_safe_attachable_m`` a finite distance >= 0 (m), ``attachable_ids`` strings."""
+        if not isinstance(doc, dict):
+            raise ValueError("expected the clearance rule the plan was accepted on")
+        default, attach = float(doc["d_safe_m"]), float(doc["d_safe_attachable_m"])
+        if not (math.isfinite(default) and default > 0.0 and math.isfinite(attach) and attach >= 0.0):
+            raise ValueError(f"expected d_safe_m > 0 and d_safe_attachable_m >= 0 (finite, m), got "
+                             f"{default!r} and {attach!r}")
+        ids = doc.get("attachable_ids", [])
+        if not isinstance(ids, list) or not all(isinstance(i, str) for i in ids):
+            raise ValueError("attachable_ids: expected a list of object ids")
+        return cls(default, attach, tuple(ids))
+
+    def words(self) -> str:
+        """The rule in words (verify's verdict and the C header's comment)."""
+        text = f"every checked configuration at least {self.default_m * 1e3:g} mm from every scene object"
+        if self.attachable_ids:
+            near = "no penetration of" if self.attachable_m == 0.0 else f"{self.attachable_m * 1e3:g} mm from"
+            text += f", except {near} the attachable features {', '.join(self.attachable_ids)}"
+        return text
 
 
 @dataclass
@@ -130,8 +154,11 @@ def rule_margins(rw: RobotInWorld, world, Q: np.ndarray, rule: ClearanceRule, cl
                 k = int(knots[int(batch.knot[row])])
                 o = batch.object_ids[batch.object_index[row]]
                 m = float(batch.distance[row]) - rule.required_m(o)
-                if m < margin[k]:
+                # NaN is the worst margin and stays (never replaced by a number)
+                if not np.isnan(margin[k]) and (np.isnan(m) or m < margin[k]):
                     margin[k], obj[k], dist[k], cap[k] = m, o, float(batch.distance[row]), int(batch.capsule[row])
+    # a configuration without a numeric clearance has no margin either (never a pass)
+    margin[np.isnan(clear.distance)] = np.nan
     return RuleMargins(margin, obj, dist, cap)
 
 
@@ -226,26 +253,46 @@ def max_point_motion(rw: RobotInWorld, Q: np.ndarray) -> np.ndarray:
 LIMIT_TOLERANCE = 1e-9
 
 
+def section_excess(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, stop_tol: float | None = None,
+                   axis: int = -1) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The one shape-limit rule (section lengths and bends), used by acceptance, verify and
+    the rounding (planner/core/rounding.py): per section j, how far (m) its length is beyond
+    ``[length_min - below, length_max + tol]`` and how far (rad) its bend magnitude is above
+    ``bend_max + tol`` (signed: negative inside, the margin's opposite) for shapes Q (..., 9),
+    ``axis`` the axis of Q holding the 9 values. ``below`` is ``tol``, or for an extensible
+    section with ``stop_tol`` (m) the larger of the two (its solid stop: planner/core/
+    acceptance.py explains the statics robot's). NaN stays NaN, which every user of these
+    excesses treats as beyond the limit (``~(e <= 0)``)."""
+    length, bend = [], []
+    for j, sec in enumerate(model.robot.sections):
+        s, b1, b2 = (np.take(Q, 3 * j + i, axis=axis) for i in range(3))
+        below = tol if stop_tol is None or not sec.extensible else max(tol, stop_tol)
+        # np.maximum keeps NaN (np.fmax would drop it)
+        length.append(np.maximum(sec.length_min_m - below - s, s - sec.length_max_m - tol))
+        bend.append(np.hypot(b1, b2) - sec.bend_max_rad - tol)
+    return length, bend
+
+
 def limit_violations(model, Q: np.ndarray, tol: float = LIMIT_TOLERANCE, stop_tol: float | None = None
                      ) -> list[tuple[int, str]]:
-    """Shape-limit violations (section lengths and bend magnitudes) of shapes Q (K, 9): for each
-    section and kind, its first knot and what it breaks in words, ordered by knot.
-    ``stop_tol`` (m, default ``tol``): the tolerance below an extensible section's minimum
-    length, its solid stop (planner/core/acceptance.py explains the statics robot's)."""
+    """Shape-limit violations (section lengths and bend magnitudes, :func:`section_excess`)
+    of shapes Q (K, 9): for each section and kind, its first knot and what it breaks in
+    words, ordered by knot. ``stop_tol`` (m, default ``tol``): the tolerance below an
+    extensible section's minimum length, its solid stop. A NaN shape breaks every limit."""
     out: list[tuple[int, str]] = []
+    length, bend = section_excess(model, Q, tol, stop_tol)
     for j, sec in enumerate(model.robot.sections):
         s = Q[:, 3 * j]
-        bend = np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2])
-        below = tol if stop_tol is None or not sec.extensible else max(tol, stop_tol)
-        bad = np.nonzero((s < sec.length_min_m - below) | (s > sec.length_max_m + tol))[0]
+        bad = np.nonzero(~(length[j] <= 0.0))[0]
         if len(bad):
             k = int(bad[0])
             out.append((k, f"{sec.name} length {s[k] * 1e3:.3f} mm outside "
                            f"[{sec.length_min_m * 1e3:g}, {sec.length_max_m * 1e3:g}] mm"))
-        bad = np.nonzero(bend > sec.bend_max_rad + tol)[0]
+        bad = np.nonzero(~(bend[j] <= 0.0))[0]
         if len(bad):
             k = int(bad[0])
-            out.append((k, f"{sec.name} bend {np.rad2deg(bend[k]):.2f} deg above the limit "
+            b = np.hypot(Q[k, 3 * j + 1], Q[k, 3 * j + 2])
+            out.append((k, f"{sec.name} bend {np.rad2deg(b):.2f} deg above the limit "
                            f"{np.rad2deg(sec.bend_max_rad):g} deg"))
     return sorted(out, key=lambda v: v[0])
 

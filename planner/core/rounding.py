@@ -50,8 +50,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner.core.evaluation import LIMIT_TOLERANCE
-from planner.core.schedule import Schedule, format_time
+from planner.core.evaluation import LIMIT_TOLERANCE, section_excess
+from planner.core.schedule import Schedule, format_time, outside_position_limits, rate_breaks
 from planner.core.shape_map import RESIDUAL_TOL, Shapes, shapes_for_lengths
 from tendril_model import round_counts
 
@@ -94,22 +94,15 @@ PHI = np.concatenate([COMBINATIONS, COMBINATIONS[:, _IU[0]] * COMBINATIONS[:, _I
 
 
 def limit_excess(ctx: Context, Q: np.ndarray, tension_n: np.ndarray | None = None, axis: int = -1) -> np.ndarray:
-    """How far (m or rad, >= 0) shapes Q (..., 9) are beyond each section's limits, the
-    tolerances of ``planner.core.evaluation.limit_violations`` (and, statics, the solid-stop
-    tolerance) included: (..., 3) the largest of length-below, length-above and bend-above per
-    section; with ``tension_n`` (..., 9, N) also (..., 9) the excess above ``tension_max_n``,
-    concatenated to (..., 12). Zero means within the limit as acceptance checks it. ``axis``:
+    """How far (m or rad, >= 0) shapes Q (..., 9) are beyond each section's limits, by the
+    one shape-limit rule of acceptance (``planner.core.evaluation.section_excess``, its
+    tolerances and, statics, the solid-stop tolerance included): (..., 3) the largest of
+    length-below, length-above and bend-above per section; with ``tension_n`` (..., 9, N)
+    also (..., 9) the excess above ``tension_max_n``, concatenated to (..., 12). Zero means
+    within the limit as acceptance checks it; NaN stays NaN (never admissible). ``axis``:
     the axis of Q (and of ``tension_n``) that holds the 9 values, and of the result."""
-    stop = stop_tolerance(ctx)
-    out = []
-    for j, sec in enumerate(ctx.model.robot.sections):
-        s, b1, b2 = (np.take(Q, 3 * j + i, axis=axis) for i in range(3))
-        bend = np.hypot(b1, b2)
-        below = LIMIT_TOLERANCE if stop is None or not sec.extensible else max(LIMIT_TOLERANCE, stop)
-        # the largest of the three excesses and 0, in this order
-        e = np.maximum(sec.length_min_m - below - s, s - sec.length_max_m - LIMIT_TOLERANCE)
-        np.maximum(e, bend - sec.bend_max_rad - LIMIT_TOLERANCE, out=e)
-        out.append(np.maximum(e, 0.0, out=e))
+    length, bend = section_excess(ctx.model, Q, LIMIT_TOLERANCE, stop_tolerance(ctx), axis=axis)
+    out = [np.maximum(np.maximum(e, b), 0.0) for e, b in zip(length, bend, strict=True)]
     ex = np.stack(out, axis=axis)
     if tension_n is not None:
         ex = np.concatenate([ex, np.maximum(tension_n - ctx.model.robot.statics.tension_max_n, 0.0)], axis=axis)
@@ -121,16 +114,13 @@ def _near_limits(ctx: Context, base: Shapes, dQ: np.ndarray, dT: np.ndarray | No
     """Indices of the knots where some floor/ceil combination could change a limit's verdict:
     nearest rounding is beyond a limit, or its margin to one (m, rad, N) is within the sum of
     the motors' secants (``dQ`` (K, 9, 9), ``dT`` (K, 9, 9)) of that limit's quantity."""
-    Q = base.Q
-    stop = stop_tolerance(ctx)
     close = (ex_near > 0.0).any(axis=1)
-    for j, sec in enumerate(ctx.model.robot.sections):
-        below = LIMIT_TOLERANCE if stop is None or not sec.extensible else max(LIMIT_TOLERANCE, stop)
-        s = Q[:, 3 * j]
+    length, bend = section_excess(ctx.model, base.Q, LIMIT_TOLERANCE, stop_tolerance(ctx))
+    for j in range(len(ctx.model.robot.sections)):
         reach_s = np.abs(dQ[:, 3 * j]).sum(axis=1)
         reach_b = np.hypot(dQ[:, 3 * j + 1], dQ[:, 3 * j + 2]).sum(axis=1)
-        close |= np.minimum(s - sec.length_min_m + below, sec.length_max_m + LIMIT_TOLERANCE - s) <= reach_s
-        close |= sec.bend_max_rad + LIMIT_TOLERANCE - np.hypot(Q[:, 3 * j + 1], Q[:, 3 * j + 2]) <= reach_b
+        close |= -length[j] <= reach_s
+        close |= -bend[j] <= reach_b
     if dT is not None:
         close |= (ctx.model.robot.statics.tension_max_n - base.tension_n <= np.abs(dT).sum(axis=2)).any(axis=1)
     return np.nonzero(close)[0]
@@ -190,39 +180,26 @@ def _deviation(ctx: Context, Q: np.ndarray, reference: np.ndarray) -> np.ndarray
     return np.linalg.norm(ctx.rw.backbone(Q) - reference, axis=-1).max(axis=1)
 
 
-def round_to_counts(ctx: Context, lengths: np.ndarray, Q: np.ndarray | None = None,
-                    t_s: np.ndarray | None = None) -> CountRounding:
-    """Encoder targets (K, 9, motor order) for commanded tendon lengths ``lengths`` (K, 9, m,
-    tendon order) by the count-aware rule of this module's docstring: per knot, the floor/ceil
-    count vector whose shape deviates least from the planned shape ``Q`` (K, 9; default the
-    shapes of the exact lengths) while keeping every limit at least as well as nearest
-    rounding; ``t_s`` (K,) the row times (s) for the rate-limit pass (None: no pass)."""
-    act = ctx.act
-    L = np.atleast_2d(np.asarray(lengths, dtype=float))
-    K = len(L)
-    x = act.counts_exact(L)
-    near = round_counts(x)
-    step = np.where(x - near >= 0.0, 1, -1).astype(np.int64)
-    other = near + step
-    lo, hi = act.position_limits()
-    avail = (x != near) & (other >= lo) & (other <= hi)
+@dataclass
+class _Secants:
+    """Each motor's step to its other neighbour, per knot: the shape change ``dQ`` (K, 9
+    shape, 9 motors), the statics unknowns' and tensions' changes ``dx`` (K, 8, 9) and ``dT``
+    (K, 9, 9) (None kinematic), the bumped shapes ``Qs`` (9, K, 9) and the backbone changes
+    ``dP`` (K, 45, 9, m; the fixed origin left out)."""
 
-    sm = ctx.statics
-    if Q is None:
-        Q = shapes_for_lengths(ctx, L).Q
-    # statics: warm-start nearest rounding's equilibria from the planned shapes themselves
-    base = _stack_shapes(ctx, near, None if sm is None else ctx.model.evaluate(_x_of_q(sm), Q)[0])
-    ref = ctx.rw.backbone(Q)
-    e_near = np.linalg.norm(ctx.rw.backbone(base.Q) - ref, axis=-1).max(axis=1)
-    ex_near = limit_excess(ctx, base.Q, base.tension_n)
-    chosen = near.copy()
-    err = e_near.copy()
-    if not avail.any():
-        return CountRounding(chosen, near, err, e_near, base, np.zeros(K, dtype=bool))
+    dQ: np.ndarray
+    dx: np.ndarray | None
+    dT: np.ndarray | None
+    Qs: np.ndarray
+    dP: np.ndarray
 
-    # one secant per motor (K, 9 shape, 9 motors): the shape change of moving motor m alone
-    # to its other neighbour; kinematic exactly (q_from_lengths), statics to first order by
-    # the implicit-function Jacobian at nearest rounding's equilibrium
+
+def _secants(ctx: Context, base: Shapes, near: np.ndarray, other: np.ndarray, step: np.ndarray) -> _Secants:
+    """One secant per motor: the shape change of moving motor m alone to its other
+    neighbour; kinematic exactly (q_from_lengths), statics to first order by the
+    implicit-function Jacobian at nearest rounding's equilibrium."""
+    act, sm = ctx.act, ctx.statics
+    K = len(near)
     dl = step / act.counts_per_m[None, :]                                   # (K, 9 motors), m
     tom = act.tendon_of_motor
     dx = dT = None
@@ -237,14 +214,19 @@ def round_to_counts(ctx: Context, lengths: np.ndarray, Q: np.ndarray | None = No
         Qs = (base.Q[:, :, None] + dQ).transpose(2, 0, 1)
     P0 = ctx.rw.backbone(base.Q)[:, 1:]                                   # (K, 15, 3): the origin is fixed
     dP = (ctx.rw.backbone(Qs.reshape(9 * K, 9))[:, 1:].reshape(9, K, -1) - P0.reshape(1, K, -1)).transpose(1, 2, 0)
-    d0 = (P0 - ref[:, 1:]).reshape(K, -1)                                   # (K, 45)
+    return _Secants(dQ, dx, dT, Qs, dP)
 
-    C = COMBINATIONS.astype(float).T                                       # (9, 512)
-    # squared deviation of a backbone sample p for the 0/1 choice vector c:
-    # |d0 + D c|^2 = |d0|^2 + sum_m (2 d0.D_m + D_m.D_m) c_m + sum_{m<n} 2 D_m.D_n c_m c_n,
-    # linear in the features PHI (c_m and c_m c_n), so one matrix product scores all 512
-    d0p = d0.reshape(K, -1, 3)
-    Dp = dP.reshape(K, d0p.shape[1], 3, 9)
+
+def _scores(ctx: Context, base: Shapes, sec: _Secants, ref: np.ndarray) -> np.ndarray:
+    """(K, 512) the linear score of every combination: the largest squared backbone-sample
+    deviation (m^2) from the planned backbone ``ref`` (K, 16, 3) with the secants summed.
+    For the 0/1 choice vector c, |d0 + D c|^2 = |d0|^2 + sum_m (2 d0.D_m + D_m.D_m) c_m +
+    sum_{m<n} 2 D_m.D_n c_m c_n, linear in the features PHI (c_m and c_m c_n), so one matrix
+    product scores all 512."""
+    K = len(base.Q)
+    P0 = ctx.rw.backbone(base.Q)[:, 1:]
+    d0p = (P0 - ref[:, 1:]).reshape(K, -1, 3)
+    Dp = sec.dP.reshape(K, d0p.shape[1], 3, 9)
     G = np.einsum("kpcm,kpcn->kpmn", Dp, Dp)
     iu = np.triu_indices(9, 1)
     W = np.concatenate([2 * np.einsum("kpc,kpcm->kpm", d0p, Dp) + np.einsum("kpmm->kpm", G),
@@ -254,27 +236,53 @@ def round_to_counts(ctx: Context, lengths: np.ndarray, Q: np.ndarray | None = No
     for a in range(0, K, CHUNK):
         b = min(K, a + CHUNK)
         score[a:b] = (c0[a:b, :, None] + W[a:b] @ PHI.T).max(axis=1)
-    ok = ((~avail).astype(float) @ C) == 0                                 # only motors with another neighbour
+    return score
+
+
+def _ranking(ctx: Context, base: Shapes, sec: _Secants, score: np.ndarray, avail: np.ndarray,
+             ex_near: np.ndarray) -> np.ndarray:
+    """(K, REFINE) the best combinations of each knot: only motors with another neighbour,
+    no limit worse than nearest rounding (scored only at the knots where some combination
+    could reach a limit), inside every limit first, then the smaller score."""
+    C = COMBINATIONS.astype(float).T                                       # (9, 512)
+    ok = ((~avail).astype(float) @ C) == 0
     inside = np.ones_like(ok)
-    # limits: only knots where some combination could reach a limit (the sum of the motors'
-    # secants exceeds nearest rounding's margin) are scored on them
-    need = _near_limits(ctx, base, dQ, dT, ex_near)
+    need = _near_limits(ctx, base, sec.dQ, sec.dT, ex_near)
     for a in range(0, len(need), CHUNK):
         rows = need[a:a + CHUNK]
-        qc = base.Q[rows, :, None] + dQ[rows] @ C                           # (k, 9, 512)
-        tc = None if dT is None else base.tension_n[rows, :, None] + dT[rows] @ C
+        qc = base.Q[rows, :, None] + sec.dQ[rows] @ C                       # (k, 9, 512)
+        tc = None if sec.dT is None else base.tension_n[rows, :, None] + sec.dT[rows] @ C
         exc = limit_excess(ctx, qc, tc, axis=1)                             # (k, 3 or 12, 512)
         ok[rows] &= (exc <= ex_near[rows, :, None] + 1e-12).all(axis=1)
         inside[rows] = (exc <= 0.0).all(axis=1)
     rank = np.where(ok, score + np.where(inside, 0.0, 1e6), np.inf)          # inside every limit first
-    top = np.argsort(rank, axis=1, kind="stable")[:, :REFINE]
+    return np.argsort(rank, axis=1, kind="stable")[:, :REFINE]
 
-    # exact evaluation of the best few (skipping nearest itself, already known)
+
+@dataclass
+class _Refined:
+    """The exact evaluation of the ranked candidates: ``cand`` (K, R, 9) counts, their shapes
+    ``shapes`` (R*K rows), the pick per knot ``r`` (K,), whether it replaces nearest ``pick``
+    (K,) and its deviation ``e`` (K,, m; meaningful where picked)."""
+
+    cand: np.ndarray
+    shapes: Shapes
+    r: np.ndarray
+    pick: np.ndarray
+    e: np.ndarray
+
+
+def _refine(ctx: Context, near: np.ndarray, step: np.ndarray, top: np.ndarray, base: Shapes, sec: _Secants,
+            ref: np.ndarray, e_near: np.ndarray, ex_near: np.ndarray) -> _Refined:
+    """Solve the best few combinations exactly and pick, per knot, one that keeps every limit
+    at least as well as nearest and is inside every limit when nearest is not, else deviates
+    less by more than IMPROVEMENT_M (nearest itself, combination 0, is skipped)."""
+    K = len(near)
     cand = near[:, None, :] + COMBINATIONS[top] * step[:, None, :]          # (K, R, 9)
     flat = cand.transpose(1, 0, 2).reshape(REFINE * K, 9)
     x0 = None
-    if dx is not None:        # warm start: nearest's equilibrium moved by the motors' responses
-        x0 = (base.x[:, None, :] + np.einsum("kim,krm->kri", dx, COMBINATIONS[top].astype(float)))
+    if sec.dx is not None:    # warm start: nearest's equilibrium moved by the motors' responses
+        x0 = (base.x[:, None, :] + np.einsum("kim,krm->kri", sec.dx, COMBINATIONS[top].astype(float)))
         x0 = x0.transpose(1, 0, 2).reshape(REFINE * K, -1)
     ex = _stack_shapes(ctx, flat, x0)
     e_c = _deviation(ctx, ex.Q, np.tile(ref, (REFINE, 1, 1))).reshape(REFINE, K)
@@ -288,22 +296,61 @@ def round_to_counts(ctx: Context, lengths: np.ndarray, Q: np.ndarray | None = No
     key = np.where(better, e_c - np.where(inside_c & ~inside_n[None], 1e6, 0.0), np.inf)
     r = np.argmin(key, axis=0)
     pick = np.isfinite(key[r, np.arange(K)])
-    chosen[pick] = cand[pick, r[pick]]
-    err[pick] = e_c[r[pick], pick]
-    sel = r * K + np.arange(K)
+    return _Refined(cand, ex, r, pick, e_c[r, np.arange(K)])
 
-    reverted = np.zeros(K, dtype=bool)
-    if t_s is not None and K > 1:
-        chosen, reverted = _rate_pass(act, np.asarray(t_s, dtype=float), chosen, near)
-        err[reverted] = e_near[reverted]
-        pick &= ~reverted
-    Qc, Tc, xc = base.Q.copy(), None if base.tension_n is None else base.tension_n.copy(), \
-        None if base.x is None else base.x.copy()
+
+def _assemble(base: Shapes, ex: Shapes, sel: np.ndarray, pick: np.ndarray) -> Shapes:
+    """Nearest rounding's shapes with the picked knots' exact shapes (rows ``sel`` of ``ex``)."""
+    Qc = base.Q.copy()
+    Tc = None if base.tension_n is None else base.tension_n.copy()
+    xc = None if base.x is None else base.x.copy()
     Qc[pick] = ex.Q[sel[pick]]
     if Tc is not None:
         Tc[pick] = ex.tension_n[sel[pick]]
         xc[pick] = ex.x[sel[pick]]
-    return CountRounding(chosen, near, err, e_near, Shapes(Qc, Tc, xc, base.problems), reverted)
+    return Shapes(Qc, Tc, xc, base.problems)
+
+
+def round_to_counts(ctx: Context, lengths: np.ndarray, Q: np.ndarray | None = None,
+                    t_s: np.ndarray | None = None) -> CountRounding:
+    """Encoder targets (K, 9, motor order) for commanded tendon lengths ``lengths`` (K, 9, m,
+    tendon order) by the count-aware rule of this module's docstring: per knot, the floor/ceil
+    count vector whose shape deviates least from the planned shape ``Q`` (K, 9; default the
+    shapes of the exact lengths) while keeping every limit at least as well as nearest
+    rounding; ``t_s`` (K,) the row times (s) for the rate-limit pass (None: no pass)."""
+    act = ctx.act
+    L = np.atleast_2d(np.asarray(lengths, dtype=float))
+    K = len(L)
+    x = act.counts_exact(L)
+    near = round_counts(x)
+    step = np.where(x - near >= 0.0, 1, -1).astype(np.int64)
+    other = near + step
+    avail = (x != near) & ~outside_position_limits(act, other)
+
+    sm = ctx.statics
+    if Q is None:
+        Q = shapes_for_lengths(ctx, L).Q
+    # statics: warm-start nearest rounding's equilibria from the planned shapes themselves
+    base = _stack_shapes(ctx, near, None if sm is None else ctx.model.evaluate(_x_of_q(sm), Q)[0])
+    ref = ctx.rw.backbone(Q)
+    e_near = np.linalg.norm(ctx.rw.backbone(base.Q) - ref, axis=-1).max(axis=1)
+    ex_near = limit_excess(ctx, base.Q, base.tension_n)
+    if not avail.any():
+        return CountRounding(near.copy(), near, e_near.copy(), e_near, base, np.zeros(K, dtype=bool))
+
+    sec = _secants(ctx, base, near, other, step)
+    top = _ranking(ctx, base, sec, _scores(ctx, base, sec, ref), avail, ex_near)
+    got = _refine(ctx, near, step, top, base, sec, ref, e_near, ex_near)
+    chosen, err, pick = near.copy(), e_near.copy(), got.pick
+    chosen[pick] = got.cand[pick, got.r[pick]]
+    err[pick] = got.e[pick]
+    reverted = np.zeros(K, dtype=bool)
+    if t_s is not None and K > 1:
+        chosen, reverted = _rate_pass(act, np.asarray(t_s, dtype=float), chosen, near)
+        err[reverted] = e_near[reverted]
+        pick = pick & ~reverted
+    return CountRounding(chosen, near, err, e_near, _assemble(base, got.shapes, got.r * K + np.arange(K), pick),
+                         reverted)
 
 
 _X_OF_Q: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -347,16 +394,16 @@ def _statics_secants(sm, x: np.ndarray, L: np.ndarray, dl: np.ndarray) -> tuple[
 
 def _rate_pass(act, t_s: np.ndarray, chosen: np.ndarray, near: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Put rows back to nearest rounding at both ends of every step where a motor moves more
-    counts than its rate limit x dt allows (the test of ``planner.core.schedule.violations``)
-    and more than nearest rounding moves it, until no such step is left. Returns the counts
-    and which rows were put back."""
-    allowed = act.rate_limit[None, :] * np.diff(t_s)[:, None] + 1e-9
+    counts than its rate limit x dt allows (the one rate rule,
+    ``planner.core.schedule.rate_breaks``, which acceptance applies) and more than nearest
+    rounding moves it, until no such step is left. Returns the counts and which rows were
+    put back."""
     jump_near = np.abs(np.diff(near, axis=0))
     c = chosen.copy()
     reverted = np.zeros(len(c), dtype=bool)
     while True:
         jump = np.abs(np.diff(c, axis=0))
-        bad = ((jump > allowed) & (jump > jump_near)).any(axis=1)
+        bad = (rate_breaks(act, t_s, c) & (jump > jump_near)).any(axis=1)
         if not bad.any():
             return c, reverted
         rows = np.union1d(np.nonzero(bad)[0], np.nonzero(bad)[0] + 1)

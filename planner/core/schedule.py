@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.core.errors import PlanInputError
+from planner.core.failures import Failure
 from tendril_model import Actuation, RobotDescription
 
 SCHEDULE_FORMAT = "tendril-schedule/1"
@@ -96,31 +97,108 @@ def motor_speed_m_per_s(act: Actuation, dt: float) -> np.ndarray:
     return (np.floor(rates * dt) - 1.0) / dt / np.abs(act.counts_per_m)
 
 
-def violations(act: Actuation, sched: Schedule) -> list[str]:
-    """Human-readable limit violations (empty when the schedule is within every limit)."""
-    out: list[str] = []
+#: Counts a step may exceed rate limit x dt by before it is a violation (floating point of dt).
+RATE_TOLERANCE_COUNTS = 1e-9
+
+
+def rate_allowance(act: Actuation, t_s: np.ndarray) -> np.ndarray:
+    """(K-1, 9) the counts each motor may move in each row step of times ``t_s`` (s): rate
+    limit x dt. The one rate-limit rule: :func:`violations` (acceptance and verify) and the
+    rounding's rate pass (planner/core/rounding.py) both test ``jump > allowance``."""
+    dt = np.diff(np.asarray(t_s, dtype=float))
+    return act.rate_limit[None, :] * dt[:, None] + RATE_TOLERANCE_COUNTS
+
+
+def rate_breaks(act: Actuation, t_s: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(K-1, 9) bool: which motor breaks its rate limit in which row step (NaN counts as broken)."""
+    return ~(np.abs(np.diff(np.asarray(counts, dtype=float), axis=0)) <= rate_allowance(act, t_s))
+
+
+def outside_position_limits(act: Actuation, counts: np.ndarray) -> np.ndarray:
+    """(..., 9) bool: counts outside the motors' position limits (the one position-limit rule,
+    used by :func:`violations` and the rounding's candidates; NaN counts as outside)."""
+    lo, hi = act.position_limits()
+    c = np.asarray(counts, dtype=float)
+    return ~((c >= lo) & (c <= hi))
+
+
+@dataclass(frozen=True)
+class StartState:
+    """Where the robot is when a schedule starts: time ``t_s`` (s) and counts (9, motor
+    order). The default is the robot's home: the zero reference, all zeros, at t = 0."""
+
+    t_s: float = 0.0
+    counts: tuple[int, ...] = (0,) * 9
+    declared: bool = False
+
+    @classmethod
+    def from_json(cls, doc: dict | None) -> StartState:
+        """plan.json's ``start_state`` ({"t_s": s, "counts": [9 integers]}); absent: home."""
+        if doc is None:
+            return cls()
+        t = float(doc["t_s"])
+        counts = tuple(int(c) for c in doc["counts"])
+        if len(counts) != 9 or not math.isfinite(t):
+            raise ValueError("expected t_s (a finite time, s) and 9 integer counts")
+        return cls(t, counts, True)
+
+    def to_json(self) -> dict:
+        """plan.json's ``start_state``: t_s (s) and counts (9, motor order)."""
+        return {"t_s": self.t_s, "counts": list(self.counts)}
+
+    def words(self) -> str:
+        return "the declared start state" if self.declared else "the robot's home (all zeros at t = 0)"
+
+
+def start_violations(act: Actuation, sched: Schedule, start: StartState | None = None) -> list[Failure]:
+    """The start check: row 0 must be the start state (its time and counts): the robot is
+    there when the schedule begins, so any difference is a move in no time, which no rate
+    limit allows. One line saying where the schedule starts."""
+    start = start or StartState()
+    c0 = np.asarray(sched.counts[0], dtype=float)
+    t0 = float(sched.t_s[0])
+    home = np.asarray(start.counts, dtype=float)
+    off = np.nonzero(~(c0 == home))[0]
+    if not t0 == start.t_s:
+        return [Failure("start", f"start: row 0 is at t = {t0:g} s, not at {start.words()}: the schedule must "
+                        f"begin where the robot is (t = {start.t_s:g} s)")]
+    if len(off):
+        m = int(off[np.argmax(np.abs(c0[off] - home[off]))])
+        return [Failure("start", f"start: row 0 is at counts [{', '.join(str(int(v)) for v in c0)}], not at "
+                        f"{start.words()}: motor_{m} would move {abs(c0[m] - home[m]):.0f} counts in 0 s "
+                        f"(rate limit {act.rate_limit[m]:g} counts/s)")]
+    return []
+
+
+def violations(act: Actuation, sched: Schedule, start: StartState | None = None) -> list[Failure]:
+    """Typed limit violations (planner/core/failures.py; empty when the schedule is within
+    every limit): with ``start``, the start state (:func:`start_violations`); the position
+    limits, increasing times and the rate limits (:func:`rate_breaks`)."""
+    out: list[Failure] = [] if start is None else start_violations(act, sched, start)
     lo, hi = act.position_limits()
     c = sched.counts
+    outside = outside_position_limits(act, c)
     for m in range(9):
-        bad = np.nonzero((c[:, m] < lo[m]) | (c[:, m] > hi[m]))[0]
+        bad = np.nonzero(outside[:, m])[0]
         if len(bad):
             k = int(bad[0])
-            out.append(f"motor_{m} step {k}: {int(c[k, m])} counts outside the position limits "
-                       f"[{lo[m]}, {hi[m]}]")
+            out.append(Failure("position", f"motor_{m} step {k}: {int(c[k, m])} counts outside the position limits "
+                               f"[{lo[m]}, {hi[m]}]"))
     if len(c) > 1:
         dt = np.diff(sched.t_s)
-        if np.any(dt <= 0):
-            k = int(np.nonzero(dt <= 0)[0][0])
-            out.append(f"step {k + 1}: time {sched.t_s[k + 1]} s does not increase")
+        if not np.all(dt > 0):
+            k = int(np.nonzero(~(dt > 0))[0][0])
+            out.append(Failure("time", f"step {k + 1}: time {sched.t_s[k + 1]} s does not increase"))
         else:
-            allowed = act.rate_limit[None, :] * dt[:, None] + 1e-9
+            allowed = rate_allowance(act, sched.t_s)
+            breaks = rate_breaks(act, sched.t_s, c)
             jump = np.abs(np.diff(c, axis=0))
             for m in range(9):
-                bad = np.nonzero(jump[:, m] > allowed[:, m])[0]
+                bad = np.nonzero(breaks[:, m])[0]
                 if len(bad):
                     k = int(bad[0])
-                    out.append(f"motor_{m} step {k + 1}: moves {int(jump[k, m])} counts in {dt[k]:.6g} s, "
-                               f"rate limit allows {allowed[k, m]:.6g}")
+                    out.append(Failure("rate", f"motor_{m} step {k + 1}: moves {int(jump[k, m])} counts in "
+                                       f"{dt[k]:.6g} s, rate limit allows {allowed[k, m]:.6g}"))
     return out
 
 
@@ -153,9 +231,11 @@ def assumed_metadata(robot: RobotDescription) -> dict[str, dict[str, str]] | Non
             if src in marks}
 
 
-def metadata(robot: RobotDescription, plan_bytes: bytes, tension_n: np.ndarray | None = None) -> dict:
+def metadata(robot: RobotDescription, plan_bytes: bytes, tension_n: np.ndarray | None = None,
+             schedule_bytes: bytes | None = None) -> dict:
     """schedule.json (interfaces.md): counts per mm, count sign, zero reference (mm), rate
-    limits (counts/s), the robot's and the plan's SHA-256, and ``assumed_values``; with
+    limits (counts/s), the robot's and the plan's SHA-256, ``assumed_values`` and, with
+    ``schedule_bytes``, ``schedule_sha256`` (of schedule.csv's bytes); with
     ``tension_n`` (rows, 9, N, tendon order: a statics robot's predicted tensions) also
     :func:`tension_metadata`."""
     zero = {s.name: s.calibration.zero_length_m * 1e3 for s in robot.sections}
@@ -173,6 +253,8 @@ def metadata(robot: RobotDescription, plan_bytes: bytes, tension_n: np.ndarray |
         "plan_sha256": hashlib.sha256(plan_bytes).hexdigest(),
         "assumed_values": assumed_metadata(robot),
     }
+    if schedule_bytes is not None:  # the schedule planned: verify reports whether schedule.csv still is
+        meta["schedule_sha256"] = hashlib.sha256(schedule_bytes).hexdigest()
     if tension_n is not None:   # statics robots only: a kinematic schedule.json is as before
         meta.update(tension_metadata(robot, tension_n))
         meta["units"]["tension_n"] = "N, per row and motor (motor order), predicted by the statics model"
@@ -202,6 +284,16 @@ def read_schedule_csv(path: Path) -> Schedule:
         text = Path(path).read_text()
     except OSError as exc:
         raise PlanInputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    return parse_schedule_csv(text, path)
+
+
+#: Counts are int32 on the controller (schedule.h): a count outside [-2^31, 2^31) is bad input.
+COUNT_BOUND = 2 ** 31
+
+
+def parse_schedule_csv(text: str, path: Path | str) -> Schedule:
+    """schedule.csv's text as a Schedule (``path`` names the file in messages); bad content
+    raises PlanInputError naming the file and field."""
     lines = [ln for ln in text.splitlines() if ln.strip()]
     if not lines or lines[0].strip().split(",") != HEADER:
         raise PlanInputError(f"{path}: header: expected {','.join(HEADER)}")
@@ -221,6 +313,8 @@ def read_schedule_csv(path: Path) -> Schedule:
             raise PlanInputError(f"{path}: line {i + 1}: step: expected {i - 1}, got {step}")
         if not np.isfinite(t[-1]):
             raise PlanInputError(f"{path}: line {i + 1}: t_s: expected a finite time")
+        if not all(-COUNT_BOUND <= c < COUNT_BOUND for c in rows[-1]):
+            raise PlanInputError(f"{path}: line {i + 1}: motor counts: expected 32-bit integers")
     if not rows:
         raise PlanInputError(f"{path}: expected at least one schedule row")
     return Schedule(np.array(t), np.array(rows, dtype=np.int64))
@@ -243,9 +337,76 @@ def c_identifier(name: str) -> str:
     return ident
 
 
-def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril_schedule") -> str:
-    """A C header for the motor-controller sketch: steps x 9 int32 counts plus times in ms.
-    ``name`` is made a C identifier first (:func:`c_identifier`)."""
+#: schedule.h's format (docs/interfaces-additions.md "schedule.h format 2").
+HEADER_FORMAT = 2
+
+
+@dataclass(frozen=True)
+class HeaderCheck:
+    """What a schedule.h records about the check its schedule passed (format 2): the sha256
+    (64 hex) of plan.json's and schedule.csv's bytes as verified, of the robot description
+    (``RobotDescription.sha256()``) and of the scene files (:func:`scene_files_sha256`);
+    ``files``: (what, path, sha256) of every hashed file, listed in the header's comment;
+    the clearance rule and what the verdict was checked against, in words; whether that was
+    the planned scene and base pose; and the motors' position limits in counts."""
+
+    plan_sha256: str
+    schedule_sha256: str
+    robot_sha256: str
+    scene_sha256: str
+    files: tuple[tuple[str, str, str], ...]
+    clearance_rule: str
+    checked_against: str
+    planned_scene: bool
+    count_min: tuple[int, ...]
+    count_max: tuple[int, ...]
+    verdict: str = "PASS"
+
+
+def scene_files_sha256(files: Sequence[dict], source: str) -> str:
+    """The scene's hash in schedule.h: sha256 of the lines ``"<sha256>  <path>\n"`` of its
+    files (plan.json's record order; the ``sha256sum`` format), or of ``"builtin  <source>\n"``
+    for a scene built from no file (builtin:iss-rack)."""
+    lines = [f"{f['sha256']}  {f['path']}\n" for f in files] or [f"builtin  {source}\n"]
+    return hashlib.sha256("".join(lines).encode()).hexdigest()
+
+
+def _c_float(v: float) -> str:
+    """A C float literal (``200.0f``, ``38.2f``, ``1.5e-05f``)."""
+    text = f"{float(v):.9g}"
+    return (text if any(c in text for c in ".e") else text + ".0") + "f"
+
+
+def _c_floats(values: Sequence[float]) -> str:
+    return ", ".join(_c_float(v) for v in values)
+
+
+def _comment_safe(text: str) -> str:
+    """``text`` that cannot end a C comment (a path may hold ``*/``)."""
+    return str(text).replace("*/", "*\\/")
+
+
+def _header_comment(check: HeaderCheck) -> list[str]:
+    """The comment block of a format-2 header: every hashed file, the rule, the verdict."""
+    lines = ["/* Checked by tendril verify before export (schedule.h format 2).",
+             "   Hashed files (sha256):"]
+    lines += [f"     {what}: {sha}  {_comment_safe(path)}" for what, path, sha in check.files]
+    if not any(what.startswith("scene") for what, _, _ in check.files):
+        lines.append("     scene: built from no file (its hash: sha256 of \"builtin  <source>\\n\")")
+    against = _comment_safe(check.checked_against) + ("" if check.planned_scene else
+                                                      " (NOT the planned scene/base pose)")
+    return [*lines, f"   Clearance rule: {_comment_safe(check.clearance_rule)}.",
+            f"   Verify verdict: {check.verdict}, checked against {against}.", "*/"]
+
+
+def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril_schedule",
+                  check: HeaderCheck | None = None) -> str:
+    """A C header for the motor-controller sketch (format 2, docs/interfaces-additions.md):
+    steps x 9 int32 counts plus times in ms, and what the schedule was checked against
+    (``check``: the hashes, the verdict, the motors' limits; required). ``name`` is made a C
+    identifier first (:func:`c_identifier`)."""
+    if check is None:
+        raise ValueError("a format-2 schedule.h needs the check the schedule passed (HeaderCheck)")
     name = c_identifier(name)
     K = len(sched.t_s)
     dt = np.diff(sched.t_s)
@@ -256,6 +417,7 @@ def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril
         "/* Encoder-count targets relative to the zero reference (every extensible section fully",
         "   compressed, straight); motors 0-2 base, 3-5 middle, 6-8 tip. Times in milliseconds. */",
         f"/* robot_sha256: {robot.sha256()} */",
+        *_header_comment(check),
         f"#ifndef {up}_H",
         f"#define {up}_H",
         "#include <stdint.h>",
@@ -264,6 +426,20 @@ def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril
     ]
     if uniform:
         lines.append(f"#define {up}_DT_MS {int(round(dt[0] * 1000))}")
+    lines += [
+        f"#define {up}_HEADER_FORMAT {HEADER_FORMAT}",
+        f'#define {up}_PLAN_SHA256 "{check.plan_sha256}"',
+        f'#define {up}_SCHEDULE_SHA256 "{check.schedule_sha256}"',
+        f'#define {up}_ROBOT_SHA256 "{check.robot_sha256}"',
+        f'#define {up}_SCENE_SHA256 "{check.scene_sha256}"',
+        f'#define {up}_VERIFY_VERDICT "{check.verdict}"',
+        f"#define {up}_CHECKED_AGAINST_PLANNED_SCENE {1 if check.planned_scene else 0}",
+        f"static const float {name}_counts_per_mm[{up}_MOTORS] = {{{_c_floats(robot.motors.counts_per_mm)}}};",
+        f"static const float {name}_rate_limit_counts_per_s[{up}_MOTORS] = "
+        f"{{{_c_floats(robot.motors.rate_limit_counts_per_s)}}};",
+        f"static const int32_t {name}_count_min[{up}_MOTORS] = {{{', '.join(str(int(v)) for v in check.count_min)}}};",
+        f"static const int32_t {name}_count_max[{up}_MOTORS] = {{{', '.join(str(int(v)) for v in check.count_max)}}};",
+    ]
     lines.append(f"static const uint32_t {name}_t_ms[{up}_STEPS] = {{")
     lines.append("  " + ", ".join(str(int(round(t * 1000))) for t in sched.t_s))
     lines.append("};")

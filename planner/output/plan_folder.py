@@ -10,6 +10,7 @@ plan-folder files); anything else is refused rather than overwritten. A plan tha
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import tempfile
@@ -22,9 +23,18 @@ from planner.core.errors import PlanInputError
 from planner.core.evaluation import ClearanceRule
 from planner.core.plan_identity import json_safe, plan_bytes, plan_identity  # noqa: F401 (re-exported)
 from planner.core.plan_types import PlanResult
-from planner.core.schedule import c_header_text, csv_text, metadata, schedule_json_text
+from planner.core.schedule import (
+    HeaderCheck,
+    c_header_text,
+    csv_text,
+    metadata,
+    scene_files_sha256,
+    schedule_json_text,
+)
 from planner.output.atomic import check_output_path, folder_mode
 from planner.output.plot_files import PLOTS_DONE, PLOTS_ERROR, PNG_FILES, WRITER_PREFIX
+from scenes.record import scene_record
+from tendril_model import Actuation
 
 PLAN_FORMAT = "tendril-plan/1"
 DISPLAY_SECTIONS = 12  # segments of tessellated primitives in the report and plots
@@ -54,7 +64,7 @@ def plan_json(res: PlanResult) -> dict:
         "message": res.message,
         "seed": req.seed,
         "robot": req.robot.to_json_dict(),
-        "scene": {"source": scene.source, "sha256": scene.sha256, "units": "m"},
+        "scene": scene_json(scene),
         "base_pose": {"position_m": _round(pose.position_m), "quaternion_xyzw": _round(pose.quaternion_xyzw)},
         "entry_direction": _round(res.rw.entry_direction),
         "t_s": _round(res.t, 6),
@@ -72,14 +82,43 @@ def plan_json(res: PlanResult) -> dict:
         "clearance_rule": ClearanceRule.for_acceptance(req.safety, scene.attachable_features()).to_json(),
         "contact_events": [e.to_json() for e in res.contacts[:200]],
         "options": res.extra.get("options", {}),
-        "details": {k: v for k, v in res.extra.items() if k not in ("options", "rows_mm", "timing")},
+        "details": {k: v for k, v in res.extra.items() if k not in ("options", "rows_mm", "timing", "start_state")},
         # wall-clock seconds of each step (start-up, scene load, method, acceptance, plots,
         # report); left out of plan_sha256 like every wall-clock figure
         "timing": dict(res.extra.get("timing", {})),
     }
+    if "start_state" in res.extra:  # declared (statics robots): where the schedule starts
+        plan["start_state"] = res.extra["start_state"]
     if res.tension_n is not None:   # absent for a kinematic robot: its plan.json is as before
         plan["tension_n"] = _round(res.tension_n, 6)
     return plan
+
+
+def plan_header_check(res: PlanResult, plan: dict, plan_data: bytes, csv: bytes, out: Path) -> HeaderCheck:
+    """The check a schedule.h written with the plan folder records: the plan's own acceptance
+    (the same check ``tendril verify`` runs) against the planned scene and base pose, over
+    the bytes of plan.json and schedule.csv as written."""
+    robot = res.request.robot
+    files = plan["scene"].get("files", [])
+    rule = ClearanceRule.from_json(plan["clearance_rule"])
+    lo, hi = Actuation(res.rw.model).position_limits()
+    hashed = (("plan.json", str(out / "plan.json"), hashlib.sha256(plan_data).hexdigest()),
+              ("schedule.csv", str(out / "schedule.csv"), hashlib.sha256(csv).hexdigest()),
+              ("robot", f"{out / 'plan.json'}:robot", robot.sha256()),
+              *((f"scene {f['role']}", f["path"], f["sha256"]) for f in files))
+    return HeaderCheck(hashed[0][2], hashed[1][2], robot.sha256(), scene_files_sha256(files, plan["scene"]["source"]),
+                       hashed, rule.words(), f"the planned scene {plan['scene']['source']} (the plan's acceptance)",
+                       True, tuple(int(v) for v in lo), tuple(int(v) for v in hi))
+
+
+def scene_json(scene) -> dict:
+    """plan.json's ``scene``: the load record (scenes/record.py) of a scene loaded by
+    ``planner.options.load_plan_scene``; for a scene built in Python, the same record with
+    what is known (metres, the base pose as given, the files the loader read)."""
+    rec = (scene.metadata or {}).get("record")
+    if rec is None:
+        rec = scene_record(scene, base_pose_from="scene" if scene.base_pose_given else "default")
+    return dict(rec)
 
 
 def outputs_record(report: bool, plots: str) -> dict:
@@ -142,13 +181,16 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
 
             token = plot_writer.new_token()
             plot_writer.write_job(tmp / plot_writer.job_name(token), *pictures)
-        (tmp / "plan.json").write_bytes(plan_bytes(plan))
+        data = plan_bytes(plan)
+        (tmp / "plan.json").write_bytes(data)
         if res.ok and res.schedule is not None:
-            (tmp / "schedule.csv").write_text(csv_text(res.schedule))
-            meta = metadata(res.request.robot, plan_identity(plan), res.schedule_tension_n)
+            csv = csv_text(res.schedule).encode()
+            (tmp / "schedule.csv").write_bytes(csv)
+            meta = metadata(res.request.robot, plan_identity(plan), res.schedule_tension_n, schedule_bytes=csv)
             (tmp / "schedule.json").write_text(schedule_json_text(meta))
             if c_header:
-                (tmp / "schedule.h").write_text(c_header_text(res.schedule, res.request.robot))
+                check = plan_header_check(res, plan, data, csv, out)
+                (tmp / "schedule.h").write_text(c_header_text(res.schedule, res.request.robot, check=check))
         os.chmod(tmp, folder_mode())  # mkdtemp makes it 0700; a plan folder is the user's like any other
         if out.exists():
             trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
