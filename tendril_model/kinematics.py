@@ -88,6 +88,19 @@ def section_tendon_matrix(radius: float, angles: tuple[float, ...] | np.ndarray)
 
 
 @dataclass(frozen=True)
+class PrickleMount:
+    """One hook set: section index, arc fraction along it (0 base, 1 distal end), the side
+    it grasps from along the backbone (-1 proximal, +1 distal) and its label; ``junction``:
+    it sits on the spacer joining the section to the next (placed by that section's frame)."""
+
+    section: int
+    fraction: float
+    side: float
+    label: str
+    junction: bool = False
+
+
+@dataclass(frozen=True)
 class CapsuleLayout:
     """Where the collision capsules sit: per capsule, its section and arc fractions."""
 
@@ -384,18 +397,47 @@ class TendrilModel:
                 D.append(direction)
                 names.append(f"{label}_hook{h}")
 
+        for mount in self.prickle_mounts():
+            if mount.junction:      # the section's distal end: the next section's base frame
+                p_s, R_s = frames[mount.section + 1][1], frames[mount.section + 1][0]
+            else:
+                p_s, R_s = self._point(q, frames, mount.section, mount.fraction)
+            hook_set(p_s, R_s, mount.side, mount.label)
+        return ca.horzcat(*P), ca.horzcat(*D), names
+
+    def prickle_mounts(self) -> list[PrickleMount]:
+        """Where each hook set sits (section index, arc fraction of that section in [0, 1],
+        the side it grasps from along the backbone: -1 proximal, +1 distal): the one
+        description of the prickle geometry, read by the hook expressions and by
+        :meth:`prickle_capsules`. Ring design (A): ``prickles.spacer`` of ``prickles.section``;
+        opposed design (B): the tip's ``opposed_tip_spacer`` (proximal) and the middle's last
+        spacer, the junction (distal)."""
+        pk = self.robot.prickles
         if pk.design == "ring":
             j = [s.name for s in self.robot.sections].index(pk.section)
             n_sp = self.robot.sections[j].spacer_count
             idx = pk.spacer % n_sp
-            p_s, R_s = self._point(q, frames, j, idx / (n_sp - 1))
-            hook_set(p_s, R_s, -1.0, f"ring_{pk.section}_{idx}")
-        else:
-            n_tip = self.robot.sections[2].spacer_count
-            p_t, R_t = self._point(q, frames, 2, pk.opposed_tip_spacer / (n_tip - 1))
-            hook_set(p_t, R_t, -1.0, "tip_set")
-            hook_set(frames[2][1], frames[2][0], 1.0, "middle_set")
-        return ca.horzcat(*P), ca.horzcat(*D), names
+            return [PrickleMount(j, idx / (n_sp - 1), -1.0, f"ring_{pk.section}_{idx}")]
+        n_tip = self.robot.sections[2].spacer_count
+        return [PrickleMount(2, pk.opposed_tip_spacer / (n_tip - 1), -1.0, "tip_set"),
+                PrickleMount(1, 1.0, 1.0, "middle_set", junction=True)]
+
+    def prickle_capsules(self) -> list[int]:
+        """Indices of the collision capsules that carry prickle hardware: per hook set, the
+        capsules of its section whose span holds its arc fraction, and at a section end also
+        the capsule next across the boundary (the spacer sits between them)."""
+        lay = self.layout
+        n_sec = len(self.robot.sections)
+        caps: list[int] = []
+        for m in self.prickle_mounts():
+            on = ((lay.section == m.section) & (lay.frac_start - 1e-12 <= m.fraction)
+                  & (m.fraction <= lay.frac_end + 1e-12))
+            caps += [int(c) for c in np.nonzero(on)[0]]
+            if m.fraction >= 1.0 and m.section + 1 < n_sec:
+                caps.append(int(np.nonzero(lay.section == m.section + 1)[0][0]))
+            if m.fraction <= 0.0 and m.section > 0:
+                caps.append(int(np.nonzero(lay.section == m.section - 1)[0][-1]))
+        return sorted(set(caps))
 
     # ------------------------------------------------------------------------------------
     # numeric evaluation, vectorised over knots

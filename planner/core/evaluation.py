@@ -218,29 +218,10 @@ def clearance(rw: RobotInWorld, world, Q: np.ndarray, allowed: AllowedContacts |
 
 
 def prickle_capsules(rw: RobotInWorld) -> list[int]:
-    """Indices of the capsules that carry prickle hardware (for allowed-contact lists)."""
-    model = rw.model
-    lay = model.layout
-    pk = model.robot.prickles
-    names = [s.name for s in model.robot.sections]
-    spots: list[tuple[int, float]] = []
-    if pk.design == "ring":
-        j = names.index(pk.section)
-        n_sp = model.robot.sections[j].spacer_count
-        spots.append((j, (pk.spacer % n_sp) / (n_sp - 1)))
-    else:
-        spots += [(2, 1.0), (1, 1.0)]
-    caps: list[int] = []
-    for j, frac in spots:
-        for c in range(len(lay.section)):
-            if lay.section[c] == j and lay.frac_start[c] - 1e-12 <= frac <= lay.frac_end[c] + 1e-12:
-                caps.append(c)
-        # the capsule next across a section boundary also touches the spacer
-        if frac >= 1.0 and j + 1 < len(names):
-            caps.append(int(np.nonzero(lay.section == j + 1)[0][0]))
-        if frac <= 0.0 and j > 0:
-            caps.append(int(np.nonzero(lay.section == j - 1)[0][-1]))
-    return sorted(set(caps))
+    """Indices of the capsules that carry prickle hardware (for allowed-contact lists): the
+    robot model's own (``TendrilModel.prickle_capsules``, from the hook sets' mounts, the same
+    geometry the hooks are placed by), for either design."""
+    return rw.model.prickle_capsules()
 
 
 def max_point_motion(rw: RobotInWorld, Q: np.ndarray) -> np.ndarray:
