@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import SceneInputError, SceneUnitsWarning
 from .geometry import Pose
-from .model import Scene
+from .model import DEFAULT_BASE_POSE, Scene
 from .provenance import file_sha256
 
 UNITS = ("m", "mm")
@@ -145,8 +145,25 @@ def load_recorded_scene(plan: dict) -> Scene:
     if ids:
         mark_attachable(scene, ids, "plan.json", "scene.attachable_from_command_line")
     try:
-        scene.base_pose = recorded_pose(plan)
+        pose = recorded_pose(plan)
     except (KeyError, TypeError, ValueError) as exc:
         raise SceneInputError("plan.json", "base_pose", str(exc)) from None
+    origin = rec.get("base_pose_from")
+    if origin in ("scene", "default"):
+        own = scene.base_pose if origin == "scene" else DEFAULT_BASE_POSE
+        if not (np.allclose(own.position_m, pose.position_m, rtol=0.0, atol=POSE_TOL)
+                and np.allclose(own.quaternion_xyzw, pose.quaternion_xyzw, rtol=0.0, atol=POSE_TOL)):
+            raise SceneRecordMismatch([f"plan.json base_pose differs from the {origin} base pose it was recorded from "
+                                       f"(scene.base_pose_from = {origin!r}): {_pose_text(pose)} recorded, "
+                                       f"{_pose_text(own)} loaded"])
+    scene.base_pose = pose
     scene.base_pose_given = True
     return scene
+
+
+#: plan.json rounds the base pose to 9 decimals (m, quaternion): this much is the same pose.
+POSE_TOL = 1e-8
+
+
+def _pose_text(p: Pose) -> str:
+    return ",".join(f"{v:g}" for v in (*p.position_m, *p.quaternion_xyzw))

@@ -23,7 +23,7 @@ import numpy as np
 
 from planner.core.acceptance import accept_schedule
 from planner.core.errors import PlanInputError
-from planner.core.evaluation import AllowedContacts, ClearanceRule
+from planner.core.evaluation import AllowedContacts, ClearanceRule, prickle_capsules
 from planner.core.plan_identity import plan_identity
 from planner.core.plan_types import Context, PlanRequest
 from planner.core.schedule import (
@@ -204,13 +204,18 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
         return Verdict(False, [*problems, *exc.problems], facts)
     ctx = Context(PlanRequest(scene=got.scene, robot=robot, task=plan.get("task", "circumnutate"),
                               method=plan.get("method", "optimal")))
+    problems += allowed_problems(ctx, allowed)
+    if got.planned:
+        problems += rule_record_problems(ctx, rule)
     verdict = accept_schedule(ctx, sched, allowed, factor=factor, rule=rule, start=start)
     problems += verdict.problems
     problems += tension_record_problems(robot, meta, verdict.row_tension_n)
     facts = {"rows": len(sched.t_s), "duration_s": float(sched.t_s[-1] - sched.t_s[0]), **verdict.facts(),
              "schedule_as_planned": as_planned, "checked_against": got.words,
              "start_state": f"{start.words()}: t = {start.t_s:g} s, counts {list(start.counts)}",
-             "clearance_rule": rule.words()}
+             "clearance_rule": rule.words(), "robot_sha256": robot.sha256(),
+             "base_pose": ",".join(f"{v:g}" for v in (*got.scene.base_pose.position_m,
+                                                      *got.scene.base_pose.quaternion_xyzw))}
     files = (("plan.json", str(plan_path), _sha(plan_data)), ("schedule.csv", str(csv_path), _sha(csv_data)),
              ("robot", f"{plan_path}:robot", robot.sha256()),
              *((f"scene {f['role']}", f["path"], f["sha256"]) for f in got.files))
@@ -220,6 +225,30 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
                         got.words, got.planned, tuple(int(v) for v in lo), tuple(int(v) for v in hi),
                         "PASS" if not problems else "FAIL")
     return Verdict(not problems, problems, facts, sched, robot, check)
+
+
+def allowed_problems(ctx: Context, allowed: AllowedContacts) -> list[str]:
+    """plan.json's allowed contacts may excuse only capsules that carry prickles (the robot
+    model's, planner.core.evaluation.prickle_capsules) touching an attachable feature of the
+    scene checked against: anything else would hide a collision."""
+    caps = set(prickle_capsules(ctx.rw))
+    feats = {f.id for f in ctx.features}
+    bad = [(c, o) for c, o in allowed.pairs if c not in caps or o not in feats]
+    if not bad:
+        return []
+    c, o = bad[0]
+    return [f"allowed_contacts: pair [{c}, {o!r}] is not a prickle capsule ({sorted(caps)}) on an attachable "
+            f"feature ({', '.join(sorted(feats)) or 'none'}): it would excuse a collision ({len(bad)} such pairs)"]
+
+
+def rule_record_problems(ctx: Context, rule: ClearanceRule) -> list[str]:
+    """The clearance rule's attachable ids must be the planned scene's attachable features
+    (an object wrongly listed would be held only to no penetration)."""
+    feats = tuple(sorted(f.id for f in ctx.features))
+    if tuple(sorted(rule.attachable_ids)) == feats:
+        return []
+    return [f"clearance_rule.attachable_ids {list(rule.attachable_ids)} are not the scene's attachable features "
+            f"{list(feats)}"]
 
 
 #: schedule.json's tensions are written to 4 decimals; this much (N) more is a different prediction.
