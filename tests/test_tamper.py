@@ -131,3 +131,26 @@ def test_export_refuses_to_write_over_a_plan_file(good, tmp_path, name) -> None:
     assert tendril(["schedule", "export", str(folder), "--out", str(folder / name)]) == 2
     after = (folder / name).read_bytes() if (folder / name).exists() else None
     assert before == after
+
+
+def test_a_batch_over_a_mm_mesh_records_and_verifies_in_mm(good, tmp_path) -> None:
+    """The batch's worker plans through the same scene loading (planner.options.
+    load_plan_scene): a kept plan folder of a mm mesh task records mm and verifies in mm."""
+    from planner.batch.tasks import BatchTask, scene_fingerprint
+    from planner.batch.worker import _plan_task
+    from planner.heuristic.sequence import HeuristicOptions
+    from planner.output.plan_folder import write_plan_folder
+    from tendril_model.description import load_default_robot
+
+    stl = str(good["mm"].parent / "wall_mm.stl")
+    robot = load_default_robot()
+    task = BatchTask(task_id="t0", scene=stl, scene_sha256=scene_fingerprint(stl), units="mm", base_pose=None,
+                     method="heuristic", task="circumnutate", seed=0, dt=0.1, feature=None, engage_mm=0.0,
+                     heuristic=HeuristicOptions(sections=("tip",), cycles=2), optimal=None,
+                     robot=robot.to_json_dict(), robot_sha256=robot.sha256())
+    res = _plan_task(task)
+    assert res.ok, res.message
+    folder = write_plan_folder(res, tmp_path / "kept", report=False, plots="none")
+    assert json.loads((folder / "plan.json").read_text())["scene"]["units"] == "mm"
+    v = verify_folder(folder)
+    assert v.ok and v.facts["min_clearance_mm"] < 100.0, v.text()

@@ -113,11 +113,14 @@ def plan_header_check(res: PlanResult, plan: dict, plan_data: bytes, csv: bytes,
 
 def scene_json(scene) -> dict:
     """plan.json's ``scene``: the load record (scenes/record.py) of a scene loaded by
-    ``planner.options.load_plan_scene``; for a scene built in Python, the same record with
-    what is known (metres, the base pose as given, the files the loader read)."""
+    ``planner.options.load_plan_scene``; for a scene built or placed in Python, the same
+    record with what is known (metres, the files the loader read) and ``base_pose_from =
+    "auto"``: the caller set it, so verify holds the plan to plan.json's pose alone."""
     rec = (scene.metadata or {}).get("record")
     if rec is None:
-        rec = scene_record(scene, base_pose_from="scene" if scene.base_pose_given else "default")
+        units = (scene.metadata or {}).get("units_in", "m")      # a bare mesh's units as loaded
+        rec = scene_record(scene, units=units, units_from="default" if units == "m" else "command-line",
+                           base_pose_from="auto")
     return dict(rec)
 
 
