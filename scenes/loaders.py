@@ -248,8 +248,7 @@ def load_urdf(path: Path, source: str) -> Scene:
                     mp = resolve_package_path(g.get("filename") or "", path.parent, source)
                     note_file(mp, "urdf-mesh")
                     sc = [float(v) for v in (g.get("scale") or "1 1 1").split()]
-                    if len(sc) == 1:
-                        sc = sc * 3
+                    sc = sc * 3 if len(sc) == 1 else sc
                     if len(set(sc)) != 1:
                         raise SceneInputError(source, f"{fld}.mesh.scale", "expected a uniform scale")
                     mo = mesh_objects(mp, sc[0], source, base_id, file_ref=None, scale=sc[0])
