@@ -107,12 +107,13 @@ def recorded_pose(plan: dict) -> Pose:
     return Pose(pos, q)
 
 
-def load_recorded_scene(plan: dict) -> Scene:
+def load_recorded_scene(plan: dict, source: str = "plan.json") -> Scene:
     """The scene plan.json's record describes, loaded as it was at planning: the recorded
     units, the --attachable marks, plan.json's base pose. Raises SceneRecordMismatch when a
     recorded file is missing or changed, the scene reads other files now, the top-level hash
     differs, or the extent suggests the recorded units are wrong (a SceneUnitsWarning); and
-    SceneInputError for a scene that no longer loads."""
+    SceneInputError for a scene that no longer loads (or a bad base pose: ``source`` names
+    the plan file in the message)."""
     from .features import mark_attachable
     from .loaders import load_scene
 
@@ -143,11 +144,11 @@ def load_recorded_scene(plan: dict) -> Scene:
         raise SceneRecordMismatch(problems, tuple(changes))
     ids = rec.get("attachable_from_command_line") or []
     if ids:
-        mark_attachable(scene, ids, "plan.json", "scene.attachable_from_command_line")
+        mark_attachable(scene, ids, source, "scene.attachable_from_command_line")
     try:
         pose = recorded_pose(plan)
     except (KeyError, TypeError, ValueError) as exc:
-        raise SceneInputError("plan.json", "base_pose", str(exc)) from None
+        raise SceneInputError(source, "base_pose", str(exc)) from None
     origin = rec.get("base_pose_from")
     if origin in ("scene", "default"):
         own = scene.base_pose if origin == "scene" else DEFAULT_BASE_POSE

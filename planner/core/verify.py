@@ -105,7 +105,7 @@ def _scene(plan: dict, plan_path: Path, scene_spec: str | None, base_pose) -> _S
 
     rec = plan.get("scene") or {}
     if scene_spec is None:
-        scene = load_recorded_scene(plan)
+        scene = load_recorded_scene(plan, str(plan_path))
         words = f"the planned scene {rec.get('source')}"
     else:
         scene = load_scene(scene_spec, units=rec.get("units", "m"))
