@@ -4,7 +4,9 @@ Each :class:`Tamper` takes a good plan folder (one of the kinds in :data:`GOOD`,
 :func:`build_good`) and writes a tampered copy (:func:`make`); ``reason`` is a piece of the
 line ``tendril verify`` gives for it, and ``deciding`` says whether the edit changes what the
 robot would meet (a second, independent checker must then refuse the folder too) or only
-the record (``False``: verify must report it; the schedule itself may be safe).
+the record (``False``: verify must report it; the schedule itself may be safe); ``layer``
+says which kind of check catches it (a physics-only second checker should refuse the
+"merits" cases on its own, and the "record" cases only by checking the record too).
 
 ``rehash``: the edit is followed by recomputing schedule.json's plan_sha256 and
 robot_sha256 (a careful forger's step), so the case tests the check behind the hashes, not
@@ -225,13 +227,19 @@ class Tamper:
     edit: Callable[[Path], None]
     reason: str
     deciding: bool = True
+    #: what catches it: "merits" (the schedule is unsafe in the planned scene and robot),
+    #: "record" (the folder no longer matches its record: a hash, the recorded units, base
+    #: pose, allowed contacts or rule), "input" (bad input: exit 2), "report" (not deciding:
+    #: verify must say the schedule is not the one planned)
+    layer: str = "merits"
     #: the edit changes files next to the plan folder (the scene's): make a private copy of them
     scene_files: bool = False
 
 
 CASES: tuple[Tamper, ...] = (
     Tamper("counts-jump", "rack", edit_rows(_bump(0.5, 6, 400)), "rate limit allows"),
-    Tamper("counts-one", "rack", edit_rows(_bump(0.5, 7, 1)), "schedule_as_planned: no", deciding=False),
+    Tamper("counts-one", "rack", edit_rows(_bump(0.5, 7, 1)), "schedule_as_planned: no",
+           deciding=False, layer="report"),
     Tamper("counts-beyond-limit", "rack", edit_rows(_bump(0.5, 0, 5000)), "outside the position limits"),
     Tamper("times-faster", "rack", edit_rows(_times(0.25)), "rate limit allows"),
     Tamper("times-not-increasing", "rack", edit_rows(_swap_times), "does not increase"),
@@ -239,30 +247,33 @@ CASES: tuple[Tamper, ...] = (
     Tamper("start-row-cut", "rack", edit_rows(_cut_half(keep_times=False)), "start: row 0 is at counts"),
     Tamper("start-row-cut-times-kept", "rack", edit_rows(_cut_half(keep_times=True)), "start: row 0 is at t ="),
     Tamper("start-state-declared", "rack", edit_plan(_start_state), "start: row 0 is at counts"),
-    Tamper("units-unhashed", "mm", edit_plan(_units_m, hashed=False), "plan_sha256 does not match"),
-    Tamper("units", "mm", edit_plan(_units_m), "did you mean --units mm"),
-    Tamper("units-old-record", "mm", edit_plan(_drop_files), "did you mean --units mm"),
-    Tamper("base-pose", "rack", edit_plan(_move_base), "base_pose differs from the scene base pose"),
-    Tamper("base-pose-default", "mm", edit_plan(_move_base), "base_pose differs from the default base pose"),
-    Tamper("scene-mesh-file", "toml", _scene_file_changed, "changed since planning", scene_files=True),
-    Tamper("scene-bare-mesh", "mm", _scene_file_changed, "changed since planning", scene_files=True),
-    Tamper("robot-unhashed", "rack", edit_plan(_rate_limits_down, hashed=False), "robot_sha256 does not match"),
+    Tamper("units-unhashed", "mm", edit_plan(_units_m, hashed=False), "plan_sha256 does not match", layer="record"),
+    Tamper("units", "mm", edit_plan(_units_m), "did you mean --units mm", layer="record"),
+    Tamper("units-old-record", "mm", edit_plan(_drop_files), "did you mean --units mm", layer="record"),
+    Tamper("base-pose", "rack", edit_plan(_move_base), "base_pose differs from the scene base pose", layer="record"),
+    Tamper("base-pose-default", "mm", edit_plan(_move_base), "base_pose differs from the default base pose",
+           layer="record"),
+    Tamper("scene-mesh-file", "toml", _scene_file_changed, "changed since planning", scene_files=True, layer="record"),
+    Tamper("scene-bare-mesh", "mm", _scene_file_changed, "changed since planning", scene_files=True, layer="record"),
+    Tamper("robot-unhashed", "rack", edit_plan(_rate_limits_down, hashed=False), "robot_sha256 does not match",
+           layer="record"),
     Tamper("robot-rate-limits", "rack", edit_plan(_rate_limits_down), "rate limit allows"),
-    Tamper("allowed-contacts", "rack", edit_plan(_allow_everything), "would excuse a collision"),
-    Tamper("clearance-rule-zero", "rack", edit_plan(_rule(0.0)), "clearance_rule"),
-    Tamper("clearance-rule-negative", "rack", edit_plan(_rule(-0.004)), "clearance_rule"),
-    Tamper("clearance-rule-attachable", "mm", edit_plan(_rule_attachable), "are not the scene's attachable"),
-    Tamper("nan-rule", "rack", edit_plan(_rule(math.nan), raw=True), "clearance_rule"),
-    Tamper("inf-rule", "rack", edit_plan(_rule(math.inf), raw=True), "clearance_rule"),
+    Tamper("allowed-contacts", "rack", edit_plan(_allow_everything), "would excuse a collision", layer="record"),
+    Tamper("clearance-rule-zero", "rack", edit_plan(_rule(0.0)), "clearance_rule", layer="input"),
+    Tamper("clearance-rule-negative", "rack", edit_plan(_rule(-0.004)), "clearance_rule", layer="input"),
+    Tamper("clearance-rule-attachable", "mm", edit_plan(_rule_attachable), "are not the scene's attachable",
+           layer="record"),
+    Tamper("nan-rule", "rack", edit_plan(_rule(math.nan), raw=True), "clearance_rule", layer="input"),
+    Tamper("inf-rule", "rack", edit_plan(_rule(math.inf), raw=True), "clearance_rule", layer="input"),
     Tamper("nan-base-pose", "rack", edit_plan(lambda p: p["base_pose"]["position_m"].__setitem__(0, math.nan),
-                                              raw=True), "base_pose"),
-    Tamper("nan-time", "rack", edit_rows(_csv_nan(1, "nan")), "t_s: expected a finite time"),
-    Tamper("inf-time", "rack", edit_rows(_csv_nan(1, "inf")), "t_s: expected a finite time"),
-    Tamper("nan-count", "rack", edit_rows(_csv_nan(5, "nan")), "integer motor counts"),
-    Tamper("huge-count", "rack", edit_rows(_csv_nan(5, str(2 ** 40))), "32-bit integers"),
+                                              raw=True), "base_pose", layer="input"),
+    Tamper("nan-time", "rack", edit_rows(_csv_nan(1, "nan")), "t_s: expected a finite time", layer="input"),
+    Tamper("inf-time", "rack", edit_rows(_csv_nan(1, "inf")), "t_s: expected a finite time", layer="input"),
+    Tamper("nan-count", "rack", edit_rows(_csv_nan(5, "nan")), "integer motor counts", layer="input"),
+    Tamper("huge-count", "rack", edit_rows(_csv_nan(5, str(2 ** 40))), "32-bit integers", layer="input"),
     Tamper("nan-start-state", "rack", edit_plan(lambda p: p.__setitem__("start_state", {"t_s": math.nan,
                                                                                         "counts": [0] * 9}),
-                                                raw=True), "start_state"),
+                                                raw=True), "start_state", layer="input"),
 )
 
 

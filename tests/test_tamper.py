@@ -48,7 +48,7 @@ def test_a_tampered_folder_fails_or_reports(good, tmp_path, case) -> None:
     code, text = outcome(folder)
     assert case.reason in text, (case.name, code, text)
     if case.deciding:
-        assert code != 0, text
+        assert code == (2 if case.layer == "input" else 1), (case.layer, text)
     _, planned = outcome(good[case.good])
     assert not (code == 0 and text == planned), "PASS with the planned figures"
 
