@@ -7,7 +7,9 @@ Rules: (a) no import cycle; (b) argparse and ``planner.cli`` only inside ``plann
 (c) the model and the scenes import nothing of the other packages; (d) the method rooms
 stay apart (only ``planner.methods`` brings them together); (e) ``planner.output`` imports
 no method; (f) ``planner.core``, the base the rest stands on, imports none of the rooms built on
-it (output, batch, cli, methods, options). No units: the quantities here are module names and line numbers.
+it (output, batch, cli, methods, options); (g) ``planner.independent``, the second check,
+imports of the project only ``scenes.loaders`` and ``scenes.model`` (file reading), and only
+``planner.cli`` imports it. No units: the quantities here are module names and line numbers.
 """
 
 from __future__ import annotations
@@ -171,6 +173,24 @@ def rule_core_is_the_base(modules: set[str], imports: list[Import]) -> list[str]
             and any(in_room(i.target, r) for r in CORE_ABOVE)]
 
 
+INDEPENDENT = "planner.independent"
+INDEPENDENT_MAY_IMPORT = ("scenes.loaders", "scenes.model")
+
+
+def rule_independent_check_apart(modules: set[str], imports: list[Import]) -> list[str]:
+    """The independent check shares no code with the acceptance path beyond the scene's file
+    reading, and nothing but the command line uses it."""
+    out = []
+    for i in imports:
+        ours = any(in_room(i.target, p) for p in PACKAGES)
+        if in_room(i.module, INDEPENDENT):
+            if ours and not in_room(i.target, INDEPENDENT) and i.target not in INDEPENDENT_MAY_IMPORT:
+                out.append(str(i))
+        elif in_room(i.target, INDEPENDENT) and not in_room(i.module, "planner.cli"):
+            out.append(str(i))
+    return out
+
+
 Rule = Callable[[set[str], list[Import]], list[str]]
 RULES: dict[str, Rule] = {
     "a_no_cycle": rule_no_cycle,
@@ -179,6 +199,7 @@ RULES: dict[str, Rule] = {
     "d_method_rooms_apart": rule_method_rooms_apart,
     "e_output_imports_no_method": rule_output_imports_no_method,
     "f_core_is_the_base": rule_core_is_the_base,
+    "g_independent_check_apart": rule_independent_check_apart,
 }
 # Rules that code in flight elsewhere still breaks (see the issue 15 report); strict, so the
 # mark fails the suite once the code is fixed and must then be removed.
@@ -196,7 +217,8 @@ def test_import_rule(name: str) -> None:
 
 def test_the_source_is_found() -> None:
     modules, imports = collect(ROOT)
-    assert {"tendril_model.kinematics", "scenes.collision", "planner.methods", "planner.cli.main"} <= modules
+    assert {"tendril_model.kinematics", "scenes.collision", "planner.methods", "planner.cli.main",
+            "planner.independent.check"} <= modules
     assert any(i.local for i in imports)
 
 
@@ -256,3 +278,31 @@ def test_checker_passes_a_clean_tree(tmp_path: Path) -> None:
     })
     modules, imports = collect(tmp_path)
     assert all(not rule(modules, imports) for rule in RULES.values())
+
+
+def test_checker_catches_the_independent_check_leaning_on_the_model(tmp_path: Path) -> None:
+    _write(tmp_path, {
+        "tendril_model/__init__.py": "",
+        "tendril_model/kinematics.py": "",
+        "scenes/__init__.py": "",
+        "scenes/model.py": "",
+        "scenes/loaders.py": "",
+        "scenes/collision.py": "",
+        "planner/__init__.py": "",
+        "planner/core/__init__.py": "",
+        "planner/core/evaluation.py": "def f():\n    from planner.independent import check\n",
+        "planner/cli/__init__.py": "from planner.independent.check import x\n",
+        "planner/independent/__init__.py": "",
+        "planner/independent/check.py": ("import numpy\nfrom scenes.loaders import load_scene\n"
+                                         "from scenes.model import Pose\nfrom . import frames\n"
+                                         "from tendril_model.kinematics import K\n"
+                                         "import scenes.collision\n"),
+        "planner/independent/frames.py": "def f():\n    from planner.core.evaluation import clearance\n",
+    })
+    modules, imports = collect(tmp_path)
+    assert rule_independent_check_apart(modules, imports) == [
+        "planner/core/evaluation.py:2: function-local import of planner.independent.check",
+        "planner/independent/check.py:5: import of tendril_model.kinematics",
+        "planner/independent/check.py:6: import of scenes.collision",
+        "planner/independent/frames.py:2: function-local import of planner.core.evaluation",
+    ]
