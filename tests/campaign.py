@@ -53,6 +53,7 @@ class Case:
     length_margin_mm: float | None
     bend_margin_deg: float | None
     min_clearance_mm: float | None
+    folder: Path | None = None
 
 
 def cases() -> list[tuple[str, int, str, str]]:
@@ -72,12 +73,12 @@ def run_case(out: Path, robot_name: str, seed: int, task: str, method: str, cach
     try:
         res = plan(req, cache)
     except NoFeature:
-        return Case(name, "no_feature", -1, False, None, None, None)
+        return Case(name, "no_feature", -1, False, None, None, None, None)
     write_plan_folder(res, folder, report=False)
     code = tendril(["verify", str(folder)])
     facts = res.extra.get("acceptance", {})
     return Case(name, res.status, code, (folder / "schedule.csv").exists(), facts.get("min_length_margin_mm"),
-                facts.get("min_bend_margin_deg"), facts.get("min_clearance_mm"))
+                facts.get("min_bend_margin_deg"), facts.get("min_clearance_mm"), folder)
 
 
 def run_campaign(out: Path) -> list[Case]:

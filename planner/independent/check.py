@@ -18,7 +18,7 @@ import numpy as np
 
 from planner.independent.clearance import ClearanceResult, Excused, clearances
 from planner.independent.folder import load_planned_scene, read_plan, read_rows
-from planner.independent.frames import capsule_chain
+from planner.independent.frames import capsule_chain, chain_points
 from planner.independent.limits import margins, row_problems, shape_problems
 from planner.independent.record import read_allowed, read_rule, start_problems, units_problems
 from planner.independent.robot_file import RobotSpec, read_robot
@@ -27,7 +27,7 @@ from planner.independent.shapes_fcl import scene_entries
 from planner.independent.tendons import shapes_from_counts
 
 #: No backbone point moves more than this fraction of the thinnest capsule radius between checks.
-STEP_FRACTION = 0.5
+STEP_FRACTION = 0.25
 #: Tolerances of the verdict: the fcl distances err by up to 0.03 mm (shapes_fcl), the two
 #: checks sample between rows differently; a section length is computed in closed form.
 CLEARANCE_TOL_M = 5e-5
@@ -35,6 +35,10 @@ LENGTH_TOL_M = 1e-5
 BEND_TOL_RAD = 1e-6
 #: The independent minimum clearance must reproduce plan.json's acceptance figure this closely (mm).
 AGREEMENT_TOL_MM = 0.5
+#: The tip the counts command (in the recorded base pose) must lie this close (mm) to plan.json's
+#: planned tip_m: rounding to counts moves it (measured over the campaign: up to 1.9 mm with
+#: 9.5 counts/mm, 0.6 mm with 38.2).
+TIP_AGREEMENT_MM = 5.0
 MAX_LISTED = 3
 
 
@@ -83,6 +87,27 @@ def _agreement(plan: dict, found_mm: float) -> list[str]:
     return []
 
 
+def _tip_agreement(plan: dict, robot: RobotSpec, scene, t: np.ndarray, counts: np.ndarray) -> list[str]:
+    """The counts, through this check's kinematics and the recorded base pose, must put the tip
+    where plan.json says the plan put it (its tip_m at its t_s, interpolated to the rows)."""
+    try:
+        tp, tip = np.asarray(plan["t_s"], float), np.asarray(plan["tip_m"], float)
+        ok = tip.ndim == 2 and tip.shape == (len(tp), 3) and len(tp) > 0
+    except (KeyError, TypeError, ValueError):
+        ok = False
+    if not ok:
+        return ["plan.json t_s/tip_m: missing, nothing to compare the robot's position with"]
+    _, p, _ = chain_points(shapes_from_counts(robot, counts), [[1.0]] * 3)
+    mine = p @ scene.base_pose.rotation.T + scene.base_pose.position_m
+    planned = np.column_stack([np.interp(t, tp, tip[:, i]) for i in range(3)])
+    dev = np.linalg.norm(mine - planned, axis=1)
+    k = int(np.argmax(dev))
+    if not dev[k] <= TIP_AGREEMENT_MM * 1e-3:
+        return [f"position: at t = {t[k]:.3f} s the counts put the tip {dev[k] * 1e3:.1f} mm from plan.json's tip_m "
+                "(the base pose or the schedule is not the one planned)"]
+    return []
+
+
 def check_folder(folder: str | Path, step_fraction: float = STEP_FRACTION) -> IndependentVerdict:
     """The independent verdict on a plan folder (bad input raises IndependentInputError or the
     scene loader's SceneInputError)."""
@@ -123,6 +148,7 @@ def check_folder(folder: str | Path, step_fraction: float = STEP_FRACTION) -> In
     problems += _clearance_problems(res, tf)
     overall = res.overall()
     problems += _agreement(plan, overall.distance * 1e3)
+    problems += _tip_agreement(plan, robot, scene, t, counts)
     figures = {
         "rows": len(t), "checked_configurations": len(tf),
         "max_step_mm": round(motion * 1e3, 3) if np.isfinite(motion) else None,

@@ -42,6 +42,17 @@ def lengths_from_counts(robot: RobotSpec, counts: np.ndarray) -> np.ndarray:
     return zero_lengths(robot) + payout[:, motor_of_tendon(robot)]
 
 
+def lengths_from_shape(robot: RobotSpec, Qg: np.ndarray) -> np.ndarray:
+    """(K, 9) geometric shapes -> (K, 9) tendon path lengths (m), C1: L_ji = sum_{k<=j} rows_j q_k."""
+    Qg = np.atleast_2d(Qg)
+    L = np.zeros_like(Qg)
+    for j in range(3):
+        A = tendon_rows(robot, j)
+        for k in range(j + 1):
+            L[:, 3 * j:3 * j + 3] += Qg[:, 3 * k:3 * k + 3] @ A.T
+    return L
+
+
 def geometric_shape(robot: RobotSpec, L: np.ndarray) -> np.ndarray:
     """(K, 9) tendon lengths -> (K, 9) geometric (s_g, b_g) per section, by forward substitution."""
     L = np.atleast_2d(L)
