@@ -185,12 +185,12 @@ TAMPERS = [  # (case, edit, a word the refusal must contain)
 @pytest.mark.slow
 @pytest.mark.parametrize(("case", "edit", "word"), TAMPERS,
                          ids=[f"{c.split('-')[2]}-{e.__name__}" for c, e, _ in TAMPERS])
-def test_every_tampered_folder_fails_the_independent_check(campaign, tmp_path: Path, case: str, edit,
-                                                            word: str) -> None:
+def test_every_tampered_folder_fails_the_independent_check(campaign, independent, tmp_path: Path, case: str,
+                                                            edit, word: str) -> None:
     (source,) = [c.folder for c in campaign if c.name == case and c.status == "ok"]
+    assert independent[case].ok                    # the folder as planned passes
     folder = tmp_path / case
     shutil.copytree(source, folder)
-    assert check_folder(folder).ok
     edit(folder)
     verdict = check_folder(folder)
     assert not verdict.ok and any(word in p for p in verdict.problems), verdict.text()

@@ -3,12 +3,14 @@
 Each object gets a *solid* fcl object for penetration (fcl.Box, fcl.Cylinder, fcl.Sphere,
 fcl.Capsule, fcl.Cone; a solid mesh's convex pieces as fcl.Convex) and, where fcl's GJK is
 inaccurate for separated pairs, a triangle *surface* (fcl.BVHModel) for the separated
-distance (measured with python-fcl 0.7, capsule r 4 mm, against 1-D minimisation: capsule vs
-fcl.Box over-estimates by up to 0.09 mm, vs fcl.Cylinder up to 0.7 mm, always the unsafe
-side; vs a 12-triangle box BVH at most 0.03 mm, vs the circumscribed 64-gon cylinder BVH at
-most 0.03 mm; capsule vs fcl.Capsule 0.008 mm and vs fcl.Sphere 0.03 mm, so those keep the
-primitive alone). A circumscribed polygon lies outside the round surface, by at most
-r (1 / cos(pi / n) - 1) (0.012 mm at r = 10 mm): the surface distance errs on the safe side.
+distance. Measured with python-fcl 0.7 against 1-D minimisation of exact point distances
+(capsules of r 4 mm): GJK over-estimates, always on the unsafe side, capsule vs fcl.Box by up
+to 0.09 mm and a sphere vs fcl.Cylinder by up to 0.7 mm; with the surfaces (the box's 12
+triangles, the circumscribed 64-gon of a cylinder) the error is below 0.003 mm over and
+0.01 mm under (tests/test_independent_model.py checks 0.05 mm). Capsule vs fcl.Capsule errs
+by at most 0.008 mm and vs fcl.Sphere 0.03 mm, so those keep the primitive alone.
+A circumscribed polygon lies outside the round surface, by at most r (1 / cos(pi / n) - 1)
+(0.012 mm at r = 10 mm): the surface distance errs on the safe side.
 A mesh that is not solid is a surface only: its penetration depth is unknown (collision
 design note §2), so a distance <= 0 counts as a collision.
 """
