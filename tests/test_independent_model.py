@@ -231,3 +231,29 @@ def test_entries_of_a_solid_mesh_are_its_convex_pieces() -> None:
     assert signed_distance(robot_capsule(np.array([0.1, 0, 0]), np.array([0.2, 0, 0]), 0.004), entry) == \
         pytest.approx(0.046, abs=5e-5)
     assert signed_distance(robot_capsule(np.array([0.0, 0, -0.01]), np.array([0.0, 0, 0.01]), 0.004), entry) < 0
+
+
+def test_the_robot_toml_and_plan_json_documents_read_alike(robot) -> None:
+    from planner.independent.robot_file import read_robot_toml
+
+    assert read_robot_toml(ROOT / "tendril_model/data/default_robot.toml") == robot
+    assert robot.sections[1].radius == pytest.approx(4e-3) and robot.counts_per_m[0] == pytest.approx(38200.0)
+    assert robot.rate_limit == (200.0,) * 9 and robot.sections[2].capsules == 12
+
+
+def test_a_bad_robot_field_is_one_line_naming_it() -> None:
+    from planner.independent.errors import IndependentInputError
+
+    doc = json.loads(json.dumps(ROBOT_DOC))
+    doc["sections"][1]["bend_max_deg"] = float("nan")
+    with pytest.raises(IndependentInputError, match=r"^plan.json:robot: sections\[1\]\.bend_max_deg: expected"):
+        read_robot(doc, "plan.json:robot")
+
+
+def test_the_count_sign_flips_the_counts_not_the_shape(robot) -> None:
+    doc = json.loads(json.dumps(ROBOT_DOC))
+    doc["motors"]["count_sign"] = -1
+    flipped = read_robot(doc, "flipped")
+    c = np.array([[0, 0, 0, 120, -40, 7, 300, -100, 50]], float)
+    assert np.abs(shapes_from_counts(flipped, -c) - shapes_from_counts(robot, c)).max() < 1e-15
+    assert np.abs(shapes_from_counts(flipped, c) - shapes_from_counts(robot, c)).max() > 1e-3
