@@ -57,6 +57,15 @@ def test_every_ok_plan_passes_the_independent_check(campaign, independent) -> No
 
 
 @pytest.mark.slow
+def test_verify_reproduces_the_plans_verdict(campaign) -> None:
+    """ok exactly when ``tendril verify`` passes: the same acceptance function, so this catches
+    only drift between the schedule in memory and the one written (the campaign runs verify
+    anyway, so it costs nothing)."""
+    wrong = [c for c in campaign if c.status != "no_feature" and (c.status == "ok") != (c.verify_exit == 0)]
+    assert not wrong, table(wrong)
+
+
+@pytest.mark.slow
 def test_no_schedule_without_ok(campaign) -> None:
     leaked = [c for c in campaign if c.status != "ok" and c.has_schedule]
     assert not leaked, table(leaked)

@@ -257,3 +257,20 @@ def test_the_count_sign_flips_the_counts_not_the_shape(robot) -> None:
     c = np.array([[0, 0, 0, 120, -40, 7, 300, -100, 50]], float)
     assert np.abs(shapes_from_counts(flipped, -c) - shapes_from_counts(robot, c)).max() < 1e-15
     assert np.abs(shapes_from_counts(flipped, c) - shapes_from_counts(robot, c)).max() > 1e-3
+
+
+def test_the_start_state() -> None:
+    from planner.independent.record import from_start
+
+    t = np.array([0.0, 1.0])
+    home = np.zeros((2, 9))
+    assert from_start({}, t, home)[2] == []
+    moved = home + [[0, 0, 0, 0, 0, 0, 732, 0, 0]]
+    (problem,) = from_start({}, t, moved)[2]
+    assert problem.startswith("start: the schedule starts at t = 0 s at counts [0, 0, 0, 0, 0, 0, 732, 0, 0]")
+    assert from_start({}, t + 2.0, home)[2]                      # home, but not at t = 0
+    # a declared start state: row 0 may be it, or come after it (the first move is then a row)
+    declared = {"start_state": {"counts": [0, 0, 0, 0, 0, 0, 732, 0, 0], "t_s": 0.0}}
+    assert from_start(declared, t, moved)[2] == []
+    t2, c2, problems = from_start({"start_state": {"counts": [0] * 9, "t_s": -1.0}}, t, moved)
+    assert problems == [] and list(t2) == [-1.0, 0.0, 1.0] and c2[0, 6] == 0 and c2[1, 6] == 732

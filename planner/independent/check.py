@@ -20,7 +20,7 @@ from planner.independent.clearance import ClearanceResult, Excused, clearances
 from planner.independent.folder import load_planned_scene, read_plan, read_rows
 from planner.independent.frames import capsule_chain, chain_points
 from planner.independent.limits import margins, row_problems, shape_problems
-from planner.independent.record import read_allowed, read_rule, start_problems, units_problems
+from planner.independent.record import from_start, read_allowed, read_rule, units_problems
 from planner.independent.robot_file import RobotSpec, read_robot
 from planner.independent.sampling import TooManyConfigurations, dense
 from planner.independent.shapes_fcl import scene_entries
@@ -123,11 +123,11 @@ def check_folder(folder: str | Path, step_fraction: float = STEP_FRACTION) -> In
                                           "knows the kinematic model only"])
     if rows.problems:
         return IndependentVerdict(False, rows.problems[:MAX_LISTED + 1])
-    t, counts = rows.t_s, rows.counts
-    problems = start_problems(plan, t, counts) + units_problems(plan)
+    t, counts, problems = from_start(plan, rows.t_s, rows.counts)
+    problems += units_problems(plan)
     scene = load_planned_scene(plan)
     rule, found = read_rule(plan, scene)
-    pairs, first_row, more = read_allowed(plan, robot, scene, len(t))
+    pairs, first_row, more = read_allowed(plan, robot, scene, len(rows.t_s))
     problems += found + more
     jumps = row_problems(robot, t, counts)
     problems += jumps
@@ -143,12 +143,12 @@ def check_folder(folder: str | Path, step_fraction: float = STEP_FRACTION) -> In
     required = np.array([rule.required(e.object_id) if rule else 0.0 for e in entries])
     index = {e.object_id: [i for i, x in enumerate(entries) if x.object_id == e.object_id] for e in entries}
     excused = Excused(frozenset((c, i) for c, o in pairs for i in index.get(o, [])),
-                      int(np.searchsorted(tf, t[first_row])) if pairs else 0)
+                      int(np.searchsorted(tf, rows.t_s[first_row])) if pairs else 0)
     res = clearances(*_world_capsules(robot, Q, ends, scene), entries, required, excused, CLEARANCE_TOL_M)
     problems += _clearance_problems(res, tf)
     overall = res.overall()
     problems += _agreement(plan, overall.distance * 1e3)
-    problems += _tip_agreement(plan, robot, scene, t, counts)
+    problems += _tip_agreement(plan, robot, scene, rows.t_s, rows.counts)
     figures = {
         "rows": len(t), "checked_configurations": len(tf),
         "max_step_mm": round(motion * 1e3, 3) if np.isfinite(motion) else None,

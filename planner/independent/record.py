@@ -101,17 +101,26 @@ def read_allowed(plan: dict, robot: RobotSpec, scene: Scene, rows: int) -> tuple
     return pairs, start, problems
 
 
-def start_problems(plan: dict, t: np.ndarray, counts: np.ndarray) -> list[str]:
-    """Row 0 must be the robot's start: the home counts (all zero) at t = 0, or plan.json's
-    ``start_state`` (``counts``, and ``t_s``, default 0)."""
+def from_start(plan: dict, t: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """The rows from the robot's start: row 0 must be the home counts (all zero) at t = 0; a
+    plan.json ``start_state`` (``counts``, ``t_s``, default 0) replaces home, and when it lies
+    before row 0 it is put in front of the rows, so the first move is checked like any other."""
     st = plan.get("start_state") or {}
-    home = np.asarray(st.get("counts", [0] * counts.shape[1]), float)
-    t0 = float(st.get("t_s", 0.0))
+    try:
+        home = np.asarray(st.get("counts", [0] * counts.shape[1]), float)
+        t0 = float(st.get("t_s", 0.0))
+    except (TypeError, ValueError):
+        return t, counts, ["plan.json start_state: expected counts (9 whole numbers) and t_s (s)"]
     what = "plan.json start_state" if st else "the home counts (all zero)"
-    if home.shape != counts[0].shape or not np.array_equal(counts[0], home) or not t[0] == t0:
+    if home.shape != counts[0].shape or not np.all(np.isfinite(home)) or not np.isfinite(t0):
+        return t, counts, [f"{what}: expected {counts.shape[1]} finite counts and a finite t_s"]
+    if st and t0 < t[0]:
+        return np.concatenate([[t0], t]), np.vstack([home, counts]), []
+    if not np.array_equal(counts[0], home) or not t[0] == t0:
         row0 = [int(c) for c in counts[0]]
-        return [f"start: the schedule starts at t = {t[0]:g} s at counts {row0}, not at {what} at t = {t0:g} s"]
-    return []
+        return t, counts, [f"start: the schedule starts at t = {t[0]:g} s at counts {row0}, not at {what} at "
+                           f"t = {t0:g} s"]
+    return t, counts, []
 
 
 def units_problems(plan: dict) -> list[str]:
