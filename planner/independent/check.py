@@ -156,7 +156,8 @@ def check_folder(folder: str | Path, step_fraction: float = STEP_FRACTION) -> In
         "closest": None if overall.object_id is None else
         f"capsule {overall.capsule} to {overall.object_id} at t = {tf[overall.config]:.3f} s",
         "min_clearance_mm_by_kind": {k: round(v.distance * 1e3, 3) for k, v in sorted(res.by_kind.items())},
-        "min_length_margin_mm": round(length_m * 1e3, 4), "min_bend_margin_deg": round(float(np.rad2deg(bend_rad)), 4),
+        "min_length_margin_mm": round(length_m * 1e3, 4) + 0.0,
+        "min_bend_margin_deg": round(float(np.rad2deg(bend_rad)), 4) + 0.0,
         "fcl_pairs": res.pairs_evaluated, "runtime_s": round(time.perf_counter() - start, 2),
     }
     return IndependentVerdict(not problems, problems, figures)
