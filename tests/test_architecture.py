@@ -174,7 +174,7 @@ def rule_core_is_the_base(modules: set[str], imports: list[Import]) -> list[str]
 
 
 INDEPENDENT = "planner.independent"
-INDEPENDENT_MAY_IMPORT = ("scenes.loaders", "scenes.model")
+INDEPENDENT_MAY_IMPORT = ("scenes.loaders", "scenes.model", "scenes.record")
 
 
 def rule_independent_check_apart(modules: set[str], imports: list[Import]) -> list[str]:

@@ -221,6 +221,8 @@ def test_tendril_verify_independent(campaign, tmp_path: Path, capsys) -> None:
     zeroed = tmp_path / "zeroed"
     shutil.copytree(source, zeroed)
     rule_zeroed(zeroed)
-    assert tendril(["verify", str(zeroed), "--independent"]) == 1
-    out = capsys.readouterr().out
-    assert "verify --independent: FAIL" in out and "d_safe_m" in out
+    # the independent check fails it; verify refuses the zeroed rule as bad input (exit 2)
+    assert tendril(["verify", str(zeroed), "--independent"]) == 2
+    captured = capsys.readouterr()
+    assert "verify --independent: FAIL" in captured.out and "d_safe_m" in captured.out
+    assert "clearance_rule" in captured.err

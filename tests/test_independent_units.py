@@ -1,7 +1,7 @@
 """The issue's units case, through the independent check: a plan against a millimetre mesh
 (a 10 x 400 x 700 mm wall whose near face is 55 mm from the entry axis, planned with
-``--units mm``) passes only when plan.json's record says "mm"; read in metres the wall is 1000x
-further and the independent clearance no longer reproduces the accepted figure. Units: mm in
+``--units mm``) passes only when plan.json's record says "mm" (as the plan writes it); a record edited to
+"m" reloads a 700 m wall, which the record's reload refuses. Units: mm in
 the mesh file, m in the scene."""
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def test_a_millimetre_mesh_passes_only_in_millimetres(tmp_path: Path) -> None:
     out = tmp_path / "plan"
     assert tendril(["plan", "--scene", str(stl), "--units", "mm", "--task", "circumnutate", "--method", "optimal",
                     "--plots", "none", "--out", str(out)]) == 0
-    _set_units(out, "mm")       # what the record must say (branch verify writes it; main wrote "m")
+    assert json.loads((out / "plan.json").read_text())["scene"]["units"] == "mm"   # the record
     ok = check_folder(out)
     assert ok.ok, ok.text()
     assert 0.0 < ok.figures["min_clearance_mm"] < 55.0
@@ -41,5 +41,6 @@ def test_a_millimetre_mesh_passes_only_in_millimetres(tmp_path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")      # the loader's "extent 700 m; did you mean --units mm?"
         wrong = check_folder(out)
-    assert not wrong.ok and wrong.figures["min_clearance_mm"] > 1e5
-    assert any("clearance: plan.json's acceptance figure" in p for p in wrong.problems), wrong.text()
+    # reloaded in metres the wall is 700 m tall: the record's reload refuses it, naming the units
+    assert not wrong.ok
+    assert any('recorded units "m"' in p and "did you mean --units mm" in p for p in wrong.problems), wrong.text()

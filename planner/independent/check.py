@@ -25,6 +25,7 @@ from planner.independent.robot_file import RobotSpec, read_robot
 from planner.independent.sampling import TooManyConfigurations, dense
 from planner.independent.shapes_fcl import scene_entries
 from planner.independent.tendons import shapes_from_counts
+from scenes.record import SceneRecordMismatch
 
 #: No backbone point moves more than this fraction of the thinnest capsule radius between checks.
 STEP_FRACTION = 0.25
@@ -125,7 +126,10 @@ def check_folder(folder: str | Path, step_fraction: float = STEP_FRACTION) -> In
         return IndependentVerdict(False, rows.problems[:MAX_LISTED + 1])
     t, counts, problems = from_start(plan, rows.t_s, rows.counts)
     problems += units_problems(plan)
-    scene = load_planned_scene(plan)
+    try:
+        scene = load_planned_scene(plan)
+    except SceneRecordMismatch as exc:
+        return IndependentVerdict(False, [*problems, *exc.problems])
     rule, found = read_rule(plan, scene)
     pairs, first_row, more = read_allowed(plan, robot, scene, len(rows.t_s))
     problems += found + more

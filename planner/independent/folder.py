@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from planner.independent.errors import IndependentInputError
-from scenes.loaders import load_scene
-from scenes.model import Pose, Scene
+from scenes.model import Scene
+from scenes.record import load_recorded_scene
 
 HEADER = ["step", "t_s"] + [f"motor_{m}" for m in range(9)]
 
@@ -79,18 +79,7 @@ def read_rows(path: Path) -> Rows:
 
 
 def load_planned_scene(plan: dict) -> Scene:
-    """The scene as planned, from plan.json's record: source, units and base pose.
-
-    Until scenes/record.py (branch ``verify``) lands this reads scene.source, scene.units and
-    base_pose itself; at the merge it becomes ``scenes.record.load_recorded_scene(plan)``.
-    """
-    try:
-        rec, bp = plan["scene"], plan["base_pose"]
-        scene = load_scene(str(rec["source"]), units=str(rec.get("units", "m")))
-        scene.base_pose = Pose(np.array(bp["position_m"], float), np.array(bp["quaternion_xyzw"], float))
-    except (KeyError, TypeError, ValueError) as exc:
-        if type(exc).__name__ == "SceneInputError":
-            raise
-        raise IndependentInputError(f"plan.json: scene/base_pose: expected scene.source, scene.units and "
-                                    f"base_pose.position_m/quaternion_xyzw ({exc})") from None
-    return scene
+    """The scene as planned, from plan.json's load record (scenes.record: the recorded
+    source, units, --attachable marks, base pose and every file's sha256). Raises
+    scenes.record.SceneRecordMismatch naming what no longer matches the record."""
+    return load_recorded_scene(plan)
