@@ -154,3 +154,27 @@ def test_a_batch_over_a_mm_mesh_records_and_verifies_in_mm(good, tmp_path) -> No
     assert json.loads((folder / "plan.json").read_text())["scene"]["units"] == "mm"
     v = verify_folder(folder)
     assert v.ok and v.facts["min_clearance_mm"] < 100.0, v.text()
+
+
+@pytest.mark.parametrize("case", [c for c in tc.CASES if c.deciding], ids=[c.name for c in tc.CASES if c.deciding])
+def test_the_independent_check_refuses_every_deciding_tamper(good, tmp_path, case) -> None:
+    """The second checker (planner/independent/, no code shared with the acceptance path
+    beyond the scene's file reading) refuses every case that changes what the robot would
+    meet: as a FAIL, or as bad input (its own or the scene loader's one-line error)."""
+    from planner.independent.check import check_folder
+    from planner.independent.errors import IndependentInputError
+
+    folder = tc.make(case, good[case.good], tmp_path / case.name)
+    try:
+        verdict = check_folder(folder)
+    except (IndependentInputError, SceneInputError):
+        return
+    assert not verdict.ok, (case.name, verdict.text())
+
+
+def test_the_independent_check_passes_the_good_folders(good) -> None:
+    from planner.independent.check import check_folder
+
+    for kind, folder in good.items():
+        verdict = check_folder(folder)
+        assert verdict.ok, (kind, verdict.text())
