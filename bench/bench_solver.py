@@ -26,7 +26,7 @@ Then, for FATROP at 200 knots:
 
 Targets (issue 14): FATROP's loop at most 0.1 s at 200 knots and at most 0.3 x IPOPT's;
 slope at most 1.05; build at most 1 s, from the cache at most 0.1 s; re-solve at most 20 ms.
-Writes bench/results/solver.json (the contract in docs/interfaces-additions.md).
+Writes bench/results/solver.json (the contract in docs/interfaces.md).
 
 Run: ``python -m bench.bench_solver`` (``--quick``: 100 and 200 knots, 2 repeats).
 """

@@ -303,7 +303,7 @@ OPTIONS: tuple[Option, ...] = (
 )
 
 #: How the PNG plots are written (``--plots``): in a detached process once the rest of the
-#: folder is on disk, drawn before the command returns, or not at all (docs/interfaces-additions.md).
+#: folder is on disk, drawn before the command returns, or not at all (docs/interfaces.md).
 PLOT_MODES = ("background", "wait", "none")
 
 #: Options of the output files rather than of the plan (``tendril plan`` and ``compare``): the

@@ -134,7 +134,7 @@ def test_expand_defaults_per_command_and_the_flags_override_them() -> None:
 
 
 def test_plan_json_options_keep_the_earlier_target_distance_name():
-    """plan.json ``options.solver`` keeps ``d_safe_target_m`` (docs/interfaces-additions.md) beside
+    """plan.json ``options.solver`` keeps ``d_safe_target_m`` (docs/interfaces.md) beside
     ``d_safe_attachable_m``, with its value."""
     from planner.optimal.params import OptimalOptions, SolverSettings
 

@@ -1,4 +1,4 @@
-"""The ``tendril`` command line (contract: ../shared/spec/interfaces.md).
+"""The ``tendril`` command line (contract: docs/interfaces.md).
 
 Exit codes: 0 success; 1 the job ran but its result is not acceptable; 2 bad input or
 usage, reported as one line on stderr (a traceback only with ``--debug``). Warnings are

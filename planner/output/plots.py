@@ -1,7 +1,7 @@
 """Static plots of a plan (PNG, matplotlib Agg): tip trace, backbone stop-motion, tendons, clearance.
 
 Every function takes the plan as the dict that ``plan.json`` holds (see
-../shared/spec/interfaces.md). Positions in the plan are in the world frame (the scene's),
+docs/interfaces.md). Positions in the plan are in the world frame (the scene's),
 metres; the figures show millimetres. The "top view" projects onto the plane through the
 robot base normal to the entry direction (the base z axis), with in-plane axes the base x
 and y axes, so it is the robot-base-frame x/y view of the classic circumnutation figure.

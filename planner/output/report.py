@@ -10,7 +10,7 @@ arrays that a small inline script (``report.js``) shows with play / pause / a ti
 The default camera frames the robot's workspace; a button shows the whole scene.
 
 Positions in the plan and in the 3-D view are in the world frame (the scene's), metres;
-times in seconds. See ../shared/spec/interfaces.md for the plan fields.
+times in seconds. See docs/interfaces.md for the plan fields.
 """
 
 from __future__ import annotations
