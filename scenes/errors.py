@@ -16,3 +16,7 @@ class SceneInputError(ValueError):
 
 class SceneUnitsWarning(UserWarning):
     """The scene's size suggests it was written in other units than declared."""
+
+
+class SceneFileWarning(UserWarning):
+    """Something of a scene file was not used as written (e.g. a sidecar for other mesh bytes)."""

@@ -1,5 +1,10 @@
-"""Scene export (.toml description, .glb with names and our extras, merged .stl/.obj) and a
-text summary.  Metres, world frame."""
+"""Scene export (.toml description, .glb with names and our extras, merged .stl/.obj with a
+sidecar TOML) and a text summary.  Metres, world frame.
+
+What a mesh export keeps besides triangles (docs/scenes.md "Exports"): a GLB carries every
+object's id, kind, shape and attachable feature in its mesh extras and the scene's units and
+base pose in its scene extras; an STL/OBJ (one merged mesh) gets ``NAME.EXT.tendril.toml``
+beside it with the same (:mod:`scenes.sidecar`)."""
 
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ import numpy as np
 from .errors import SceneInputError
 from .meshes import EXTRAS_KEY
 from .model import Scene, SceneObject, scene_meshes
+from .sidecar import scene_extras, sidecar_bytes, sidecar_path
 from .toml_io import scene_to_toml_bytes
 
 EXPORT_EXTENSIONS = (".toml", ".glb", ".stl", ".obj")
@@ -29,6 +35,8 @@ def scene_bytes(scene: Scene, ext: str, mesh_dir: Path | None = None, stem: str 
     meshes = scene_meshes(scene)
     if ext == ".glb":
         sc = trimesh.Scene()
+        if extras:
+            sc.metadata = {EXTRAS_KEY: scene_extras(scene)}
         for o, (oid, _kind, m) in zip(scene.objects, meshes, strict=True):
             m.metadata = {EXTRAS_KEY: object_extras(o)} if extras else {}
             sc.add_geometry(m, node_name=oid, geom_name=oid)
@@ -38,6 +46,19 @@ def scene_bytes(scene: Scene, ext: str, mesh_dir: Path | None = None, stem: str 
         data = merged.export(file_type=ext[1:])
         return data if isinstance(data, bytes) else data.encode("utf-8")
     raise SceneInputError(str(ext), "extension", f"expected one of {', '.join(EXPORT_EXTENSIONS)}")
+
+
+def export_files(scene: Scene, path: Path, extras: bool = True) -> dict[Path, bytes]:
+    """Every file an export to ``path`` writes, with its bytes: the scene file, and for
+    .stl/.obj (with ``extras``) its sidecar."""
+    ext = path.suffix.lower()
+    data = scene_bytes(scene, ext, path.parent, path.stem, extras)
+    files = {path: data}
+    if extras and ext in (".stl", ".obj"):
+        meshes = scene_meshes(scene)
+        files[sidecar_path(path)] = sidecar_bytes(scene, path.name, data, [len(m.faces) for _, _, m in meshes],
+                                                  [object_extras(o) for o in scene.objects])
+    return files
 
 
 def object_extras(o: SceneObject) -> dict:
@@ -64,7 +85,13 @@ def export_scene(scene: Scene, path: str | os.PathLike, extras: bool = True) -> 
         raise SceneInputError(str(path), "extension", f"expected one of {', '.join(EXPORT_EXTENSIONS)}")
     if not path.parent.is_dir():
         raise SceneInputError(str(path), "out", f"output folder {path.parent} does not exist")
-    data = scene_bytes(scene, ext, path.parent, path.stem, extras)
+    files = export_files(scene, path, extras)
+    for p in sorted(files, key=lambda q: q == path):  # the sidecar first: a scene file never lacks it
+        _write_atomic(p, files[p])
+    return path
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=str(path.parent))
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -77,7 +104,6 @@ def export_scene(scene: Scene, path: str | os.PathLike, extras: bool = True) -> 
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-    return path
 
 
 def _v(x: np.ndarray) -> str:

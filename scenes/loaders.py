@@ -23,6 +23,7 @@ from .geometry import Pose, rpy_to_matrix
 from .meshes import FEATURE_DIAMETER_RANGE_M, FEATURE_MIN_ASPECT, MESH_EXTENSIONS
 from .model import DEFAULT_BASE_POSE, Scene, SceneObject
 from .rack import build_iss_rack
+from .sidecar import read_mesh_extras
 from .toml_io import (
     UNIT_FACTORS,
     as_float,
@@ -353,6 +354,7 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
             f"expected one of {', '.join(known)} or builtin:iss-rack; got {ext or 'none'!r}",
         )
     _check_file(path, spec)
+    own_pose: Pose | None = None  # a base pose the file carries itself (mesh exports of ours)
     if ext == ".toml":
         scene = _read_overlay(path, spec, base_pose) if _is_overlay(path) else read_scene_toml(path, spec)
         hint = 'units = "mm"'
@@ -363,6 +365,12 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
         scene = load_urdf(path, spec)
         hint = "a mesh scale of 0.001"
     else:
+        own = read_mesh_extras(path, spec)
+        if own.get("units", units) != units:
+            raise SceneInputError(spec, "--units", f"the file says its lengths are in {own['units']} (a tendril "
+                                  f"export); expected --units {own['units']} or none, got --units {units}")
+        if "base_pose" in own:
+            own_pose = own["base_pose"]
         objs = mesh_objects(path, factor, spec, path.stem, file_ref=path.name, scale=1.0, names_from_file=True,
                             own_glb=True)
         if factor != 1.0:
@@ -376,7 +384,9 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
             metadata={"frame": "world", "format_in": "mesh", "units_in": units},
         )
         hint = "--units mm"
-    if not (ext == ".toml" and scene.base_pose_given) and not scene.metadata.get("include"):
+    if own_pose is not None:
+        scene.base_pose, scene.base_pose_given = own_pose, True
+    elif not (ext == ".toml" and scene.base_pose_given) and not scene.metadata.get("include"):
         bp = base_pose if base_pose is not None else DEFAULT_BASE_POSE
         scene.base_pose = Pose(bp.position_m.copy(), bp.quaternion_xyzw.copy())
         scene.base_pose_given = base_pose is not None

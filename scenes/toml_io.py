@@ -16,6 +16,7 @@ from .geometry import Pose
 from .meshes import EXTRAS_KEY as _EXTRAS
 from .meshes import components, convex_pieces, read_mesh_file, read_own_glb
 from .model import Scene, SceneObject
+from .sidecar import read_sidecar, split_by_sidecar
 from .tessellate import as_trimesh
 
 FORMAT = "tendril-scene/1"
@@ -216,12 +217,17 @@ def mesh_objects(
     (:mod:`scenes.features`), leaving out fits chained end to end with another of the same
     diameter (cable and hose links). ``own_glb``: read a GLB of our own export without
     trimesh (:func:`scenes.meshes.read_own_glb`; the same objects, their meshes
-    :class:`~scenes.tessellate.TriangleMesh`), any other file as before."""
+    :class:`~scenes.tessellate.TriangleMesh`), any other file as before. A bare STL/OBJ
+    (``names_from_file``) with our sidecar (:mod:`scenes.sidecar`) is cut back into the
+    exported objects, each with the sidecar's id, kind and feature."""
     from .features import chained, detect_bar
 
     parts = read_own_glb(path, factor, CONVEX_SHAPES, source) if own_glb and path.suffix.lower() == ".glb" else None
     if parts is None:
         parts = read_mesh_file(path, factor, source)
+        side = read_sidecar(path, source) if names_from_file and path.suffix.lower() in (".stl", ".obj") else None
+        if side is not None:
+            parts = split_by_sidecar(parts, side, source)
     comps = []  # (part name, k in part, n in part, mesh, extras)
     for name, m, ex in parts:
         cs = components(m)
