@@ -181,13 +181,15 @@ def _base_pose(v: Any) -> str | None:
     """``x,y,z[,qx,qy,qz,qw]`` (m; quaternion x y z w), text or numbers -> the text form."""
     if v is None:
         return None
+    if isinstance(v, str) and v.strip() == "auto":
+        return "auto"
     parts = [p.strip() for p in v.split(",")] if isinstance(v, str) else list(v)
     try:
         nums = [float(p) for p in parts]
     except (TypeError, ValueError):
         nums = []
     if len(nums) not in (3, 7) or not all(math.isfinite(x) for x in nums):
-        raise ValueError("expected 3 or 7 finite numbers x,y,z[,qx,qy,qz,qw] (m; quaternion x, y, z, w)")
+        raise ValueError("expected auto or 3 or 7 finite numbers x,y,z[,qx,qy,qz,qw] (m; quaternion x, y, z, w)")
     return v.strip() if isinstance(v, str) else ",".join(repr(float(x)) for x in nums)
 
 
@@ -219,8 +221,10 @@ OPTIONS: tuple[Option, ...] = (
            methods=_NONE, sweepable=False, metavar="SCENE"),
     Option("units", _choice("m", "mm"), "m", "units of a bare mesh scene: m or mm", group="scene", methods=_NONE,
            sweepable=False, metavar="m|mm"),
-    Option("base_pose", _base_pose, None, "robot base x,y,z[,qx,qy,qz,qw] in m, quaternion x y z w; a first "
-           "number may be negative", group="scene", methods=_NONE, sweepable=False,
+    Option("base_pose", _base_pose, None, "robot base x,y,z[,qx,qy,qz,qw] in m, quaternion x y z w (x,y,z alone "
+           "keeps the scene's orientation); auto: place the robot outside every object, entering toward the "
+           "attachable features, else the scene centre; a first number may be negative", group="scene",
+           methods=_NONE, sweepable=False,
            default_text="the scene's own, else the world origin with entry direction +z",
            metavar="X,Y,Z[,QX,QY,QZ,QW]"),
     Option("attachable", _optional_text, None, "mark these scene objects attachable, comma-separated ids (bars "
@@ -451,29 +455,72 @@ def scene_source(spec: str) -> str:
 
 
 def load_plan_scene(scene: str, units: str = "m", base_pose: str | Sequence[float] | None = None,
-                    attachable: str | None = None):
-    """The scene to plan in. Base pose: ``base_pose`` (m, quaternion x y z w), else the
-    scene's own, else the default at the world origin, with a DefaultBasePoseWarning saying so.
+                    attachable: str | None = None, robot: Any = None):
+    """The scene to plan in. Base pose: ``base_pose`` (m, quaternion x y z w; x,y,z alone keeps
+    the scene's own orientation; ``"auto"``: :func:`scenes.placement.auto_base_pose` for the
+    robot ``robot``: a file, a RobotDescription or None for the built-in one), else the scene's
+    own, else the default at the world origin, with a DefaultBasePoseWarning saying so.
     ``attachable``: comma-separated object ids to mark attachable (SceneInputError, naming
     the object, its diameter and the hookable range, when one cannot be)."""
     from scenes.loaders import load_scene, parse_base_pose  # lazy: see the comment above
-    from scenes.model import DEFAULT_BASE_POSE
 
     text = parse_value(BY_NAME["base_pose"], base_pose)
-    pose = parse_base_pose(text) if text is not None else None
+    pose = parse_base_pose(text) if text not in (None, "auto") else None
     loaded = load_scene(scene_source(scene), units=units, base_pose=pose)
     if attachable:
         from scenes.features import mark_attachable  # lazy: see the comment above
 
         mark_attachable(loaded, [i for i in attachable.split(",") if i.strip()], "--attachable", "attachable")
-    if pose is not None:
-        loaded.base_pose = pose
+    if text == "auto":
+        _place_automatically(loaded, robot)
+    elif pose is not None:
+        _apply_base_pose(loaded, pose, text)
     elif not loaded.base_pose_given:
-        p, q = DEFAULT_BASE_POSE.position_m, DEFAULT_BASE_POSE.quaternion_xyzw
-        warnings.warn(f"{loaded.source}: the scene has no base pose of its own and no --base-pose was given; the "
-                      f"robot base is at {','.join(f'{x:g}' for x in p)} m (the world origin), quaternion "
-                      f"{','.join(f'{x:g}' for x in q)}, entry direction +z", DefaultBasePoseWarning, stacklevel=2)
+        _warn_default_pose(loaded)
     return loaded
+
+
+def _apply_base_pose(scene: Any, pose: Any, text: str) -> None:
+    """``--base-pose``: all seven numbers replace the scene's pose; x,y,z alone moves the base
+    and keeps the scene's orientation (identity for a scene without one), said in a warning."""
+    from scenes.geometry import Pose
+
+    if len(text.split(",")) == 3 and scene.base_pose_given:
+        q = scene.base_pose.quaternion_xyzw
+        ez = scene.base_pose.rotation[:, 2]
+        warnings.warn(f"--base-pose {text}: position only; the scene's orientation is kept (quaternion "
+                      f"{','.join(f'{x:.6g}' for x in q)}, entry direction {','.join(f'{x:.3g}' for x in ez)}); "
+                      "give all seven numbers x,y,z,qx,qy,qz,qw to turn it", DefaultBasePoseWarning, stacklevel=3)
+        pose = Pose(pose.position_m, q.copy())
+    scene.base_pose = pose
+
+
+def _warn_default_pose(scene: Any) -> None:
+    from scenes.model import DEFAULT_BASE_POSE
+
+    p, q = DEFAULT_BASE_POSE.position_m, DEFAULT_BASE_POSE.quaternion_xyzw
+    warnings.warn(f"{scene.source}: the scene has no base pose of its own and no --base-pose was given; the "
+                  f"robot base is at {','.join(f'{x:g}' for x in p)} m (the world origin), quaternion "
+                  f"{','.join(f'{x:g}' for x in q)}, entry direction +z; --base-pose auto places it outside the "
+                  "scene, entering toward its bars (or its centre)", DefaultBasePoseWarning, stacklevel=3)
+
+
+def _place_automatically(scene: Any, robot: Any) -> None:
+    """``--base-pose auto`` (m): the placement of :mod:`scenes.placement` for the robot's start
+    length and thickness; the scene records ``base_pose_from = "auto"``; a warning says where."""
+    from scenes.placement import auto_base_pose
+    from tendril_model import load_robot
+
+    secs = (robot if hasattr(robot, "sections") else load_robot(robot)).sections
+    placed = auto_base_pose(scene, sum(s.length_min_m for s in secs), max(s.outer_radius_m for s in secs))
+    scene.base_pose = placed.pose
+    scene.base_pose_given = True
+    scene.base_pose_from = "auto"
+    warnings.warn(f"{scene.source}: --base-pose auto: robot base at "
+                  f"{','.join(f'{x:.4f}' for x in placed.pose.position_m)} m, quaternion "
+                  f"{','.join(f'{x:.6f}' for x in placed.pose.quaternion_xyzw)}, entering toward {placed.toward} "
+                  f"(entry direction {','.join(f'{x:.3f}' for x in placed.entry)}, robot {placed.clearance_m * 1e3:.0f}"
+                  " mm clear of the scene)", DefaultBasePoseWarning, stacklevel=3)
 
 
 def request_fields(values: Mapping[str, Any], method: str, expand_default: bool = True) -> dict[str, Any]:
@@ -540,7 +587,8 @@ def request_from_values(values: Mapping[str, Any], *, method: str | None = None,
     check_values(values)
     robot = robot if robot is not None else load_robot(values["robot"])
     if scene is None:
-        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"])
+        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"],
+                                values["robot"])
     req = PlanRequest(scene=scene, robot=robot, progress=progress,
                       **request_fields(values, method or values["method"], expand_default))
     check_request(req)

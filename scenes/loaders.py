@@ -53,6 +53,10 @@ def parse_base_pose(text: str) -> Pose:
     if not all(math.isfinite(v) for v in vals):
         raise SceneInputError("--base-pose", "base_pose", "expected finite numbers")
     q = as_quaternion(vals[3:], "--base-pose", "base_pose.quaternion_xyzw") if len(vals) == 7 else [0, 0, 0, 1.0]
+    norm = math.sqrt(sum(v * v for v in vals[3:])) if len(vals) == 7 else 1.0
+    if abs(norm - 1.0) > 1e-6:
+        warnings.warn(f"--base-pose: the quaternion {','.join(parts[3:])} has norm {norm:.6g}, not 1; normalised to "
+                      f"{','.join(f'{x:.6g}' for x in q)}", SceneUnitsWarning, stacklevel=2)
     return Pose(np.array(vals[:3]), np.asarray(q))
 
 

@@ -79,7 +79,7 @@ def _plan_task(task: BatchTask):
         raise PlanInputError(f"{task.scene}: the scene file differs from the one the batch was started with "
                              f"(sha256 {task.scene_sha256[:12]}...); keep one copy on every machine")
     robot = parse_robot(task.robot, source=f"robot {task.robot_sha256[:12]}")
-    scene = load_plan_scene(task.scene, task.units, task.base_pose, task.attachable)
+    scene = load_plan_scene(task.scene, task.units, task.base_pose, task.attachable, robot)
     req = PlanRequest(scene=scene, robot=robot, task=task.task, method=task.method, seed=task.seed, dt=task.dt,
                       feature=task.feature, heuristic=task.heuristic, optimal=task.optimal, engage_mm=task.engage_mm,
                       release=task.release, **({"safety": task.safety} if task.safety is not None else {}))

@@ -28,6 +28,9 @@ from planner.cli.startup import STARTUP
 from planner.options import BY_NAME, OUTPUT_OPTIONS, check_values, load_plan_scene, request_from_values
 
 EXIT_OK, EXIT_REJECTED = 0, 1
+#: A plan whose robot stays farther than this from every object (m) is said to be so in the
+#: summary: an "ok" that never met the scene usually means a misplaced base.
+FAR_FROM_SCENE_M = 0.05
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:
@@ -49,7 +52,8 @@ def prepare(args: argparse.Namespace, values: dict[str, Any], methods: Sequence[
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_values(values)
-        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"])
+        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"],
+                                values["robot"])
         requests = {m: request_from_values(values, method=m, scene=scene, progress=progress,
                                            expand_default=expand_default) for m in methods}
     if not hasattr(args, "scene"):
@@ -73,7 +77,7 @@ def progress_printer(quiet: bool):
         if console is None:
             from rich.console import Console  # lazy: keeps argument parsing free of rich
 
-            console = Console(stderr=True)
+            console = Console(stderr=True, soft_wrap=True)  # no wrapping: a log or pipe keeps one line per step
         console.print(f"[dim]{time.perf_counter() - start:7.2f} s[/dim]  {msg}", highlight=False)
 
     return show
@@ -122,13 +126,23 @@ def plots_line(out: Path, plots: str) -> str:
     return ""
 
 
+def far_note(res) -> str:
+    """`` (but the robot never came within 50 mm ...)`` for an ok plan that kept away from the
+    whole scene (m), else ""."""
+    d = res.metrics.get("min_clearance_m")
+    if not res.ok or d is None or not res.request.scene.objects or d <= FAR_FROM_SCENE_M:
+        return ""
+    return (f", but the robot never came within {FAR_FROM_SCENE_M * 1e3:.0f} mm of any object (closest "
+            f"{d * 1e3:.0f} mm): check the base pose, or try --base-pose auto")
+
+
 def summary(res, out: Path, report: bool = True, plots: str = "wait") -> None:
     """The result in three lines (four with background plots): status, metrics, what was
     written (stdout; stderr if not ok)."""
     m = res.metrics
     stream = sys.stdout if res.ok else sys.stderr
     stream.write(f"{res.request.method} {res.request.task}: {res.status}"
-                 + (f" ({res.message})" if res.message else "") + "\n")
+                 + (f" ({res.message})" if res.message else "") + far_note(res) + "\n")
     stream.write(f"  knots {len(res.t)}, duration {res.t[-1]:.1f} s, "
                  f"min clearance {m['min_clearance_m'] * 1e3:.1f} mm, "
                  f"tip path {m['tip_path_length_m']:.3f} m, attached {m['attached']}\n")

@@ -36,9 +36,27 @@ def choose_feature(ctx: Context, req: PlanRequest):
         return named
     reachable = [f for f in ctx.features if reach_depth(ctx, f) is not None]
     if not reachable:
-        raise NoFeature(f"{req.scene.source}: no attachable feature is reachable by growth from the base pose "
-                        f"(features: {', '.join(f.id for f in ctx.features)}); pass --feature ID or --base-pose")
+        raise NoFeature(unreachable_message(ctx, req))
     return min(reachable, key=lambda f: reach_depth(ctx, f))
+
+
+def unreachable_message(ctx: Context, req: PlanRequest) -> str:
+    """Why no feature is reachable from this base pose, with the window a feature must lie in
+    and what to change (m)."""
+    secs = ctx.model.robot.sections
+    lo, hi = 0.9 * sum(s.length_min_m for s in secs), sum(s.length_max_m for s in secs)
+    lateral_max = REACH_LATERAL_FRACTION * secs[2].length_max_m
+    base, ez = ctx.rw.position, ctx.rw.entry_direction
+    where = []
+    for f in ctx.features:
+        mid = 0.5 * (f.p0 + f.p1) - base
+        depth = float(mid @ ez)
+        where.append(f"{f.id} {depth:.2f} m ahead, {float(np.linalg.norm(mid - depth * ez)):.2f} m off the axis")
+    return (f"{req.scene.source}: no attachable feature is reachable by growth from the base pose at "
+            f"{','.join(f'{x:.3f}' for x in base)} m, entry direction {','.join(f'{x:.2f}' for x in ez)} "
+            f"(a feature must cross {lo:.2f}-{hi:.2f} m ahead along the entry axis, within {lateral_max:.3f} m of "
+            f"it; {'; '.join(where)}): move the base with --base-pose x,y,z,qx,qy,qz,qw (the quaternion turns the "
+            f"entry axis), or let --base-pose auto place it")
 
 
 REACH_LATERAL_FRACTION = 0.75

@@ -54,7 +54,9 @@ def plan_json(res: PlanResult) -> dict:
         "message": res.message,
         "seed": req.seed,
         "robot": req.robot.to_json_dict(),
-        "scene": {"source": scene.source, "sha256": scene.sha256, "units": "m"},
+        "scene": {"source": scene.source, "sha256": scene.sha256, "units": "m",
+                  # placed by --base-pose auto (the rest of the load record: scenes/record.py)
+                  **({"base_pose_from": "auto"} if getattr(scene, "base_pose_from", None) == "auto" else {})},
         "base_pose": {"position_m": _round(pose.position_m), "quaternion_xyzw": _round(pose.quaternion_xyzw)},
         "entry_direction": _round(res.rw.entry_direction),
         "t_s": _round(res.t, 6),
