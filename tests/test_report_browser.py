@@ -344,3 +344,34 @@ def test_checks_catch_errors_and_network(browser: DevTools, tmp_path: Path) -> N
     assert any("deliberate" in e for e in errors) and any("boom" in e for e in errors), errors
     remote = remote_requests(dt.events)
     assert any("192.0.2.1/x.png" in u for u in remote) and any("lib.js" in u for u in remote), remote
+
+
+def test_default_view_shows_the_scene_of_an_attach_plan(browser: DevTools, tmp_path: Path) -> None:
+    """Issue 22: an attach report's default (tip workspace) view shows the rack around the tip.
+    The built-in rack 7, planned: the page's scene trace near the workspace is visible in the
+    default view, and hiding it changes the picture (it is drawn, inside the axis ranges)."""
+    from planner.cli.main import main
+
+    out = tmp_path / "attach"
+    assert main(["plan", "--scene", "builtin:iss-rack?seed=7", "--task", "attach", "--plots", "none", "--quiet",
+                 "--out", str(out)]) == 0
+    dt = browser
+    _open_report(dt, out / "report.html")
+    dt.pump(1.0)
+    assert dt.evaluate(f"{STATE}.view") == "workspace"
+    near = dt.evaluate(f"{GD}.data.map((t, i) => [t.meta, t.visible === false ? 0 : 1, (t.i || []).length])"
+                       ".filter(x => x[0] === 'scene-near')")
+    assert near and near[0][1] == 1 and near[0][2] > 0, near
+    with_scene, _ = _canvas_png(dt)
+    (tmp_path / "with_scene.png").write_bytes(with_scene)
+    dt.evaluate(f"Plotly.restyle({GD}, {{visible: false}}, {GD}.data.map((t, i) => i)"
+                ".filter(i => document.getElementById('tendril-3d').data[i].meta === 'scene-near'))")
+    dt.pump(1.0)
+    without, _ = _canvas_png(dt)
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(with_scene)).convert("RGB"), dtype=float)
+    b = np.asarray(Image.open(io.BytesIO(without)).convert("RGB"), dtype=float)
+    changed = float(np.mean(np.abs(a - b).max(axis=2) > 8))
+    assert changed > 0.02, f"the scene changes only {changed:.1%} of the default view"
+    assert not console_errors(dt.events), console_errors(dt.events)

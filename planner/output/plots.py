@@ -337,30 +337,64 @@ def plot_tendon_lengths(plan: Mapping[str, Any]) -> Figure:
             ax.legend(loc="best", fontsize=7)
         else:
             _no_data(ax)
-        ax.set_ylabel(f"{SECTION_NAMES[j]}\nlength (mm)")
+        ax.set_ylabel(f"{SECTION_NAMES[j]} tendons:\npath length (mm)")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t (s)")
-    axes[0].set_title(_title(plan, "Tendon lengths"), fontsize=10)
+    axes[0].set_title(_title(plan, "Tendon path lengths, actuator to termination"), fontsize=10)
     fig.subplots_adjust(left=0.12, right=0.97, bottom=0.07, top=0.95, hspace=0.1)  # fixed: no layout pass
     return fig
 
 
+def _clearance_lines(ax: Any, plan: Mapping[str, Any]) -> None:
+    """The acceptance rule (plan.json ``clearance_rule``: the per-object threshold verify
+    applies) and the optimiser's target (``options.solver``) as labelled lines (mm)."""
+    ax.axhline(0.0, color="k", lw=1.0, label="contact (0): attachable features may be touched, not penetrated")
+    rule = plan.get("clearance_rule") or {}
+    if rule.get("d_safe_m") is not None:
+        ax.axhline(float(rule["d_safe_m"]) * 1e3, color="tab:red", ls="--", lw=1.2,
+                   label=f"acceptance: {float(rule['d_safe_m']) * 1e3:.1f} mm from every other object")
+    d_safe = safety_distance_m(plan)
+    if d_safe is not None:
+        solver = (plan.get("options") or {}).get("solver") or {}
+        att = solver.get("d_safe_attachable_m")
+        ax.axhline(float(d_safe) * 1e3, color="tab:orange", ls=":", lw=1.4,
+                   label=f"optimiser's target: {float(d_safe) * 1e3:.1f} mm"
+                   + (f" ({float(att) * 1e3:.1f} mm to attachable features)" if att is not None else ""))
+
+
+def accepted_min_clearance_mm(plan: Mapping[str, Any]) -> float | None:
+    """The smallest clearance (mm) the acceptance check found, the figure ``tendril verify``
+    prints (``details.acceptance.min_clearance_mm``, else ``metrics.min_clearance_m``)."""
+    acc = (plan.get("details") or {}).get("acceptance") or {}
+    if acc.get("min_clearance_mm") is not None:
+        return float(acc["min_clearance_mm"])
+    m = (plan.get("metrics") or {}).get("min_clearance_m")
+    return None if m is None else float(m) * 1e3
+
+
 def plot_clearance(plan: Mapping[str, Any]) -> Figure:
-    """Minimum signed clearance robot-scene (mm) over time (s), with zero line and safety margin."""
-    fig = new_figure(figsize=(7.6, 4.2))
+    """Minimum signed clearance robot-scene (mm) at the knots over time (s), knots whose nearest
+    object is attachable marked, with the acceptance rule and the optimiser's target as lines
+    and the minimum verify reports (it checks between the knots too)."""
+    fig = new_figure(figsize=(7.6, 4.6))
     ax = fig.add_subplot()
     t = plan_array(plan, "t_s", ()).ravel()
     c = plan_array(plan, "clearance_m", ()).ravel() * 1e3
-    ax.axhline(0.0, color="k", lw=1.0, label="contact (0)")
-    d_safe = safety_distance_m(plan)
-    if d_safe is not None:
-        ax.axhline(float(d_safe) * 1e3, color="tab:orange", ls="--", lw=1.2,
-                   label=f"safety margin {float(d_safe) * 1e3:.1f} mm")
+    _clearance_lines(ax, plan)
     if len(c) and len(t) == len(c):
-        ax.plot(t, c, color="tab:blue", lw=1.6, label="min clearance")
-        ax.fill_between(t, c, 0.0, where=c < 0, color="tab:red", alpha=0.3, label="penetration")
+        ax.plot(t, c, color="tab:blue", lw=1.6, label="min clearance at the knots")
+        ids = plan.get("clearance_object") or []
+        attachable = set((plan.get("clearance_rule") or {}).get("attachable_ids") or [])
+        near_att = np.array([i in attachable for i in ids]) if len(ids) == len(c) else np.zeros(len(c), bool)
+        if near_att.any():
+            ax.plot(t[near_att], c[near_att], ".", color="tab:orange", ms=3,
+                    label="nearest object attachable (allowed down to 0)")
+        if (c < 0).any():
+            ax.fill_between(t, c, 0.0, where=c < 0, color="tab:red", alpha=0.3, label="penetration")
         k = int(np.argmin(c))
-        ax.plot(t[k], c[k], "v", color="tab:red", ms=8, label=f"min {c[k]:.1f} mm @ {t[k]:.2f} s")
+        low = accepted_min_clearance_mm(plan)
+        low = c[k] if low is None else low
+        ax.plot(t[k], low, "v", color="tab:red", ms=8, label=f"min {low:.3f} mm (as tendril verify), near {t[k]:.2f} s")
     else:
         _no_data(ax)
     for i, ev in enumerate(plan.get("contact_events") or []):
@@ -369,9 +403,9 @@ def plot_clearance(plan: Mapping[str, Any]) -> Figure:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("clearance (mm)")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="best", fontsize=7)
     ax.set_title(_title(plan, "Clearance to the scene"), fontsize=10)
-    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.12, top=0.92)  # fixed: no layout pass
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.11, top=0.93)  # fixed: no layout pass
     return fig
 
 

@@ -7,7 +7,8 @@ PNG plots embedded as base64. The 3-D view is drawn by the vendored plotly.js gl
 figure made here without the Python plotly package: the scene merged into one mesh trace per
 colour, one trace per animated element (backbone, tip trace so far, tip) and the frames as
 arrays that a small inline script (``report.js``) shows with play / pause / a time slider.
-The default camera frames the robot's workspace; a button shows the whole scene.
+The default camera frames the robot's workspace out to the nearest scene surface on each axis
+(the walls of the cavity the tip works in, drawn translucent); a button shows the whole scene.
 
 Positions in the plan and in the 3-D view are in the world frame (the scene's), metres;
 times in seconds. See docs/interfaces.md for the plan fields.
@@ -48,10 +49,13 @@ SCENE_COLOR = "lightgrey"
 FEATURE_COLOR = "orange"
 ROBOT_COLOR = "#b2182b"
 TIP_COLOR = "#2166ac"
-CAMERA_EYE = {"x": 1.45, "y": 1.45, "z": 0.95}  # plotly scene units (the box's largest side is 1)
+# plotly scene units (the box's largest side is 1); far enough that a cube-like box keeps its tick labels in the canvas
+CAMERA_EYE = {"x": 1.65, "y": 1.65, "z": 1.05}
 VIEW_LABELS = {"workspace": "tip workspace", "robot": "whole robot", "scene": "whole scene"}
 PLAYBACK_SPEEDUP = 4.0  # a full play lasts the plan's duration / this (frame time clipped to 30-200 ms)
 WORKSPACE_MARGIN_M = 0.05  # around the robot's swept points in the default view, at least
+WORKSPACE_WALL_M = 0.01  # the default view reaches this far past the nearest scene surface on each axis
+MIN_VIEW_FRACTION = 0.35  # every axis of a view spans at least this fraction of its longest (no slivers)
 COORD_DIGITS = 5  # positions in the page rounded to 10 µm
 _HERE = Path(__file__).resolve().parent
 PLOTLY_JS = _HERE / "vendor" / "plotly-gl3d.min.js"
@@ -281,8 +285,10 @@ def robot_traces(anim: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def _box_view(lo: np.ndarray, hi: np.ndarray) -> dict[str, Any]:
-    """Axis ranges (m) and the equal-scale aspect ratio of the box [lo, hi]."""
+    """Axis ranges (m) and the equal-scale aspect ratio of the box [lo, hi], each axis widened
+    to at least :data:`MIN_VIEW_FRACTION` of the longest (a sliver has unreadable ticks)."""
     centre, half = (lo + hi) / 2, np.maximum((hi - lo) / 2, 1e-3)
+    half = np.maximum(half, MIN_VIEW_FRACTION * half.max())
     ratio = half / half.max()
     r = [[round(float(c - h), 4), round(float(c + h), 4)] for c, h in zip(centre, half, strict=True)]
     return {"x": r[0], "y": r[1], "z": r[2],
@@ -295,12 +301,39 @@ def _points(*arrays: Any) -> np.ndarray:
                                                 for a in arrays if np.size(a)])
 
 
+def axis_hits(parts: Sequence[tuple[str, np.ndarray, np.ndarray]], origin: np.ndarray) -> np.ndarray:
+    """(3, 2) distances (m) from ``origin`` to the first triangle of ``parts`` along -x, +x, -y,
+    +y, -z, +z (rows x, y, z; columns minus, plus); inf where a ray meets none (Moller-Trumbore)."""
+    out = np.full((3, 2), np.inf)
+    for _n, v, f in parts:
+        a, b, c = v[f[:, 0]] - origin, v[f[:, 1]] - origin, v[f[:, 2]] - origin
+        e1, e2 = b - a, c - a
+        for ax in range(3):
+            for col, sign in enumerate((-1.0, 1.0)):
+                d = np.zeros(3)
+                d[ax] = sign
+                p = np.cross(d, e2)
+                det = np.einsum("ij,ij->i", e1, p)
+                ok = np.abs(det) > 1e-15
+                inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+                s = -a
+                u = np.einsum("ij,ij->i", s, p) * inv
+                q = np.cross(s, e1)
+                w = (q @ d) * inv
+                t = np.einsum("ij,ij->i", e2, q) * inv
+                hit = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 0)
+                if hit.any():
+                    out[ax, col] = min(out[ax, col], float(t[hit].min()))
+    return out
+
+
 def views(plan: Mapping[str, Any], origin: np.ndarray, meshes: MeshList | None,
           features: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """The camera boxes (world, m) of the view buttons: ``workspace``, the default, where the tip
     works (tip trace, reference path and attachment point, with a margin of half their extent,
-    at least :data:`WORKSPACE_MARGIN_M`); ``robot`` (base and every backbone shape, margin 5 %);
-    ``scene`` (that and every mesh and feature)."""
+    at least :data:`WORKSPACE_MARGIN_M`, grown until some of the scene other than the features
+    is inside, so the default view shows what the tip works among); ``robot`` (base and every
+    backbone shape, margin 5 %); ``scene`` (that and every mesh and feature)."""
     att = plan.get("attachment") or {}
     tipwork = _points(plan_array(plan, "tip_m", (3,)), plan_array(plan, "reference_tip_m", (3,)),
                       np.asarray(att["point_m"] if att.get("point_m") is not None else [], dtype=float))
@@ -313,12 +346,24 @@ def views(plan: Mapping[str, Any], origin: np.ndarray, meshes: MeshList | None,
     rmargin = max(0.01, 0.05 * float((rhi - rlo).max()))
     rlo, rhi = rlo - rmargin, rhi + rmargin
     every = _points(robot, *(m.vertices for _i, _k, m in meshes or []), *([f["p0"], f["p1"]] for f in features))
-    return {"workspace": _box_view(lo - margin, hi + margin), "robot": _box_view(rlo, rhi),
+    feature_ids = {str(f["id"]) for f in features}
+    parts = [(i, np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64))
+             for i, _k, m in meshes or [] if i not in feature_ids and len(m.faces)]
+    wlo, whi = lo - margin, hi + margin
+    if parts:  # reach out to the nearest surface along each axis (the walls of the cavity the tip works in)
+        limit = max(float((rhi - rlo).max()), margin)
+        hits = axis_hits(parts, 0.5 * (lo + hi))
+        for a in range(3):
+            if hits[a, 0] <= limit:
+                wlo[a] = min(wlo[a], 0.5 * (lo[a] + hi[a]) - hits[a, 0] - WORKSPACE_WALL_M)
+            if hits[a, 1] <= limit:
+                whi[a] = max(whi[a], 0.5 * (lo[a] + hi[a]) + hits[a, 1] + WORKSPACE_WALL_M)
+    return {"workspace": _box_view(wlo, whi), "robot": _box_view(rlo, rhi),
             "scene": _box_view(np.minimum(every.min(axis=0), rlo), np.maximum(every.max(axis=0), rhi))}
 
 
 def _layout(view: dict[str, Any]) -> dict[str, Any]:
-    axis = {"showspikes": False}
+    axis = {"showspikes": False, "nticks": 6}
     return {
         "scene": {"xaxis": {**axis, "title": {"text": "x (m)"}, "range": view["x"]},
                   "yaxis": {**axis, "title": {"text": "y (m)"}, "range": view["y"]},
