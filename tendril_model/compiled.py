@@ -28,6 +28,63 @@ import casadi as ca
 _loaded: dict[str, ca.Function] = {}
 _by_object: dict[int, tuple[ca.Function, ca.Function]] = {}
 
+#: What the libraries hold, for the one line said before they are compiled (by prefix; any
+#: other prefix is one of the robot model's functions, compiled one by one).
+COMPILE_LABELS = {"ocp_stages": "the optimal planner's per-knot functions",
+                  "ocp_fatrop_stages": "FATROP's stage functions",
+                  "ocp_fatrop": "FATROP's solver for this problem and knot count"}
+MODEL_LABEL = "the robot model's functions for this robot"
+#: First-time estimates (s, this project's 2-core machine) until this machine has measured its own.
+COMPILE_ESTIMATE_S = {"ocp_stages": 3.0, "ocp_fatrop_stages": 8.0, "ocp_fatrop": 4.0, "model": 3.5}
+_ESTIMATES_FILE = "compile_times.json"
+_announce: list[Callable[[str], None]] = []
+_said: set[str] = set()
+_spent: dict[str, float] = {}  # seconds of compilation in this process, by label key
+TOTAL_COMPILE_S = [0.0]  # every C build of this process (s), for the plan's timing
+
+
+def announce_compiles(say: Callable[[str], None] | None) -> None:
+    """Call ``say(line)`` once per kind of library before it is compiled in this process
+    ("compiling ... once per machine, about N s"); None: say nothing."""
+    _announce[:] = [say] if say is not None else []
+
+
+def _estimate_key(prefix: str) -> str:
+    return prefix if prefix in COMPILE_LABELS else "model"
+
+
+def _estimate_s(key: str) -> float:
+    try:
+        import json
+
+        return float(json.loads((cache_dir() / _ESTIMATES_FILE).read_text())[key])
+    except (OSError, ValueError, KeyError, TypeError):
+        return COMPILE_ESTIMATE_S[key]
+
+
+def _record_s(key: str, seconds: float) -> None:
+    import json
+
+    _spent[key] = _spent.get(key, 0.0) + seconds
+    TOTAL_COMPILE_S[0] += seconds
+    path = cache_dir() / _ESTIMATES_FILE
+    try:
+        times = json.loads(path.read_text()) if path.exists() else {}
+        times[key] = round(_spent[key], 2)
+        publish(path, lambda staged: staged.write_text(json.dumps(times, sort_keys=True)))
+    except (OSError, ValueError):
+        pass  # only an estimate for the next machine-first compile
+
+
+def _say_compiling(prefix: str) -> None:
+    key = _estimate_key(prefix)
+    if key in _said or not _announce:
+        return
+    _said.add(key)
+    label = COMPILE_LABELS.get(prefix, MODEL_LABEL)
+    _announce[0](f"compiling {label} with the C compiler: once per machine (cached in {cache_dir()}), "
+                 f"about {_estimate_s(key):.0f} s")
+
 
 def cache_dir() -> Path:
     """``$TENDRIL_CACHE`` (default ``~/.cache/tendril``), absolute: libraries are linked and
@@ -169,8 +226,19 @@ def compiled_library(functions: dict[str, ca.Function], prefix: str, optimisatio
 
 def _build_group(functions: dict[str, ca.Function], prefix: str, lib: Path, cc: str, optimisation: str,
                  link: tuple[Path, ...] = ()) -> str:
-    """Compile ``functions`` into ``lib`` (published atomically); "" or why it failed."""
+    """Compile ``functions`` into ``lib`` (published atomically); "" or why it failed. Said
+    first (:func:`announce_compiles`); the time taken is recorded (:data:`TOTAL_COMPILE_S`)."""
     lib.parent.mkdir(parents=True, exist_ok=True)
+    _say_compiling(prefix)
+    t0 = time.perf_counter()
+    try:
+        return _build(functions, prefix, lib, cc, optimisation, link)
+    finally:
+        _record_s(_estimate_key(prefix), time.perf_counter() - t0)
+
+
+def _build(functions: dict[str, ca.Function], prefix: str, lib: Path, cc: str, optimisation: str,
+           link: tuple[Path, ...]) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{prefix}.c", {"with_header": False, "main": False})
         for fn in functions.values():

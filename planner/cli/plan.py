@@ -49,6 +49,9 @@ def prepare(args: argparse.Namespace, values: dict[str, Any], methods: Sequence[
     the scene loaded once; then the announcements on stderr. Raises the input errors before
     printing anything."""
     progress = progress_printer(args.quiet)
+    from tendril_model.compiled import announce_compiles  # lazy: casadi is not needed to parse
+
+    announce_compiles(progress)  # "compiling ... once per machine, about N s" before a C build
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_values(values)
@@ -104,6 +107,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     values = option_values(args)
     plots = output_values(args)["plots"]
     check_out_dir(out)
+    from tendril_model.compiled import TOTAL_COMPILE_S  # lazy: casadi is not needed to parse
+
+    compiled_before = TOTAL_COMPILE_S[0]
     t0 = time.perf_counter()
     req = prepare(args, values, [values["method"]])[values["method"]]
     scene_load_s = time.perf_counter() - t0
@@ -111,8 +117,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     res = run_plan(req)
     if res is None:
         return EXIT_REJECTED
-    res.extra.setdefault("timing", {}).update(startup_s=STARTUP["startup_s"], scene_load_s=scene_load_s,
-                                              plan_s=time.perf_counter() - t1)
+    timing = res.extra.setdefault("timing", {})
+    timing.update(startup_s=STARTUP["startup_s"], scene_load_s=scene_load_s, plan_s=time.perf_counter() - t1)
+    if TOTAL_COMPILE_S[0] > compiled_before:  # every C build of this run (model and OCP), apart from solve_time_s
+        timing["compile_s"] = TOTAL_COMPILE_S[0] - compiled_before
     write_plan_folder(res, out, c_header=args.c_header, report=not args.no_report, plots=plots)
     summary(res, out, report=not args.no_report, plots=plots)
     return EXIT_OK if res.ok else EXIT_REJECTED

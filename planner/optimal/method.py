@@ -37,6 +37,7 @@ from planner.optimal.problem import SLOT_WIDTH, OCProblem, Parameters
 from planner.optimal.references import circumnutation_q, growth_split, nominal_cycle_radii, smoothstep
 from planner.optimal.scp import CollisionLinearizer, solve_scp
 from tendril_model import PlanningLimits
+from tendril_model.compiled import TOTAL_COMPILE_S
 
 # A heuristic seed: (ctx, req) -> (t (K,) s, Q (K, 9)) of the paper's sequence replayed; the
 # methods registry hands it in, so this method does not import the other one.
@@ -78,6 +79,18 @@ class Grid:
     t_build: float
 
 
+class SolveClock:
+    """Wall-clock seconds since it was made, less the C compilation done meanwhile (the
+    OCP's and the robot model's lazily compiled functions, tendril_model.compiled): a plan's
+    ``solve_time_s``, which the one-off builds would otherwise swamp."""
+
+    def __init__(self) -> None:
+        self.start, self.compiled = time.perf_counter(), TOTAL_COMPILE_S[0]
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start - (TOTAL_COMPILE_S[0] - self.compiled)
+
+
 # ----------------------------------------------------------------------------- main entry
 def plan_optimal(ctx: Context, req: PlanRequest, cache: ProblemCache | None = None,
                  heuristic_seed: SeedTrajectory | None = None) -> PlanResult:
@@ -85,7 +98,7 @@ def plan_optimal(ctx: Context, req: PlanRequest, cache: ProblemCache | None = No
     plans (a fresh one when None); ``heuristic_seed`` serves ``initial_guess="heuristic"``."""
     opt: OptimalOptions = req.optimal or OptimalOptions()
     cache = cache if cache is not None else ProblemCache()
-    t_start = time.perf_counter()
+    t_start = SolveClock()
     say = req.progress or (lambda _msg: None)
     q0 = ctx.model.q_reference()
     info: dict = {"options": opt.to_json()}
@@ -188,7 +201,7 @@ def _loop_outcome(res: SCPResult, cnt_tolerance_m: float) -> tuple[str, str]:
 
 
 def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, grid: Grid, info: dict,
-            t_start: float, say) -> PlanResult:
+            t_start: SolveClock, say) -> PlanResult:
     """Evaluate the solved grid (for attach: contacts, the engage motion) into the plan result."""
     res = grid.result
     X, _, _ = grid.problem.lay.split(res.z)
@@ -208,7 +221,7 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
         # count; tendril_model.compiled), reported apart
         info.setdefault("timing", {})["compile_s"] = compile_s
     status, message = _loop_outcome(res, opt.solver.cnt_tolerance_m)
-    solve_time = time.perf_counter() - t_start
+    solve_time = t_start.elapsed()  # without the one-off C builds (timing.compile_s)
     attachment, contacts, allowed = None, [], AllowedContacts()
     if req.task == "attach":
         t, Q, status, message, attachment, contacts, allowed = _attach_outcome(ctx, req, goal, grid, Q, status,
@@ -328,9 +341,9 @@ def inside_limits(limits: PlanningLimits, X: np.ndarray) -> np.ndarray:
     return X
 
 
-def _infeasible(ctx: Context, req: PlanRequest, q0: np.ndarray, message: str, t_start: float, info: dict
+def _infeasible(ctx: Context, req: PlanRequest, q0: np.ndarray, message: str, t_start: SolveClock, info: dict
                 ) -> PlanResult:
     t = np.array([0.0])
     Q = q0[None, :]
     return finish(ctx, req, t, Q, None, "infeasible", message, None, [], AllowedContacts(),
-                  time.perf_counter() - t_start, extra=info)
+                  t_start.elapsed(), extra=info)
