@@ -462,11 +462,11 @@ def load_plan_scene(scene: str, units: str = "m", base_pose: str | Sequence[floa
     own, else the default at the world origin, with a DefaultBasePoseWarning saying so.
     ``attachable``: comma-separated object ids to mark attachable (SceneInputError, naming
     the object, its diameter and the hookable range, when one cannot be)."""
-    from scenes.loaders import load_scene, parse_base_pose  # lazy: see the comment above
+    from scenes.loaders import parse_base_pose  # lazy: see the comment above
 
     text = parse_value(BY_NAME["base_pose"], base_pose)
     pose = parse_base_pose(text) if text not in (None, "auto") else None
-    loaded = load_scene(scene_source(scene), units=units, base_pose=pose)
+    loaded = _load_sized(scene_source(scene), units, pose)
     if attachable:
         from scenes.features import mark_attachable  # lazy: see the comment above
 
@@ -477,6 +477,23 @@ def load_plan_scene(scene: str, units: str = "m", base_pose: str | Sequence[floa
         _apply_base_pose(loaded, pose, text)
     elif not loaded.base_pose_given:
         _warn_default_pose(loaded)
+    return loaded
+
+
+def _load_sized(source: str, units: str, pose: Any) -> Any:
+    """load_scene, its units warning (a scene of more than 20 m, or of less than 50 mm read as
+    millimetres) made an input error: planning in it would fail slowly with a misleading reason."""
+    from scenes.errors import SceneInputError, SceneUnitsWarning
+    from scenes.loaders import load_scene
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        loaded = load_scene(source, units=units, base_pose=pose)
+    for w in caught:
+        if issubclass(w.category, SceneUnitsWarning) and "extent" in str(w.message):
+            raise SceneInputError(source, "units", f"{str(w.message).split(': ', 1)[1]} (the robot is 1.3 m long: "
+                                  "expected a scene between 5 cm and 20 m across)")
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return loaded
 
 

@@ -37,6 +37,8 @@ from .toml_io import (
 
 #: Largest plausible scene extent in metres; above it a units warning is issued.
 MAX_PLAUSIBLE_EXTENT_M = 20.0
+#: Smallest plausible extent (m) of a mesh read as millimetres; below it a units warning is issued.
+MIN_PLAUSIBLE_MM_EXTENT_M = 0.05
 
 
 def parse_base_pose(text: str) -> Pose:
@@ -76,13 +78,17 @@ def _check_file(path: Path, source: str) -> None:
         raise SceneInputError(source, "file", f"cannot read file ({exc.strerror})") from exc
 
 
-def check_scene_units(scene: Scene, hint: str = "--units mm") -> None:
-    """Warn (SceneUnitsWarning) when the scene's extent suggests millimetres read as metres."""
+def check_scene_units(scene: Scene, hint: str = "--units mm", read_as_mm: bool = False) -> None:
+    """Warn (SceneUnitsWarning) when the scene's extent suggests millimetres read as metres,
+    or (``read_as_mm``) metres read as millimetres."""
     if not scene.objects:
         return
     ext = float(np.max(scene.bounds()[1] - scene.bounds()[0]))
     if ext > MAX_PLAUSIBLE_EXTENT_M:
         warnings.warn(f"{scene.source}: extent {ext:g} m; did you mean {hint}?", SceneUnitsWarning, stacklevel=3)
+    elif read_as_mm and ext < MIN_PLAUSIBLE_MM_EXTENT_M:
+        warnings.warn(f"{scene.source}: extent {ext * 1e3:.3g} mm with --units mm (the file's numbers read as "
+                      "millimetres); did you mean --units m?", SceneUnitsWarning, stacklevel=3)
 
 
 # ----------------------------------------------------------------------------- MoveIt YAML
@@ -357,6 +363,9 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
             "extension",
             f"expected one of {', '.join(known)} or builtin:iss-rack; got {ext or 'none'!r}",
         )
+    if units != "m" and ext not in MESH_EXTENSIONS:
+        raise SceneInputError(spec, "--units", f"applies to bare mesh files ({', '.join(MESH_EXTENSIONS)}); a {ext} "
+                              "scene says its own units (TOML units, YAML and URDF metres): leave --units out")
     _check_file(path, spec)
     own_pose: Pose | None = None  # a base pose the file carries itself (mesh exports of ours)
     if ext == ".toml":
@@ -394,7 +403,7 @@ def load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) ->
         bp = base_pose if base_pose is not None else DEFAULT_BASE_POSE
         scene.base_pose = Pose(bp.position_m.copy(), bp.quaternion_xyzw.copy())
         scene.base_pose_given = base_pose is not None
-    check_scene_units(scene, hint)
+    check_scene_units(scene, hint, read_as_mm=factor != 1.0)
     return scene
 
 
