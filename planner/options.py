@@ -261,7 +261,10 @@ OPTIONS: tuple[Option, ...] = (
            group="heuristic", methods=_HEURISTIC, aliases=("--direction",), metavar="ccw|cw"),
     Option("compensate", _flag, False, "apply coupling compensation (paper: off)", group="heuristic",
            methods=_HEURISTIC, kind="flag"),
-    Option("variant", _choice("extensible", "literal", "clean"), "extensible", "extensible, literal or clean",
+    Option("variant", _choice("extensible", "literal", "clean"), "extensible", "the heuristic's tendon sequence "
+           "(docs/planner.md): extensible (the paper's Table 3 staircase: step k pulls the next motor in turn "
+           "to k x step, so the section grows), literal (non-extensible, as printed: pull a, pull b, release a, "
+           "...) or clean (non-extensible, each tendon following a cosine of its angle, six rows per cycle)",
            group="heuristic", methods=_HEURISTIC, metavar="VARIANT"),
     # the optimal method (the OCP tracking a circumnutation loop)
     Option("knots", _integer(10, 5000, " knots"), 200, "number of knots", group="optimal", methods=_OPTIMAL,

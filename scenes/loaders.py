@@ -133,7 +133,10 @@ def load_moveit_yaml(path: Path, source: str) -> Scene:
     try:
         d = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise SceneInputError(source, "yaml", f"expected valid YAML ({str(exc).splitlines()[0]})") from exc
+        mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise SceneInputError(source, "yaml", f"expected valid YAML ({where}{what})") from exc
     world = d.get("world") if isinstance(d, dict) else None
     cobjs = world.get("collision_objects") if isinstance(world, dict) else None
     if not isinstance(cobjs, list):

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import stat
-import time
 from pathlib import Path
 
 import pytest
@@ -48,17 +47,21 @@ def umask_027():
     ["batch", "--scenes", "iss-rack:0", "--task", "circumnutate", "--scheduler", "tcp://127.0.0.1:1",
      "--out", "{}"],
 ], ids=["plan", "compare", "scene-build", "schedule-export", "calibrate-out", "calibrate-report", "batch"])
-def test_an_unwritable_output_is_refused_at_once(tmp_path, capsys, where, command, fake_plan):
+def test_an_unwritable_output_is_refused_at_once(tmp_path, capsys, monkeypatch, where, command, fake_plan):
     data = tmp_path / "meas.csv"
     data.write_text("t_s," + ",".join(f"motor_{m}" for m in range(9)) + ",tip_x_mm,tip_y_mm,tip_z_mm\n")
     argv = [a.replace("{plan}", str(fake_plan)).replace("{data}", str(data)).replace("{tmp}", str(tmp_path))
             .replace("{}", where) for a in command]
-    t0 = time.perf_counter()
+    import planner.methods
+
+    def no_planning(*_a, **_k):
+        raise AssertionError("planned before the output location was checked")
+
+    monkeypatch.setattr(planner.methods, "plan", no_planning)  # refused before planning, not after
     assert main(argv) == 2
     line = _one_line(capsys.readouterr().err)
     assert where in line and ("--out" in line or "--report" in line)
     assert "cannot write" in line
-    assert time.perf_counter() - t0 < 5.0  # refused before planning (a plan takes longer), not after
     assert sorted(p.name for p in tmp_path.iterdir()) == ["meas.csv"]
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import time
 from pathlib import Path
 
 import pytest
@@ -169,11 +168,15 @@ def test_verify_of_infeasible_plan_fails(colliding, capsys):
 OPTIMAL = ["plan", "--task", "circumnutate", "--scene", "builtin:iss-rack", "--quiet", "--no-report"]
 
 
-def test_too_many_knots_are_refused_at_once(tmp_path, capsys):
-    t0 = time.perf_counter()
+def test_too_many_knots_are_refused_at_once(tmp_path, capsys, monkeypatch):
+    import planner.optimal.problem
+
+    def not_built(*_a, **_k):
+        raise AssertionError("the OCP was built before the knots were checked")
+
+    monkeypatch.setattr(planner.optimal.problem.OCProblem, "__init__", not_built)  # refused before the build
     assert main([*OPTIMAL, "--knots", "5000", "--out", str(tmp_path / "p")]) == 2
     line = _one_line(capsys.readouterr().err)
-    assert time.perf_counter() - t0 < 5.0  # before the OCP is built (that alone takes longer)
     assert "--knots 5000" in line and "0.0080 s" in line and "at most 4001 knots" in line and "0.01 s" in line
     assert list(tmp_path.iterdir()) == []
 

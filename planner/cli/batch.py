@@ -89,7 +89,8 @@ def _connect(args: argparse.Namespace):
             sys.stderr.write(f"tendril batch: connecting to the dask scheduler at {args.scheduler}\n")
         else:
             n = args.workers or default_workers()
-            sys.stderr.write(f"tendril batch: starting a local dask cluster of {n} workers on 127.0.0.1\n")
+            workers = f"{n} worker" + ("s" if n != 1 else "")
+            sys.stderr.write(f"tendril batch: starting a local dask cluster of {workers} on 127.0.0.1\n")
         return open_client(args.scheduler, args.workers, args.retries)
 
     return connect

@@ -47,12 +47,25 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command (``args.func(args)`` runs the chosen one)."""
-    parser = _Parser(prog="tendril", description="Motion planner for tendon-driven continuum tendril robots.")
+    parser = _Parser(prog="tendril", description="Motion planner for tendon-driven continuum tendril robots.",
+                     epilog="Start with: tendril plan --scene builtin:iss-rack --task attach --out out/attach "
+                     "(then open out/attach/report.html). `tendril COMMAND --help` lists a command's options.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument("--version", action="version", version=f"tendril {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for command in COMMANDS:
         command.register(sub)
     return parser
+
+
+def _version() -> str:
+    """The installed package's version (``tendril-planner``), or "unknown" outside an install."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("tendril-planner")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def _input_errors() -> tuple[type[BaseException], ...]:
@@ -74,6 +87,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     STARTUP["startup_s"] = process_age_s()
     argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
     debug = "--debug" in argv
+    if not [a for a in argv if a != "--debug"]:  # bare `tendril`: the usage and the commands, not an error
+        build_parser().print_help(sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:

@@ -48,13 +48,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``scene build`` and ``scene info`` to the main CLI's subparsers."""
     p = subparsers.add_parser("scene", help="build or inspect scenes", description="Build or inspect scenes.")
     sub = p.add_subparsers(dest="scene_command", required=True)
-    b = sub.add_parser("build", help="write a procedural scene (.toml, .glb, .stl, .obj)")
+    b = sub.add_parser("build", help="write a procedural scene (.toml, .glb, .stl, .obj)",
+                       description="Write a procedural scene to a file: the ISS rack of the given seed (the same "
+                       "rack as builtin:iss-rack?seed=N) as a tendril-scene TOML, or as a mesh (.glb keeps object "
+                       "names, kinds, attachable features and the robot base pose in its glTF extras; .stl/.obj "
+                       "get a NAME.EXT.tendril.toml sidecar with the same). Metres.")
     b.add_argument("--preset", default="iss-rack", choices=["iss-rack"], help="procedural scene (default: iss-rack)")
     b.add_argument("--seed", type=int, default=0, help="seed of the procedural scene (default: 0)")
     b.add_argument("--out", required=True, metavar="FILE", help="scene file to write: .toml, .glb, .stl or .obj; "
                    "missing folders are created")
     b.set_defaults(func=cmd_build)
-    i = sub.add_parser("info", help="print objects, bounds, triangle count, attachable features")
+    i = sub.add_parser("info", help="print objects, bounds, triangle count, attachable features",
+                       description="Print a scene's objects, bounds (m), triangle count, base pose and attachable "
+                       "features.")
     i.add_argument("scene", help="scene: .toml, mesh, MoveIt .yaml, .urdf or builtin:iss-rack[?seed=N]")
     i.add_argument("--units", default="m", choices=["m", "mm"], help="units of a bare mesh file (default: m)")
     i.add_argument("--base-pose", default=None, metavar="X,Y,Z[,QX,QY,QZ,QW]",

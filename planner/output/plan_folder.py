@@ -10,6 +10,7 @@ plan-folder files); anything else is refused rather than overwritten. A plan tha
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import tempfile
@@ -94,6 +95,8 @@ def outputs_record(report: bool, plots: str) -> dict:
     rec: dict = {"mode": plots, "state": state, "files": files}
     if plots == "background":
         rec.update(done_marker=PLOTS_DONE, error_file=PLOTS_ERROR)
+    elif plots == "wait":
+        rec.update(done_marker=PLOTS_DONE)
     return {"report": "report.html" if report else None, "plots": rec}
 
 
@@ -139,6 +142,8 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
         pictures = picture_inputs(res) if report else None      # the report's and the PNGs' scene
         if report:
             plan["timing"].update(write_visuals(plan, res, tmp, pngs=plots == "wait", pictures=pictures))
+        if plots == "wait":  # the same marker as the background writer's: the PNGs are there
+            _write_done(tmp, plan["timing"])
         if plots == "background":
             from planner.output import plot_writer
 
@@ -167,6 +172,15 @@ def write_plan_folder(res: PlanResult, out: Path, *, c_header: bool = False, rep
 
         plot_writer.start(out, token)
     return out
+
+
+def _write_done(folder: Path, timing: dict) -> None:
+    """``plots.done`` of a ``--plots wait`` folder, as the background writer writes it (s)."""
+    from planner.output.plot_writer import DONE_FORMAT
+
+    done = {"format": DONE_FORMAT, "files": sorted(p.name for p in folder.glob("*.png")), "report": "report.html",
+            "timing": {"plots_s": timing.get("plots_s"), "report_s": timing.get("report_s")}}
+    (folder / PLOTS_DONE).write_text(json.dumps(done, indent=1) + "\n")
 
 
 def picture_inputs(res: PlanResult) -> tuple[list, list[dict]]:
