@@ -51,6 +51,6 @@ def test_plots_wait_writes_plots_done(tmp_path, capsys):
                  "--heuristic-cycles", "1", "--plots", "wait", "--quiet", "--out", str(out)]) == 0
     done = json.loads((out / "plots.done").read_text())
     pngs = sorted(p.name for p in out.glob("*.png"))
-    assert done["format"] == "tendril-plots/1" and done["files"] == pngs and len(pngs) >= 5
+    assert done["format"] == "tendril-plots/1" and sorted(done["files"]) == pngs and len(pngs) >= 5
     plan = json.loads((out / "plan.json").read_text())
     assert plan["outputs"]["plots"]["state"] == "written" and plan["outputs"]["plots"]["done_marker"] == "plots.done"

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -36,7 +37,8 @@ def test_plan_json_says_how_the_plots_are_written(folders):
     rec = {m: json.loads((f / "plan.json").read_text())["outputs"] for m, f in folders.items()}
     assert rec["background"]["plots"] == {"mode": "background", "state": "pending", "files": list(PNG_FILES),
                                           "done_marker": PLOTS_DONE, "error_file": PLOTS_ERROR}
-    assert rec["wait"]["plots"] == {"mode": "wait", "state": "written", "files": list(PNG_FILES)}
+    assert rec["wait"]["plots"] == {"mode": "wait", "state": "written", "files": list(PNG_FILES),
+                                    "done_marker": PLOTS_DONE}  # --plots wait writes plots.done too
     assert rec["none"]["plots"] == {"mode": "none", "state": "none", "files": []}
     assert {r["report"] for r in rec.values()} == {"report.html"}
 
@@ -81,7 +83,9 @@ def test_replanning_a_folder_while_its_writer_runs(tmp_path):
     out = tmp_path / "p"
     assert main([*PLAN, "--out", str(out)]) == 0
     assert main([*PLAN, "--out", str(out), "--plots", "wait"]) == 0  # the old writer's files are ours
-    assert plot_writer.wait_for_plots(out, timeout_s=2) == "pending"   # the new folder has no writer
+    time.sleep(2)  # the old writer has had its chance to (wrongly) write into the new folder
+    assert plot_writer.wait_for_plots(out, timeout_s=0) == "done"  # the wait's own marker ...
+    assert "load_s" not in json.loads((out / PLOTS_DONE).read_text())["timing"]  # ... not a writer's
     assert {p.name for p in out.iterdir()} >= {"plan.json", *PNG_FILES}
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
 

@@ -178,7 +178,7 @@ def _write_done(folder: Path, timing: dict) -> None:
     """``plots.done`` of a ``--plots wait`` folder, as the background writer writes it (s)."""
     from planner.output.plot_writer import DONE_FORMAT
 
-    done = {"format": DONE_FORMAT, "files": sorted(p.name for p in folder.glob("*.png")), "report": "report.html",
+    done = {"format": DONE_FORMAT, "files": [n for n in PNG_FILES if (folder / n).exists()], "report": "report.html",
             "timing": {"plots_s": timing.get("plots_s"), "report_s": timing.get("report_s")}}
     (folder / PLOTS_DONE).write_text(json.dumps(done, indent=1) + "\n")
 
