@@ -211,6 +211,13 @@ def _orders(v: Any) -> dict[str, tuple[int, ...]]:
     return out
 
 
+#: The most knots the optimal planner is allowed: measured on this project's 2-core machine
+#: (attach on the built-in rack, 2026-12-22, under load): 800 knots 15 s and 220 MB, 1600 knots
+#: 36 s and 345 MB, both converged; 5000 knots ran 4.5 min at 940 MB and failed (issue 22).
+MAX_KNOTS = 2000
+KNOTS_BOUND_TEXT = (" knots (on a 2-core machine an attach took 36 s at 1600 knots; 5000 ran 4.5 min at 940 MB "
+                    "and failed)")
+
 # ----------------------------------------------------------------------------- the schema
 _HEURISTIC, _OPTIMAL, _NONE = ("heuristic",), ("optimal",), ()
 _SECTIONS_ALL, _SECTIONS_MOVING = ("base", "middle", "tip"), ("middle", "tip")
@@ -267,8 +274,8 @@ OPTIONS: tuple[Option, ...] = (
            "...) or clean (non-extensible, each tendon following a cosine of its angle, six rows per cycle)",
            group="heuristic", methods=_HEURISTIC, metavar="VARIANT"),
     # the optimal method (the OCP tracking a circumnutation loop)
-    Option("knots", _integer(10, 5000, " knots"), 200, "number of knots", group="optimal", methods=_OPTIMAL,
-           metavar="N"),
+    Option("knots", _integer(10, MAX_KNOTS, KNOTS_BOUND_TEXT), 200, "number of knots", group="optimal",
+           methods=_OPTIMAL, metavar="N"),
     Option("bend_sections", _names(_SECTIONS_MOVING), ("tip",), "sections that bend to make the loop",
            group="optimal", methods=_OPTIMAL, metavar="SECTIONS"),
     Option("grow_sections", _names(_SECTIONS_MOVING), ("middle", "tip"), "sections that extend", group="optimal",

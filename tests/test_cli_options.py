@@ -153,7 +153,7 @@ def test_options_file_sits_between_the_command_line_and_the_defaults(tmp_path, c
     opts.write_text("knots = 3\n")
     assert main([*base, "--quiet"]) == 2
     (line,) = _lines(capsys.readouterr().err)
-    assert "opts.toml" in line and "'knots'" in line and "10 to 5000" in line
+    assert "opts.toml" in line and "'knots'" in line and "10 to 2000" in line
     opts.write_text("wobble = 3\n")
     assert main([*base, "--quiet"]) == 2
     (line,) = _lines(capsys.readouterr().err)
@@ -185,7 +185,7 @@ def test_batch_sweeps_name_schema_options(capsys):
     assert main(["batch", "--scenes", "iss-rack:0", "--task", "attach", "--out", str(out), "--sweep",
                  "knots=30,3"]) == 2
     (line,) = _lines(capsys.readouterr().err)
-    assert "--knots" in line and "'3'" in line and "10 to 5000" in line
+    assert "--knots" in line and "'3'" in line and "10 to 2000" in line
     assert main(["batch", "--scenes", "iss-rack:0", "--task", "attach", "--out", str(out), "--sweep",
                  "order=tip=6,7,8"]) == 2
     assert "not a sweepable plan option" in capsys.readouterr().err

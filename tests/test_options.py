@@ -48,7 +48,7 @@ def test_method_options_have_distinct_names():
 
 
 @pytest.mark.parametrize("name,value,expected", [
-    ("knots", "3", "10 to 5000"), ("knots", 2.5, "integer"), ("period_s", "nan", "positive number in s"),
+    ("knots", "3", "10 to 2000"), ("knots", 2.5, "integer"), ("period_s", "nan", "positive number in s"),
     ("amplitude_mm", -1, "positive number in mm"), ("growth_per_cycle_mm", "-1", "non-negative"),
     ("bend_sections", "middle,elbow", "'elbow' is not one"), ("heuristic_sections", "", "sections among"),
     ("loop_direction", "up", "ccw, cw"), ("base_pose", "1,2", "3 or 7"), ("base_pose", "1,2,inf", "finite"),
@@ -103,7 +103,7 @@ def test_python_api_builds_the_request_the_cli_builds():
 
 
 def test_python_api_refuses_bad_values_before_loading_anything():
-    with pytest.raises(PlanInputError, match="--knots: expected an integer, 10 to 5000"):
+    with pytest.raises(PlanInputError, match="--knots: expected an integer, 10 to 2000"):
         plan_request(scene="no/such/file.toml", task="attach", knots=3)
     with pytest.raises(PlanInputError, match="--task: required"):
         plan_request(scene="builtin:iss-rack")

@@ -168,6 +168,17 @@ def test_verify_of_infeasible_plan_fails(colliding, capsys):
 OPTIMAL = ["plan", "--task", "circumnutate", "--scene", "builtin:iss-rack", "--quiet", "--no-report"]
 
 
+def test_more_knots_than_the_planner_handles_are_refused(tmp_path, capsys):
+    """Issue 22: 5000 knots ran 4.5 min at 940 MB and failed; the bound (planner.options.MAX_KNOTS)
+    refuses it at once, saying why."""
+    from planner.options import MAX_KNOTS
+
+    assert main([*OPTIMAL, "--knots", str(MAX_KNOTS + 1), "--out", str(tmp_path / "p")]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert line.startswith(f"tendril: error: --knots: expected an integer, 10 to {MAX_KNOTS} knots (")
+    assert "5000 ran 4.5 min" in line and list(tmp_path.iterdir()) == []
+
+
 def test_too_many_knots_are_refused_at_once(tmp_path, capsys, monkeypatch):
     import planner.optimal.problem
 
@@ -175,9 +186,10 @@ def test_too_many_knots_are_refused_at_once(tmp_path, capsys, monkeypatch):
         raise AssertionError("the OCP was built before the knots were checked")
 
     monkeypatch.setattr(planner.optimal.problem.OCProblem, "__init__", not_built)  # refused before the build
-    assert main([*OPTIMAL, "--knots", "5000", "--out", str(tmp_path / "p")]) == 2
+    assert main([*OPTIMAL, "--knots", "1001", "--loop-cycles", "1", "--period-s", "8",
+                 "--out", str(tmp_path / "p")]) == 2
     line = _one_line(capsys.readouterr().err)
-    assert "--knots 5000" in line and "0.0080 s" in line and "at most 4001 knots" in line and "0.01 s" in line
+    assert "--knots 1001" in line and "0.0080 s" in line and "at most 801 knots" in line and "0.01 s" in line
     assert list(tmp_path.iterdir()) == []
 
 
@@ -186,10 +198,11 @@ def test_the_knot_limit_is_exactly_where_the_replay_speed_fails():
     from planner.options import plan_request
     from tendril_model import Actuation, TendrilModel, load_default_robot
 
-    plan_request(scene="builtin:iss-rack", task="circumnutate", knots=4001)  # 40 s / 4000 = 0.01 s: accepted
-    with pytest.raises(PlanInputError, match="at most 4001 knots"):
-        plan_request(scene="builtin:iss-rack", task="circumnutate", knots=4002)
-    plan_request(scene="builtin:iss-rack", task="circumnutate", knots=4002, period_s=21)  # a longer loop
+    # 2 loops of 4 s: 8 s / 800 = 0.01 s: accepted
+    plan_request(scene="builtin:iss-rack", task="circumnutate", knots=801, period_s=4)
+    with pytest.raises(PlanInputError, match="at most 801 knots"):
+        plan_request(scene="builtin:iss-rack", task="circumnutate", knots=802, period_s=4)
+    plan_request(scene="builtin:iss-rack", task="circumnutate", knots=802, period_s=4.1)  # a longer loop
     act = Actuation(TendrilModel(load_default_robot()))
     replay_speed_m_per_s(act, 40 / 4000)
     with pytest.raises(PlanInputError, match="too short"):  # bad input (exit 2), not an internal error
@@ -211,6 +224,7 @@ def test_heuristic_dt_against_the_rate_limits(tmp_path, capsys, dt, ok):
 
 def test_a_knot_sweep_point_the_motors_cannot_follow_is_refused(tmp_path, capsys):
     assert main(["batch", "--scenes", "iss-rack:0", "--task", "circumnutate", "--methods", "optimal",
-                 "--sweep", "knots=100,5000", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "b")]) == 2
-    assert "--knots 5000" in _one_line(capsys.readouterr().err)
+                 "--period-s", "2", "--sweep", "knots=100,1001", "--scheduler", "tcp://127.0.0.1:1",
+                 "--out", str(tmp_path / "b")]) == 2
+    assert "--knots 1001" in _one_line(capsys.readouterr().err)
     assert list(tmp_path.iterdir()) == []

@@ -134,6 +134,14 @@ def plots_line(out: Path, plots: str) -> str:
     return ""
 
 
+def _why_no_schedule(res) -> str:
+    """Why a plan has no schedule, by its status: the planner failed (the solver), or the
+    plan did not pass the acceptance check."""
+    if res.status == "failed":
+        return "the plan failed, for the reason above"
+    return "the plan is not safe: it did not pass the acceptance check"
+
+
 def far_note(res) -> str:
     """`` (but the robot never came within 50 mm ...)`` for an ok plan that kept away from the
     whole scene (m), else ""."""
@@ -156,7 +164,7 @@ def summary(res, out: Path, report: bool = True, plots: str = "wait") -> None:
                  f"tip path {m['tip_path_length_m']:.3f} m, attached {m['attached']}\n")
     plots = plots if report else "none"
     written = "plan.json" + (", report.html" if report else "") + (", plots" if plots == "wait" else "")
-    written += ", schedule.csv/json" if res.ok else " (no schedule: the plan is not safe)"
+    written += ", schedule.csv/json" if res.ok else f" (no schedule: {_why_no_schedule(res)})"
     stream.write(f"  wrote {out}/ ({written})" + (f"; report: {out / 'report.html'}" if report else "") + "\n")
     stream.write(plots_line(out, plots))
 

@@ -192,11 +192,13 @@ def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal,
 # ----------------------------------------------------------------------------- step 3: the result
 def _loop_outcome(res: SCPResult, cnt_tolerance_m: float) -> tuple[str, str]:
     """(status, message) of the plan from how the collision loop ended."""
+    if res.status == SCPStatus.SOLVER_FAILED:  # the solver's failure, whatever the clearance it left
+        short = (f"; the last iterate is {res.max_violation_m * 1e3:.2f} mm short of the safety distance"
+                 if res.max_violation_m > cnt_tolerance_m else "")
+        return "failed", f"solver failure: the NLP solver failed at every trust-region size{short}"
     if res.status != SCPStatus.CONVERGED and res.max_violation_m > cnt_tolerance_m:
         return "infeasible", (f"collision loop ended ({res.status.value}) with clearance "
                                f"{res.max_violation_m * 1e3:.2f} mm short of the safety distance")
-    if res.status == SCPStatus.SOLVER_FAILED:
-        return "failed", "the NLP solver failed at every trust-region size"
     return "ok", ""
 
 
