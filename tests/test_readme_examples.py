@@ -10,7 +10,6 @@ import shlex
 from pathlib import Path
 
 import pytest
-from test_calibration import standard_csv
 
 from planner.cli.main import build_parser, main
 from tendril_model.description import default_robot_text
@@ -40,7 +39,6 @@ def workdir(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("readme")
     (d / "tests").mkdir()
     os.symlink(ROOT / "tests" / "data", d / "tests" / "data")
-    (d / "meas.csv").write_text(standard_csv())
     (d / "my_robot.toml").write_text(default_robot_text())
     return d
 
@@ -53,8 +51,18 @@ def in_workdir(workdir, monkeypatch):
 
 def test_the_readme_lists_these_commands():
     heads = [" ".join(c[:2]) if c[0] in ("scene", "schedule", "robot") else c[0] for c in readme_commands()]
-    assert heads == ["plan", "plan", "plan", "compare", "verify", "schedule export", "scene build", "scene info",
-                     "robot show", "calibrate", "plan", "batch"]
+    assert heads == ["plan", "plan", "plan", "compare", "verify", "schedule export", "scene build", "plan",
+                     "scene info", "plan", "robot show", "calibrate", "plan", "batch"]
+
+
+def test_readme_commands_write_only_under_out():
+    """Every file a README line writes (--out, --report) is under out/ (git-ignored), so the
+    commands leave nothing untracked in the repository root."""
+    for argv in readme_commands():
+        for flag in ("--out", "--report"):
+            if flag in argv:
+                assert argv[argv.index(flag) + 1].startswith("out/"), argv
+    assert "out/" in (ROOT / ".gitignore").read_text().split()
 
 
 def test_every_readme_line_parses_as_written():
@@ -80,7 +88,7 @@ def test_plans_verify_and_export(in_workdir, capsys):
     code, out, _ = _run(cmds[4], capsys)  # verify
     assert code == 0 and "verify: PASS" in out
     code, out, _ = _run(cmds[5], capsys)  # schedule export into a folder that does not exist yet
-    assert code == 0 and "#define TENDRIL_SCHEDULE_STEPS" in (in_workdir / "sketch/schedule.h").read_text()
+    assert code == 0 and "#define TENDRIL_SCHEDULE_STEPS" in (in_workdir / "out/sketch/schedule.h").read_text()
 
 
 def test_the_fatrop_plan(in_workdir, capsys):
@@ -101,10 +109,16 @@ def test_compare(in_workdir, capsys):
 def test_scene_and_robot_commands(in_workdir, capsys):
     cmds = readme_commands()
     code, out, _ = _run(cmds[6], capsys)
-    assert code == 0 and (in_workdir / "rack7.glb").stat().st_size > 0
-    code, out, _ = _run(cmds[7], capsys)
+    assert code == 0 and (in_workdir / "out/rack7.glb").stat().st_size > 0
+    code, out, _ = _run(cmds[7], capsys)  # the exported rack plans (its base pose travelled with it)
+    assert code == 0 and "optimal attach: ok" in out
+    assert json.loads((in_workdir / "out/rack7/plan.json").read_text())["attachment"]["feature"] == "entry_bar"
+    code, out, _ = _run(cmds[8], capsys)
     assert code == 0 and "objects: 7" in out
-    for variant in _expand_optional(cmds[8]):
+    code, out, _ = _run(cmds[9], capsys)  # a MotionBenchMaker scene with a rail, placed automatically
+    assert code == 0 and "optimal attach: ok" in out
+    assert json.loads((in_workdir / "out/rail/plan.json").read_text())["scene"]["base_pose_from"] == "auto"
+    for variant in _expand_optional(cmds[10]):
         code, out, _ = _run(variant, capsys)
         assert code == 0
         if "--json" in variant:
@@ -115,15 +129,23 @@ def test_scene_and_robot_commands(in_workdir, capsys):
 
 def test_calibrate_then_plan_with_the_fitted_robot(in_workdir, capsys):
     cmds = readme_commands()
-    code, out, _ = _run(cmds[9], capsys)
+    code, out, _ = _run(cmds[11], capsys)  # the real sample set of tests/data/real
     assert code == 0 and "RMS per axis" in out
-    assert (in_workdir / "robot_cal.toml").exists() and (in_workdir / "cal.json").exists()
-    code, out, _ = _run(cmds[10], capsys)
+    assert (in_workdir / "out/robot_cal.toml").exists() and (in_workdir / "out/cal.json").exists()
+    code, out, _ = _run(cmds[12], capsys)
     assert code == 0 and "optimal attach: ok" in out
 
 
+def test_robot_show_toml_gives_a_file_to_edit(in_workdir, capsys):
+    code, out, _ = _run(["robot", "show", "--toml"], capsys)
+    assert code == 0 and out == default_robot_text()  # the file itself, ASSUMED comments and all
+    (in_workdir / "edited.toml").write_text(out.replace('name = "wooten-walker-2018"', 'name = "mine"'))
+    code, out, _ = _run(["robot", "show", "--robot", "edited.toml"], capsys)
+    assert code == 0 and "robot mine" in out
+
+
 def test_batch_on_a_smaller_range(in_workdir, capsys):
-    argv = readme_commands()[11]
+    argv = readme_commands()[13]
     assert argv[argv.index("--scenes") + 1] == "iss-rack:0-99"
     small = [a if a != "iss-rack:0-99" else "iss-rack:0" for a in argv] + ["--workers", "1", "--quiet"]
     code, out, _ = _run(small, capsys)

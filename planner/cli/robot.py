@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 EXIT_OK = 0
 
@@ -12,6 +13,13 @@ def cmd_robot_show(args: argparse.Namespace) -> int:
     from tendril_model import describe_robot, load_robot  # lazy: tendril_model imports CasADi
 
     robot = load_robot(args.robot)
+    if args.toml:  # the file itself, comments (ASSUMED marks) and all: a starting point to edit
+        from pathlib import Path
+
+        from tendril_model.description import default_robot_text
+
+        sys.stdout.write(Path(args.robot).read_text(encoding="utf-8") if args.robot else default_robot_text())
+        return EXIT_OK
     if args.json:
         print(json.dumps(robot.to_json_dict(), indent=2, sort_keys=False))
     else:
@@ -29,4 +37,6 @@ def register(sub) -> None:
                       help="robot description TOML (default: the built-in robot)")
     show.add_argument("--json", action="store_true", help="print it as the JSON object plan.json carries (default: "
                       "text)")
+    show.add_argument("--toml", action="store_true", help="print the robot file itself (TOML, mm, with its "
+                      "ASSUMED comments), to start a robot file of your own: tendril robot show --toml > my_robot.toml")
     show.set_defaults(func=cmd_robot_show)
