@@ -8,14 +8,16 @@ STAMP := $(VENV)/.installed
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
+	@$(BIN)/pip install --quiet --upgrade pip > $(VENV)/install.log 2>&1 || (cat $(VENV)/install.log; exit 1)
 
+# pip's output (and setuptools' build warnings) go to .venv/install.log, shown only if it fails.
+# An editable install leaves our own modules uncompiled (pip compiles only what it copies);
+# compileall does it, so that a machine that writes no bytecode does not recompile every run.
 $(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/pip install --quiet -e '.[test]'
-	# an editable install leaves our own modules uncompiled (pip compiles only what it copies);
-	# compile them now, so that a machine that writes no bytecode does not recompile every run
-	$(BIN)/python -m compileall -q planner scenes tendril_model
-	touch $(STAMP)
+	@echo "installing tendril-planner and its dependencies into $(VENV) (a few minutes the first time; log: $(VENV)/install.log)"
+	@$(BIN)/pip install --quiet -e '.[test]' > $(VENV)/install.log 2>&1 || (cat $(VENV)/install.log; exit 1)
+	@$(BIN)/python -m compileall -q planner scenes tendril_model
+	@touch $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/tendril plan --scene builtin:iss-rack --task attach --method optimal --plots wait --out out/demo
