@@ -223,7 +223,9 @@ def _result(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal, gri
         # count; tendril_model.compiled), reported apart
         info.setdefault("timing", {})["compile_s"] = compile_s
     status, message = _loop_outcome(res, opt.solver.cnt_tolerance_m)
-    solve_time = t_start.elapsed()  # without the one-off C builds (timing.compile_s)
+    # the solve alone: without the one-off C builds (timing.compile_s) and the symbolic build of a
+    # problem that was not cached yet (details.scp.time_build_s, which includes the compilation)
+    solve_time = t_start.elapsed() - max(grid.t_build - compile_s, 0.0)
     attachment, contacts, allowed = None, [], AllowedContacts()
     if req.task == "attach":
         t, Q, status, message, attachment, contacts, allowed = _attach_outcome(ctx, req, goal, grid, Q, status,
