@@ -148,8 +148,9 @@ def far_note(res) -> str:
     d = res.metrics.get("min_clearance_m")
     if not res.ok or d is None or not res.request.scene.objects or d <= FAR_FROM_SCENE_M:
         return ""
+    hint = "" if res.request.scene.base_pose_given else ": check the base pose, or try --base-pose auto"
     return (f", but the robot never came within {FAR_FROM_SCENE_M * 1e3:.0f} mm of any object (closest "
-            f"{d * 1e3:.0f} mm): check the base pose, or try --base-pose auto")
+            f"{d * 1e3:.0f} mm){hint}")
 
 
 def summary(res, out: Path, report: bool = True, plots: str = "wait") -> None:
