@@ -181,13 +181,15 @@ def _base_pose(v: Any) -> str | None:
     """``x,y,z[,qx,qy,qz,qw]`` (m; quaternion x y z w), text or numbers -> the text form."""
     if v is None:
         return None
+    if isinstance(v, str) and v.strip() == "auto":
+        return "auto"
     parts = [p.strip() for p in v.split(",")] if isinstance(v, str) else list(v)
     try:
         nums = [float(p) for p in parts]
     except (TypeError, ValueError):
         nums = []
     if len(nums) not in (3, 7) or not all(math.isfinite(x) for x in nums):
-        raise ValueError("expected 3 or 7 finite numbers x,y,z[,qx,qy,qz,qw] (m; quaternion x, y, z, w)")
+        raise ValueError("expected auto or 3 or 7 finite numbers x,y,z[,qx,qy,qz,qw] (m; quaternion x, y, z, w)")
     return v.strip() if isinstance(v, str) else ",".join(repr(float(x)) for x in nums)
 
 
@@ -209,6 +211,13 @@ def _orders(v: Any) -> dict[str, tuple[int, ...]]:
     return out
 
 
+#: The most knots the optimal planner is allowed: measured on this project's 2-core machine
+#: (attach on the built-in rack, 2026-12-22, under load): 800 knots 15 s and 220 MB, 1600 knots
+#: 36 s and 345 MB, both converged; 5000 knots ran 4.5 min at 940 MB and failed (issue 22).
+MAX_KNOTS = 2000
+KNOTS_BOUND_TEXT = (" knots (on a 2-core machine an attach took 36 s at 1600 knots; 5000 ran 4.5 min at 940 MB "
+                    "and failed)")
+
 # ----------------------------------------------------------------------------- the schema
 _HEURISTIC, _OPTIMAL, _NONE = ("heuristic",), ("optimal",), ()
 _SECTIONS_ALL, _SECTIONS_MOVING = ("base", "middle", "tip"), ("middle", "tip")
@@ -219,8 +228,10 @@ OPTIONS: tuple[Option, ...] = (
            methods=_NONE, sweepable=False, metavar="SCENE"),
     Option("units", _choice("m", "mm"), "m", "units of a bare mesh scene: m or mm", group="scene", methods=_NONE,
            sweepable=False, metavar="m|mm"),
-    Option("base_pose", _base_pose, None, "robot base x,y,z[,qx,qy,qz,qw] in m, quaternion x y z w; a first "
-           "number may be negative", group="scene", methods=_NONE, sweepable=False,
+    Option("base_pose", _base_pose, None, "robot base x,y,z[,qx,qy,qz,qw] in m, quaternion x y z w (x,y,z alone "
+           "keeps the scene's orientation); auto: place the robot outside every object, entering toward the "
+           "attachable features, else the scene centre; a first number may be negative", group="scene",
+           methods=_NONE, sweepable=False,
            default_text="the scene's own, else the world origin with entry direction +z",
            metavar="X,Y,Z[,QX,QY,QZ,QW]"),
     Option("attachable", _optional_text, None, "mark these scene objects attachable, comma-separated ids (bars "
@@ -257,11 +268,14 @@ OPTIONS: tuple[Option, ...] = (
            group="heuristic", methods=_HEURISTIC, aliases=("--direction",), metavar="ccw|cw"),
     Option("compensate", _flag, False, "apply coupling compensation (paper: off)", group="heuristic",
            methods=_HEURISTIC, kind="flag"),
-    Option("variant", _choice("extensible", "literal", "clean"), "extensible", "extensible, literal or clean",
+    Option("variant", _choice("extensible", "literal", "clean"), "extensible", "the heuristic's tendon sequence "
+           "(docs/planner.md): extensible (the paper's Table 3 staircase: step k pulls the next motor in turn "
+           "to k x step, so the section grows), literal (non-extensible, as printed: pull a, pull b, release a, "
+           "...) or clean (non-extensible, each tendon following a cosine of its angle, six rows per cycle)",
            group="heuristic", methods=_HEURISTIC, metavar="VARIANT"),
     # the optimal method (the OCP tracking a circumnutation loop)
-    Option("knots", _integer(10, 5000, " knots"), 200, "number of knots", group="optimal", methods=_OPTIMAL,
-           metavar="N"),
+    Option("knots", _integer(10, MAX_KNOTS, KNOTS_BOUND_TEXT), 200, "number of knots", group="optimal",
+           methods=_OPTIMAL, metavar="N"),
     Option("bend_sections", _names(_SECTIONS_MOVING), ("tip",), "sections that bend to make the loop",
            group="optimal", methods=_OPTIMAL, metavar="SECTIONS"),
     Option("grow_sections", _names(_SECTIONS_MOVING), ("middle", "tip"), "sections that extend", group="optimal",
@@ -303,7 +317,7 @@ OPTIONS: tuple[Option, ...] = (
 )
 
 #: How the PNG plots are written (``--plots``): in a detached process once the rest of the
-#: folder is on disk, drawn before the command returns, or not at all (docs/interfaces-additions.md).
+#: folder is on disk, drawn before the command returns, or not at all (docs/interfaces.md).
 PLOT_MODES = ("background", "wait", "none")
 
 #: Options of the output files rather than of the plan (``tendril plan`` and ``compare``): the
@@ -451,35 +465,96 @@ def scene_source(spec: str) -> str:
 
 
 def load_plan_scene(scene: str, units: str = "m", base_pose: str | Sequence[float] | None = None,
-                    attachable: str | None = None):
-    """The scene to plan in. Base pose: ``base_pose`` (m, quaternion x y z w), else the
-    scene's own, else the default at the world origin, with a DefaultBasePoseWarning saying so.
+                    attachable: str | None = None, robot: Any = None):
+    """The scene to plan in. Base pose: ``base_pose`` (m, quaternion x y z w; x,y,z alone keeps
+    the scene's own orientation; ``"auto"``: :func:`scenes.placement.auto_base_pose` for the
+    robot ``robot``: a file, a RobotDescription or None for the built-in one), else the scene's
+    own, else the default at the world origin, with a DefaultBasePoseWarning saying so.
     ``attachable``: comma-separated object ids to mark attachable (SceneInputError, naming
     the object, its diameter and the hookable range, when one cannot be)."""
-    from scenes.loaders import load_scene, parse_base_pose  # lazy: see the comment above
-    from scenes.model import DEFAULT_BASE_POSE
+    from scenes.loaders import parse_base_pose  # lazy: see the comment above
 
     text = parse_value(BY_NAME["base_pose"], base_pose)
-    pose = parse_base_pose(text) if text is not None else None
-    loaded = load_scene(scene_source(scene), units=units, base_pose=pose)
+    pose = parse_base_pose(text) if text not in (None, "auto") else None
+    loaded = _load_sized(scene_source(scene), units, pose)
     if attachable:
         from scenes.features import mark_attachable  # lazy: see the comment above
 
         mark_attachable(loaded, [i for i in attachable.split(",") if i.strip()], "--attachable", "attachable")
     from scenes.record import scene_record  # lazy: see the comment above
 
-    pose_from = "command-line" if pose is not None else "scene" if loaded.base_pose_given else "default"
+    pose_from = "auto" if text == "auto" else "command-line" if pose is not None else \
+        "scene" if loaded.base_pose_given else "default"
     loaded.metadata["record"] = scene_record(
         loaded, units=units, units_from="default" if units == BY_NAME["units"].default else "command-line",
         base_pose_from=pose_from, attachable=[i.strip() for i in (attachable or "").split(",") if i.strip()])
-    if pose is not None:
-        loaded.base_pose = pose
+    if text == "auto":
+        _place_automatically(loaded, robot)
+    elif pose is not None:
+        _apply_base_pose(loaded, pose, text)
     elif not loaded.base_pose_given:
-        p, q = DEFAULT_BASE_POSE.position_m, DEFAULT_BASE_POSE.quaternion_xyzw
-        warnings.warn(f"{loaded.source}: the scene has no base pose of its own and no --base-pose was given; the "
-                      f"robot base is at {','.join(f'{x:g}' for x in p)} m (the world origin), quaternion "
-                      f"{','.join(f'{x:g}' for x in q)}, entry direction +z", DefaultBasePoseWarning, stacklevel=2)
+        _warn_default_pose(loaded)
     return loaded
+
+
+def _load_sized(source: str, units: str, pose: Any) -> Any:
+    """load_scene, its units warning (a scene of more than 20 m, or of less than 50 mm read as
+    millimetres) made an input error: planning in it would fail slowly with a misleading reason."""
+    from scenes.errors import SceneInputError, SceneUnitsWarning
+    from scenes.loaders import load_scene
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        loaded = load_scene(source, units=units, base_pose=pose)
+    for w in caught:
+        if issubclass(w.category, SceneUnitsWarning) and "extent" in str(w.message):
+            raise SceneInputError(source, "units", f"{str(w.message).split(': ', 1)[1]} (the robot is 1.3 m long: "
+                                  "expected a scene between 5 cm and 20 m across)")
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return loaded
+
+
+def _apply_base_pose(scene: Any, pose: Any, text: str) -> None:
+    """``--base-pose``: all seven numbers replace the scene's pose; x,y,z alone moves the base
+    and keeps the scene's orientation (identity for a scene without one), said in a warning."""
+    from scenes.geometry import Pose
+
+    if len(text.split(",")) == 3 and scene.base_pose_given:
+        q = scene.base_pose.quaternion_xyzw
+        ez = scene.base_pose.rotation[:, 2]
+        warnings.warn(f"--base-pose {text}: position only; the scene's orientation is kept (quaternion "
+                      f"{','.join(f'{x:.6g}' for x in q)}, entry direction {','.join(f'{x:.3g}' for x in ez)}); "
+                      "give all seven numbers x,y,z,qx,qy,qz,qw to turn it", DefaultBasePoseWarning, stacklevel=3)
+        pose = Pose(pose.position_m, q.copy())
+    scene.base_pose = pose
+
+
+def _warn_default_pose(scene: Any) -> None:
+    from scenes.model import DEFAULT_BASE_POSE
+
+    p, q = DEFAULT_BASE_POSE.position_m, DEFAULT_BASE_POSE.quaternion_xyzw
+    warnings.warn(f"{scene.source}: the scene has no base pose of its own and no --base-pose was given; the "
+                  f"robot base is at {','.join(f'{x:g}' for x in p)} m (the world origin), quaternion "
+                  f"{','.join(f'{x:g}' for x in q)}, entry direction +z; --base-pose auto places it outside the "
+                  "scene, entering toward its bars (or its centre)", DefaultBasePoseWarning, stacklevel=3)
+
+
+def _place_automatically(scene: Any, robot: Any) -> None:
+    """``--base-pose auto`` (m): the placement of :mod:`scenes.placement` for the robot's start
+    length and thickness; the scene records ``base_pose_from = "auto"``; a warning says where."""
+    from scenes.placement import auto_base_pose
+    from tendril_model import load_robot
+
+    secs = (robot if hasattr(robot, "sections") else load_robot(robot)).sections
+    placed = auto_base_pose(scene, sum(s.length_min_m for s in secs), max(s.outer_radius_m for s in secs))
+    scene.base_pose = placed.pose
+    scene.base_pose_given = True
+    scene.base_pose_from = "auto"
+    warnings.warn(f"{scene.source}: --base-pose auto: robot base at "
+                  f"{','.join(f'{x:.4f}' for x in placed.pose.position_m)} m, quaternion "
+                  f"{','.join(f'{x:.6f}' for x in placed.pose.quaternion_xyzw)}, entering toward {placed.toward} "
+                  f"(entry direction {','.join(f'{x:.3f}' for x in placed.entry)}, robot {placed.clearance_m * 1e3:.0f}"
+                  " mm clear of the scene)", DefaultBasePoseWarning, stacklevel=3)
 
 
 def request_fields(values: Mapping[str, Any], method: str, expand_default: bool = True) -> dict[str, Any]:
@@ -546,7 +621,8 @@ def request_from_values(values: Mapping[str, Any], *, method: str | None = None,
     check_values(values)
     robot = robot if robot is not None else load_robot(values["robot"])
     if scene is None:
-        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"])
+        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"],
+                                values["robot"])
     req = PlanRequest(scene=scene, robot=robot, progress=progress,
                       **request_fields(values, method or values["method"], expand_default))
     check_request(req)

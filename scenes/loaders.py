@@ -24,6 +24,7 @@ from .meshes import FEATURE_DIAMETER_RANGE_M, FEATURE_MIN_ASPECT, MESH_EXTENSION
 from .model import DEFAULT_BASE_POSE, Scene, SceneObject
 from .provenance import note_file, recording
 from .rack import build_iss_rack
+from .sidecar import read_mesh_extras
 from .toml_io import (
     UNIT_FACTORS,
     as_float,
@@ -37,6 +38,8 @@ from .toml_io import (
 
 #: Largest plausible scene extent in metres; above it a units warning is issued.
 MAX_PLAUSIBLE_EXTENT_M = 20.0
+#: Smallest plausible extent (m) of a mesh read as millimetres; below it a units warning is issued.
+MIN_PLAUSIBLE_MM_EXTENT_M = 0.05
 
 
 def parse_base_pose(text: str) -> Pose:
@@ -53,6 +56,10 @@ def parse_base_pose(text: str) -> Pose:
     if not all(math.isfinite(v) for v in vals):
         raise SceneInputError("--base-pose", "base_pose", "expected finite numbers")
     q = as_quaternion(vals[3:], "--base-pose", "base_pose.quaternion_xyzw") if len(vals) == 7 else [0, 0, 0, 1.0]
+    norm = math.sqrt(sum(v * v for v in vals[3:])) if len(vals) == 7 else 1.0
+    if abs(norm - 1.0) > 1e-6:
+        warnings.warn(f"--base-pose: the quaternion {','.join(parts[3:])} has norm {norm:.6g}, not 1; normalised to "
+                      f"{','.join(f'{x:.6g}' for x in q)}", SceneUnitsWarning, stacklevel=2)
     return Pose(np.array(vals[:3]), np.asarray(q))
 
 
@@ -72,13 +79,17 @@ def _check_file(path: Path, source: str) -> None:
         raise SceneInputError(source, "file", f"cannot read file ({exc.strerror})") from exc
 
 
-def check_scene_units(scene: Scene, hint: str = "--units mm") -> None:
-    """Warn (SceneUnitsWarning) when the scene's extent suggests millimetres read as metres."""
+def check_scene_units(scene: Scene, hint: str = "--units mm", read_as_mm: bool = False) -> None:
+    """Warn (SceneUnitsWarning) when the scene's extent suggests millimetres read as metres,
+    or (``read_as_mm``) metres read as millimetres."""
     if not scene.objects:
         return
     ext = float(np.max(scene.bounds()[1] - scene.bounds()[0]))
     if ext > MAX_PLAUSIBLE_EXTENT_M:
         warnings.warn(f"{scene.source}: extent {ext:g} m; did you mean {hint}?", SceneUnitsWarning, stacklevel=3)
+    elif read_as_mm and ext < MIN_PLAUSIBLE_MM_EXTENT_M:
+        warnings.warn(f"{scene.source}: extent {ext * 1e3:.3g} mm with --units mm (the file's numbers read as "
+                      "millimetres); did you mean --units m?", SceneUnitsWarning, stacklevel=3)
 
 
 # ----------------------------------------------------------------------------- MoveIt YAML
@@ -123,7 +134,10 @@ def load_moveit_yaml(path: Path, source: str) -> Scene:
     try:
         d = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise SceneInputError(source, "yaml", f"expected valid YAML ({str(exc).splitlines()[0]})") from exc
+        mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise SceneInputError(source, "yaml", f"expected valid YAML ({where}{what})") from exc
     world = d.get("world") if isinstance(d, dict) else None
     cobjs = world.get("collision_objects") if isinstance(world, dict) else None
     if not isinstance(cobjs, list):
@@ -362,9 +376,13 @@ def _load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) -
             "extension",
             f"expected one of {', '.join(known)} or builtin:iss-rack; got {ext or 'none'!r}",
         )
+    if units != "m" and ext not in MESH_EXTENSIONS:
+        raise SceneInputError(spec, "--units", f"applies to bare mesh files ({', '.join(MESH_EXTENSIONS)}); a {ext} "
+                              "scene says its own units (TOML units, YAML and URDF metres): leave --units out")
     _check_file(path, spec)
     overlay = ext == ".toml" and _is_overlay(path)
     note_file(path, "overlay" if overlay else "scene")
+    own_pose: Pose | None = None  # a base pose the file carries itself (mesh exports of ours)
     if ext == ".toml":
         scene = _read_overlay(path, spec, base_pose) if overlay else read_scene_toml(path, spec)
         hint = 'units = "mm"'
@@ -375,6 +393,12 @@ def _load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) -
         scene = load_urdf(path, spec)
         hint = "a mesh scale of 0.001"
     else:
+        own = read_mesh_extras(path, spec)
+        if own.get("units", units) != units:
+            raise SceneInputError(spec, "--units", f"the file says its lengths are in {own['units']} (a tendril "
+                                  f"export); expected --units {own['units']} or none, got --units {units}")
+        if "base_pose" in own:
+            own_pose = own["base_pose"]
         objs = mesh_objects(path, factor, spec, path.stem, file_ref=path.name, scale=1.0, names_from_file=True,
                             own_glb=True)
         if factor != 1.0:
@@ -388,11 +412,13 @@ def _load_scene(spec: str, *, units: str = "m", base_pose: Pose | None = None) -
             metadata={"frame": "world", "format_in": "mesh", "units_in": units},
         )
         hint = "--units mm"
-    if not (ext == ".toml" and scene.base_pose_given) and not scene.metadata.get("include"):
+    if own_pose is not None:
+        scene.base_pose, scene.base_pose_given = own_pose, True
+    elif not (ext == ".toml" and scene.base_pose_given) and not scene.metadata.get("include"):
         bp = base_pose if base_pose is not None else DEFAULT_BASE_POSE
         scene.base_pose = Pose(bp.position_m.copy(), bp.quaternion_xyzw.copy())
         scene.base_pose_given = base_pose is not None
-    check_scene_units(scene, hint)
+    check_scene_units(scene, hint, read_as_mm=factor != 1.0)
     return scene
 
 

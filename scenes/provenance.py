@@ -1,6 +1,6 @@
 """Which files a scene was built from: every file :func:`scenes.loaders.load_scene` reads
 (the scene file, a TOML scene's ``file =`` meshes, a URDF's meshes, an overlay and what it
-includes), each with its role and the sha256 of its bytes. No units (paths and hashes).
+includes, an STL/OBJ's sidecar TOML), each with its role and the sha256 of its bytes. No units (paths and hashes).
 
 The loaders call :func:`note_file` as they read; :func:`recording` collects the notes of one
 top-level load (nested loads, an overlay's include, add to the same list).
@@ -15,7 +15,7 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from pathlib import Path
 
-ROLES = ("scene", "mesh", "overlay", "urdf-mesh")
+ROLES = ("scene", "mesh", "overlay", "urdf-mesh", "sidecar")
 
 _FILES: ContextVar[list[dict] | None] = ContextVar("tendril_scene_files", default=None)
 

@@ -28,6 +28,9 @@ from planner.cli.startup import STARTUP
 from planner.options import BY_NAME, OUTPUT_OPTIONS, check_values, load_plan_scene, request_from_values
 
 EXIT_OK, EXIT_REJECTED = 0, 1
+#: A plan whose robot stays farther than this from every object (m) is said to be so in the
+#: summary: an "ok" that never met the scene usually means a misplaced base.
+FAR_FROM_SCENE_M = 0.05
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:
@@ -46,10 +49,14 @@ def prepare(args: argparse.Namespace, values: dict[str, Any], methods: Sequence[
     the scene loaded once; then the announcements on stderr. Raises the input errors before
     printing anything."""
     progress = progress_printer(args.quiet)
+    from tendril_model.compiled import announce_compiles  # lazy: casadi is not needed to parse
+
+    announce_compiles(progress)  # "compiling ... once per machine, about N s" before a C build
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_values(values)
-        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"])
+        scene = load_plan_scene(values["scene"], values["units"], values["base_pose"], values["attachable"],
+                                values["robot"])
         requests = {m: request_from_values(values, method=m, scene=scene, progress=progress,
                                            expand_default=expand_default) for m in methods}
     if not hasattr(args, "scene"):
@@ -73,7 +80,7 @@ def progress_printer(quiet: bool):
         if console is None:
             from rich.console import Console  # lazy: keeps argument parsing free of rich
 
-            console = Console(stderr=True)
+            console = Console(stderr=True, soft_wrap=True)  # no wrapping: a log or pipe keeps one line per step
         console.print(f"[dim]{time.perf_counter() - start:7.2f} s[/dim]  {msg}", highlight=False)
 
     return show
@@ -100,6 +107,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     values = option_values(args)
     plots = output_values(args)["plots"]
     check_out_dir(out)
+    from tendril_model.compiled import TOTAL_COMPILE_S  # lazy: casadi is not needed to parse
+
+    compiled_before = TOTAL_COMPILE_S[0]
     t0 = time.perf_counter()
     req = prepare(args, values, [values["method"]])[values["method"]]
     scene_load_s = time.perf_counter() - t0
@@ -107,8 +117,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     res = run_plan(req)
     if res is None:
         return EXIT_REJECTED
-    res.extra.setdefault("timing", {}).update(startup_s=STARTUP["startup_s"], scene_load_s=scene_load_s,
-                                              plan_s=time.perf_counter() - t1)
+    timing = res.extra.setdefault("timing", {})
+    timing.update(startup_s=STARTUP["startup_s"], scene_load_s=scene_load_s, plan_s=time.perf_counter() - t1)
+    if TOTAL_COMPILE_S[0] > compiled_before:  # every C build of this run (model and OCP), apart from solve_time_s
+        timing["compile_s"] = TOTAL_COMPILE_S[0] - compiled_before
     write_plan_folder(res, out, c_header=args.c_header, report=not args.no_report, plots=plots)
     summary(res, out, report=not args.no_report, plots=plots)
     return EXIT_OK if res.ok else EXIT_REJECTED
@@ -122,19 +134,38 @@ def plots_line(out: Path, plots: str) -> str:
     return ""
 
 
+def _why_no_schedule(res) -> str:
+    """Why a plan has no schedule, by its status: the planner failed (the solver), or the
+    plan did not pass the acceptance check."""
+    if res.status == "failed":
+        return "the plan failed, for the reason above"
+    return "the plan is not safe: it did not pass the acceptance check"
+
+
+def far_note(res) -> str:
+    """`` (but the robot never came within 50 mm ...)`` for an ok plan that kept away from the
+    whole scene (m), else ""."""
+    d = res.metrics.get("min_clearance_m")
+    if not res.ok or d is None or not res.request.scene.objects or d <= FAR_FROM_SCENE_M:
+        return ""
+    hint = "" if res.request.scene.base_pose_given else ": check the base pose, or try --base-pose auto"
+    return (f", but the robot never came within {FAR_FROM_SCENE_M * 1e3:.0f} mm of any object (closest "
+            f"{d * 1e3:.0f} mm){hint}")
+
+
 def summary(res, out: Path, report: bool = True, plots: str = "wait") -> None:
     """The result in three lines (four with background plots): status, metrics, what was
     written (stdout; stderr if not ok)."""
     m = res.metrics
     stream = sys.stdout if res.ok else sys.stderr
     stream.write(f"{res.request.method} {res.request.task}: {res.status}"
-                 + (f" ({res.message})" if res.message else "") + "\n")
+                 + (f" ({res.message})" if res.message else "") + far_note(res) + "\n")
     stream.write(f"  knots {len(res.t)}, duration {res.t[-1]:.1f} s, "
                  f"min clearance {m['min_clearance_m'] * 1e3:.1f} mm, "
                  f"tip path {m['tip_path_length_m']:.3f} m, attached {m['attached']}\n")
     plots = plots if report else "none"
     written = "plan.json" + (", report.html" if report else "") + (", plots" if plots == "wait" else "")
-    written += ", schedule.csv/json" if res.ok else " (no schedule: the plan is not safe)"
+    written += ", schedule.csv/json" if res.ok else f" (no schedule: {_why_no_schedule(res)})"
     stream.write(f"  wrote {out}/ ({written})" + (f"; report: {out / 'report.html'}" if report else "") + "\n")
     stream.write(plots_line(out, plots))
 
