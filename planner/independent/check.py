@@ -19,7 +19,7 @@ import numpy as np
 from planner.independent.clearance import ClearanceResult, Excused, clearances
 from planner.independent.folder import load_planned_scene, read_plan, read_rows
 from planner.independent.frames import capsule_chain, chain_points
-from planner.independent.limits import margins, row_problems, shape_problems
+from planner.independent.limits import margins, outside_count_range, row_problems, shape_problems
 from planner.independent.record import from_start, read_allowed, read_rule, units_problems
 from planner.independent.robot_file import RobotSpec, read_robot
 from planner.independent.sampling import TooManyConfigurations, dense
@@ -135,6 +135,9 @@ def check_folder(folder: str | Path, step_fraction: float = STEP_FRACTION) -> In
     problems += found + more
     jumps = row_problems(robot, t, counts)
     problems += jumps
+    if outside_count_range(robot, counts):
+        # a wild count (2^40, say) is no shape at all: integrating it would take hours
+        return IndependentVerdict(False, problems)
     step = step_fraction * min(s.radius for s in robot.sections)
     try:
         tf, Q, ends, motion = (t, shapes_from_counts(robot, counts), None, np.nan) if jumps else \

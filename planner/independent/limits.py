@@ -42,6 +42,13 @@ def row_problems(robot: RobotSpec, t: np.ndarray, counts: np.ndarray) -> list[st
     return out
 
 
+def outside_count_range(robot: RobotSpec, counts: np.ndarray) -> bool:
+    """Whether some count lies outside the range the shape limits can need (or is not a
+    number): such a row commands no shape the robot can take, so nothing is integrated for it."""
+    lo, hi = count_limits(robot)
+    return not bool(np.all((counts >= lo) & (counts <= hi)))
+
+
 def shape_problems(robot: RobotSpec, t: np.ndarray, Q: np.ndarray, length_tol: float, bend_tol: float
                    ) -> list[str]:
     """Section lengths outside [min, max] (by more than ``length_tol`` m) and bends above the
