@@ -18,7 +18,16 @@ def register(sub) -> None:
                        description="Fit bending/extension gains, zero lengths and the measurement frame to "
                                    "measured tip positions (docs/calibration.md).")
     p.add_argument("--data", required=True, metavar="CSV",
-                   help="measurement CSV: t_s,motor_0..motor_8,tip_x_mm,tip_y_mm,tip_z_mm")
+                   help="measurement CSV: t_s,motor_0..motor_8,tip_x_mm,tip_y_mm,tip_z_mm, or motion-capture "
+                   "recordings: timestamp,pattern_label,servo_<id>_mm...,tip_x,tip_y,tip_z")
+    p.add_argument("--validate", default=None, metavar="VAL.csv",
+                   help="a separate file (same format) to evaluate the fitted model on (default: none)")
+    p.add_argument("--pull", default=None, metavar="PULL.csv",
+                   help="recordings of single-tendon pulls to identify which column drives which tendon, and the "
+                   "sign (default: the single pulls found in --data)")
+    p.add_argument("--folds", type=int, default=None, metavar="K",
+                   help="blocks of the blocked cross-validation that picks the model (default: 4 for measurement "
+                   "CSVs, 5 for recordings)")
     p.add_argument("--out", required=True, metavar="ROBOT.toml", help="fitted robot description to write (.toml)")
     p.add_argument("--robot", default=None, metavar="BASE.toml",
                    help="base robot description TOML (default: the built-in robot)")
@@ -41,9 +50,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the random starts (default: 0)")
     p.add_argument("--starts", type=int, default=8, metavar="N",
                    help="starts per handedness; start 0 = base robot (default: 8)")
-    p.add_argument("--model", default="kinematic", choices=("kinematic", "statics"),
-                   help="model to fit: kinematic (the calibration gains) or statics (springs, backbone and tendon "
-                   "stiffness, slack; docs/statics.md), which also reports the kinematic fit beside it "
-                   "(default: kinematic)")
+    p.add_argument("--model", default=None, choices=("auto", "kinematic", "statics", "pcc", "slack"),
+                   help="model to fit: auto (every model the data allows, blocked cross-validation picks), "
+                   "kinematic or statics (measurement CSVs; docs/statics.md), pcc or slack (recordings; "
+                   "docs/calibration.md) (default: auto)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plot (default: write it)")
     p.set_defaults(func=cmd_calibrate)

@@ -178,8 +178,24 @@ def _rms_line(label: str, v: np.ndarray) -> str:
     return f"  {label:<30} {v[0]:8.3f} {v[1]:8.3f} {v[2]:8.3f}\n"
 
 
+def _is_recording(path: str) -> bool:
+    from tendril_model.calibration.recordings import is_recording_header, read_text
+
+    return is_recording_header(read_text(path, "--data")[0])
+
+
 def cmd_calibrate(args: argparse.Namespace) -> int:
 
+    if _is_recording(args.data):
+        from planner.cli.calibrate_recordings import run
+
+        return run(args)
+    if args.model in ("pcc", "slack"):
+        raise CalibrationDataError(f"--model {args.model}: for motion-capture recordings; {args.data} is a measurement "
+                                   f"CSV (expected auto, kinematic or statics)")
+    if args.pull is not None:
+        raise CalibrationDataError(f"--pull {args.pull}: for motion-capture recordings; {args.data} is a measurement "
+                                   f"CSV, whose motor columns the robot file maps")
     start = time.perf_counter()
     try:
         result, fitted, (out, toml_text), (report_path, report), (plot_path, png) = run_calibration(args)

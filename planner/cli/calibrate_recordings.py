@@ -1,0 +1,102 @@
+"""``tendril calibrate`` on motion-capture recordings (``timestamp, pattern_label, servo_<id>_mm...,
+tip_x, tip_y, tip_z``): the mapping, every coupled-tendon model, blocked CV, validation, the
+choice, the fitted robot file and the report (docs/calibration.md).
+
+Units: mm and deg in every printed table and file; tips in the tracker frame. Nothing is
+written until everything is built; files are written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from planner.output.atomic import check_output_path, write_files_atomic
+from tendril_model.calibration.data import CalibrationDataError
+from tendril_model.calibration.mapping import identify_mapping
+from tendril_model.calibration.output import validate_fitted
+from tendril_model.calibration.recordings import load_recording, read_text
+from tendril_model.calibration.tendon_run import TendonCalibration, calibrate_recordings, fitted_text, report_section
+from tendril_model.description import load_robot
+
+
+def run(args: argparse.Namespace) -> int:
+    """The recordings branch of ``tendril calibrate``."""
+    t0 = time.perf_counter()
+    if args.robot is None:
+        raise CalibrationDataError(f"--robot: required for recordings ({args.data}); expected the robot's description "
+                                   f"(write one with tendril robot init)")
+    out = Path(args.out)
+    report_path = Path(args.report) if args.report else None
+    for option, path in (("--out", out), ("--report", report_path)):
+        if path is not None:
+            check_output_path(path, option)
+    robot = load_robot(args.robot)
+    base_text, _ = read_text(args.robot, "--robot")
+    data = load_recording(args.data, "--data")
+    pull = load_recording(args.pull, "--pull") if args.pull else data
+    val = load_recording(args.validate, "--validate") if args.validate else None
+    for other in (pull, val):
+        if other is not None and other.servo_ids != data.servo_ids:
+            raise CalibrationDataError(f"{other.source}: header: servo columns {', '.join(other.servo_ids)}; expected "
+                                       f"those of {data.source} ({', '.join(data.servo_ids)}) in the same order")
+    nominal = [a * 57.29577951308232 for s in robot.sections for a in s.tendon_angles_rad]
+    mapping = identify_mapping(pull, nominal)
+    model = "auto" if args.model is None else args.model
+    cal = calibrate_recordings(robot, data, mapping, model=model, validate=val, folds=args.folds or 5)
+    text = fitted_text(cal, base_text, str(Path(args.data)), data.sha256)
+    fitted = validate_fitted(text, str(out))
+    seconds = time.perf_counter() - t0
+    report = {"format": "tendril-calibration/1", "data": {"source": data.source, "sha256": data.sha256,
+                                                         "rows": data.n, "format": "recordings"},
+              "pull": None if not args.pull else {"source": pull.source, "sha256": pull.sha256, "rows": pull.n},
+              "validate": None if val is None else {"source": val.source, "sha256": val.sha256, "rows": val.n},
+              "robot": robot.source, "robot_out": {"path": str(out), "sha256": fitted.sha256()},
+              **report_section(cal)}
+    files = [(out, text.encode())]
+    if report_path is not None:
+        files.append((report_path, (json.dumps(report, indent=1, allow_nan=False) + "\n").encode()))
+    write_files_atomic(files)
+    print_summary(cal, data.source, [str(p) for p, _ in files], seconds)
+    return 0
+
+
+def _row(label: str, s: dict[str, Any] | None) -> str:
+    if not s or not s.get("rows"):
+        return f"    {label:<26} (none)\n"
+    x, y, z = s["rms_xyz_mm"]
+    return (f"    {label:<26} {x:7.2f} {y:7.2f} {z:7.2f}   {s['euclidean_rmse_mm']:7.2f}  "
+            f"{s['mean_error_mean_aligned_mm']:7.2f}   {s['rows']}\n")
+
+
+def print_summary(cal: TendonCalibration, source: str, written: list[str], seconds: float,
+                  stream: Any = None) -> None:
+    """Mapping, every model's fit / blocked-CV / forward-chaining / validation table, the choice."""
+    w = (stream or sys.stdout).write
+    m = cal.mapping
+    w(f"tendril calibrate: recordings {source}\n  mapping (from {m.source}; 120-deg spacing error "
+      f"{m.spacing_error_deg:.1f} deg, next best split {m.runner_up_spacing_error_deg:.1f} deg):\n")
+    for i, c in enumerate(m.columns):
+        sec = ("base", "middle", "tip")[i // 3]
+        w(f"    {sec:<6} tendon {i % 3}: servo_{m.servo_ids[c]}_mm  sign {m.signs[i]:+d}  direction "
+          f"{m.directions_deg[i]:7.1f} deg  {m.tip_mm_per_mm[i]:5.1f} mm tip per mm\n")
+    w("\n  tip error (mm)               rms x   rms y   rms z   eucl.rmse  mean*   rows   (* mean offset removed)\n")
+    for k, r in cal.runs.items():
+        w(f"  {k}:\n")
+        w(_row("fit (training rows)", r.fit_scores))
+        w(_row(f"cross-validation ({r.cv.folds} blocks)", r.cv_scores))
+        w(_row("forward chaining", r.forward_scores))
+        w(_row("held-out (--validate)", r.validation))
+    w(f"\n  chosen: {cal.reason}\n")
+    run = cal.runs[cal.chosen]
+    spec = run.fit.spec
+    w(f"\n  {cal.chosen} parameters (value +- standard error):\n")
+    for n, v, u, e, lo, hi in zip(spec.names, run.fit.values, spec.units, run.fit.standard_errors, spec.lower,
+                                  spec.upper, strict=True):
+        err = "fixed (gauge)" if lo == hi else f"+- {e:.3g}"
+        w(f"    {n:<32} {v:10.3f} {u:<4} {err}\n")
+    w(f"\n  wrote {', '.join(written)} in {seconds:.1f} s\n")

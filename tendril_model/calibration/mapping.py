@@ -1,0 +1,143 @@
+"""Which servo column pulls which section's tendon, and with which sign, from single-tendon pulls.
+
+For each column, the rows where it alone stands out from the others (by more than
+``MARGIN_MM``, the others within ``MARGIN_MM / 2`` of each other) are its pull rows. On them
+the sign of the slope of tip z on the column's value gives the pull sign (the tip drops as
+the backbone bends, whichever way it bends); the slope of tip x, y over the more pulled half
+of the rows (past any slack) gives the bending direction and the tip motion per mm.
+The nine directions are split into three triples as close to 120 deg apart as possible (each
+section's tendons are spread around it), and the triples are ordered base to tip by their tip
+motion per mm, largest first: a tendon that ends further out bends every section it passes
+through, so the same pull spreads over more backbone and moves the tip less (a base tendon
+bends only the base, with the whole robot as its lever). Within a section the tendons are
+numbered counter-clockwise (seen from the tip, about the tracker z axis).
+
+Units: displacements in mm, directions in deg in the tracker frame.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tendril_model.calibration.data import CalibrationDataError
+from tendril_model.calibration.recordings import Recording
+
+MARGIN_MM = 1.0
+MIN_ROWS = 3
+SECTIONS = ("base", "middle", "tip")
+
+
+@dataclass(frozen=True)
+class Mapping:
+    """columns[i]: file column of tendon i (section-major: base 0-2, middle 3-5, tip 6-8);
+    signs[i] = +1 when a larger column value pulls. Evidence per tendon for the report."""
+
+    columns: tuple[int, ...]
+    signs: tuple[int, ...]
+    servo_ids: tuple[str, ...]
+    directions_deg: tuple[float, ...]
+    tip_mm_per_mm: tuple[float, ...]
+    pull_rows: tuple[int, ...]
+    spacing_error_deg: float
+    runner_up_spacing_error_deg: float
+    source: str
+
+    def pulls(self, servo_mm: np.ndarray) -> np.ndarray:
+        """(n, 9) tendon pulls in section-major order, mm, + = pull."""
+        return servo_mm[:, list(self.columns)] * np.asarray(self.signs, dtype=float)
+
+    def as_dict(self) -> dict[str, object]:
+        return {"source": self.source, "method": "single-tendon pulls (tendril_model.calibration.mapping)",
+                "spacing_error_deg": round(self.spacing_error_deg, 3),
+                "runner_up_spacing_error_deg": round(self.runner_up_spacing_error_deg, 3),
+                "tendons": [{"section": SECTIONS[i // 3], "tendon": i % 3, "column": f"servo_{self.servo_ids[c]}_mm",
+                             "sign": self.signs[i], "direction_deg": round(self.directions_deg[i], 2),
+                             "tip_mm_per_mm": round(self.tip_mm_per_mm[i], 3), "pull_rows": self.pull_rows[i]}
+                            for i, c in enumerate(self.columns)]}
+
+
+def _pull_evidence(rec: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per column: sign, direction (rad), tip motion per mm, rows used."""
+    S = rec.servo_mm
+    m = S.shape[1]
+    med = np.median(S, axis=1, keepdims=True)
+    dev = np.abs(S - med)
+    top = np.argmax(dev, axis=1)
+    others = np.where(np.arange(m)[None, :] == top[:, None], np.nan, S)
+    spread = np.nanmax(others, axis=1) - np.nanmin(others, axis=1)
+    alone = (dev.max(axis=1) > MARGIN_MM) & (spread < MARGIN_MM / 2)
+    sign, direc, slope, count = np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m, dtype=int)
+    for c in range(m):
+        rows = np.flatnonzero(alone & (top == c))
+        count[c] = rows.size
+        if count[c] < MIN_ROWS or np.ptp(S[rows, c]) < MARGIN_MM:
+            raise CalibrationDataError(f"{rec.source}: column servo_{rec.servo_ids[c]}_mm: {count[c]} single-pull "
+                                       f"row(s); expected at least {MIN_ROWS} rows where it alone moves by over "
+                                       f"{MARGIN_MM} mm (give --pull with single-tendon pulls)")
+        v, tip = S[rows, c], rec.tip_mm[rows]
+        dz = np.polyfit(v, tip[:, 2], 1)[0]
+        sign[c] = -1.0 if dz > 0 else 1.0
+        w = sign[c] * v
+        upper = w >= 0.5 * w.max()           # the taut part of the pull, past any slack
+        if upper.sum() < 2 or np.ptp(w[upper]) <= 0:
+            upper = np.ones_like(upper)
+        g = sign[c] * np.polyfit(v[upper], tip[upper, :2], 1)[0]
+        direc[c], slope[c] = math.atan2(g[1], g[0]), float(np.hypot(*g))
+    return sign, direc, slope, count
+
+
+def _triple_error(angles: np.ndarray) -> float:
+    a = np.sort(np.mod(angles, 2 * math.pi))
+    gaps = np.diff(np.concatenate([a, a[:1] + 2 * math.pi]))
+    return float(np.sqrt(np.mean((np.degrees(gaps) - 120.0) ** 2)))
+
+
+def _partitions(items: list[int]):
+    if not items:
+        yield []
+        return
+    first, rest = items[0], items[1:]
+    for pair in itertools.combinations(rest, 2):
+        left = [x for x in rest if x not in pair]
+        for tail in _partitions(left):
+            yield [(first, *pair), *tail]
+
+
+def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None) -> Mapping:
+    """The mapping of a recording with single-tendon pulls (see the module docstring).
+
+    ``nominal_deg`` (9, the robot file's tendon angles) picks which tendon of a section is its
+    tendon 0: the one whose direction, relative to the base's tendon 0, is nearest nominal.
+    """
+    if rec.servo_mm.shape[1] != 9:
+        raise CalibrationDataError(f"{rec.source}: header: {rec.servo_mm.shape[1]} servo_<id>_mm columns; expected 9 "
+                                   f"(three sections of three tendons)")
+    sign, direc, slope, count = _pull_evidence(rec)
+    scored = sorted((sum(_triple_error(direc[list(t)]) for t in part) / 3.0, part)
+                    for part in _partitions(list(range(9))))
+    err, part = scored[0]
+    part = sorted(part, key=lambda t: -float(np.mean(slope[list(t)])))
+    nominal = np.zeros(9) if nominal_deg is None else np.radians(nominal_deg)
+    cols: list[int] = []
+    for j, triple in enumerate(part):
+        ccw = sorted(triple, key=lambda c: math.atan2(math.sin(direc[c] - direc[triple[0]]),
+                                                      math.cos(direc[c] - direc[triple[0]])) % (2 * math.pi))
+        if j == 0:
+            cols += ccw
+            continue
+        ref = direc[cols[0]] - nominal[0]
+
+        def miss(k: int, ccw: list[int] = ccw, j: int = j, ref: float = ref) -> float:
+            return sum(abs(math.remainder(direc[ccw[(k + i) % 3]] - ref - nominal[3 * j + i], 2 * math.pi))
+                       for i in range(3))
+
+        k0 = min(range(3), key=miss)
+        cols += [ccw[(k0 + i) % 3] for i in range(3)]
+    return Mapping(columns=tuple(cols), signs=tuple(int(sign[c]) for c in cols), servo_ids=rec.servo_ids,
+                   directions_deg=tuple(math.degrees(direc[c]) for c in cols),
+                   tip_mm_per_mm=tuple(float(slope[c]) for c in cols), pull_rows=tuple(int(count[c]) for c in cols),
+                   spacing_error_deg=err, runner_up_spacing_error_deg=scored[1][0], source=rec.source)

@@ -1,0 +1,178 @@
+"""The whole calibration of a robot with non-extensible sections from motion-capture recordings:
+mapping, every coupled-tendon model fitted, cross-validated in time blocks, validated on a
+separate file, the best chosen, and the fitted robot file with its expected prediction error.
+
+Units: mm and deg in files and reports, tracker frame for tips.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import tomlkit
+
+from tendril_model.calibration.data import CalibrationDataError
+from tendril_model.calibration.mapping import Mapping
+from tendril_model.calibration.recordings import Recording
+from tendril_model.calibration.tendon_fit import CrossValidation, Fit, blocked_cv, choose, fit, scores
+from tendril_model.calibration.tendons import Geometry, model_spec, predict
+from tendril_model.description import RobotDescription
+
+TENDON_MODELS = ("pcc", "slack")
+BASELINE = "pcc"
+
+
+def geometry(robot: RobotDescription) -> Geometry:
+    """Section lengths, tendon radii (mm) and tendon angles (rad) of a non-extensible robot."""
+    ext = [s.name for s in robot.sections if s.extensible]
+    if ext:
+        raise CalibrationDataError(f"{robot.source}: sections.{ext[0]}.extensible: the recordings models (pcc, "
+                                   f"slack) are for non-extensible sections; expected extensible = false (write the "
+                                   f"robot with tendril robot init)")
+    return Geometry(tuple(s.length_min_m * 1e3 for s in robot.sections),   # type: ignore[arg-type]
+                    tuple(s.tendon_radius_m * 1e3 for s in robot.sections),  # type: ignore[arg-type]
+                    tuple(a for s in robot.sections for a in s.tendon_angles_rad))
+
+
+@dataclass
+class ModelRun:
+    """One model: the fit on every training row, its blocked CV and its validation."""
+
+    kind: str
+    fit: Fit
+    fit_scores: dict[str, Any]
+    cv: CrossValidation
+    cv_scores: dict[str, Any]
+    forward_scores: dict[str, Any]
+    validation: dict[str, Any] | None
+
+
+@dataclass
+class TendonCalibration:
+    """Everything the report and the fitted robot need."""
+
+    mapping: Mapping
+    geometry: Geometry
+    runs: dict[str, ModelRun]
+    chosen: str
+    reason: str
+    notes: list[str] = field(default_factory=list)
+
+
+def _start(kind: str, geom: Geometry, data: Recording, mapping: Mapping, prev: Fit | None) -> np.ndarray:
+    """Start values: the frame yaw from the mapping's base tendon 0 direction, the origin from
+    the first row; values shared with the previous model's fit taken from it."""
+    spec = model_spec(kind, geom)
+    s = spec.start.copy()
+    names = list(spec.names)
+    s[names.index("frame.rot_z_deg")] = math.remainder(mapping.directions_deg[0] - math.degrees(geom.angles_rad[0]),
+                                                       360.0)
+    origin = data.tip_mm[0] - np.array([0.0, 0.0, sum(geom.lengths_mm)])
+    for a, v in zip("xyz", origin, strict=True):
+        s[names.index(f"frame.{a}_mm")] = v
+    if prev is not None:
+        for i, n in enumerate(names):
+            if n in prev.spec.names:
+                s[i] = prev.values[prev.spec.names.index(n)]
+    return s
+
+
+def run_model(kind: str, geom: Geometry, data: Recording, mapping: Mapping, validate: Recording | None,
+              prev: Fit | None, folds: int) -> ModelRun:
+    """Fit ``kind`` on every row of ``data``, cross-validate it in time blocks, validate it."""
+    spec = model_spec(kind, geom)
+    pull = mapping.pulls(data.servo_mm)
+    f = fit(kind, spec, geom, pull, data.tip_mm, _start(kind, geom, data, mapping, prev), max_nfev=100)
+    cv = blocked_cv(kind, spec, geom, pull, data.tip_mm, f.values, folds=folds)
+    val = None
+    if validate is not None:
+        val = scores(predict(kind, spec, f.values, geom, mapping.pulls(validate.servo_mm)), validate.tip_mm)
+    return ModelRun(kind, f, scores(predict(kind, spec, f.values, geom, pull), data.tip_mm), cv,
+                    scores(cv.contiguous_mm, data.tip_mm), scores(cv.forward_mm, data.tip_mm), val)
+
+
+def calibrate_recordings(robot: RobotDescription, data: Recording, mapping: Mapping, model: str = "auto",
+                         validate: Recording | None = None, folds: int = 5) -> TendonCalibration:
+    """Every model (or just ``model``), blocked CV, validation; ``auto`` picks by the CV."""
+    if model not in ("auto", *TENDON_MODELS):
+        raise CalibrationDataError(f"--model {model!r}: for recordings expected auto, {', '.join(TENDON_MODELS)}")
+    if not 2 <= folds <= data.n // 10:
+        raise CalibrationDataError(f"--folds {folds}: expected 2 to {data.n // 10} (at least 10 rows per block)")
+    geom = geometry(robot)
+    runs: dict[str, ModelRun] = {}
+    prev = None
+    for kind in TENDON_MODELS if model == "auto" else (model,):
+        runs[kind] = run_model(kind, geom, data, mapping, validate, prev, folds)
+        prev = runs[kind].fit
+    if model == "auto":
+        chosen, why = choose({k: r.cv_scores["rms_xyz_mm"] for k, r in runs.items()}, BASELINE)
+    else:
+        chosen, why = model, f"{model}: given by --model"
+    return TendonCalibration(mapping, geom, runs, chosen, why)
+
+
+def report_section(cal: TendonCalibration) -> dict[str, Any]:
+    """The recordings part of the JSON report: mapping, every model's tables, the choice."""
+    models = {}
+    for k, r in cal.runs.items():
+        spec = r.fit.spec
+        models[k] = {"fit": r.fit_scores, "cross_validation": {"kind": f"blocked, {r.cv.folds} contiguous folds",
+                                                               **r.cv_scores},
+                     "forward_chaining": {"kind": f"blocked, {r.cv.folds} blocks, fit on the earlier ones",
+                                          **r.forward_scores},
+                     "validation": r.validation,
+                     "parameters": {n: {"value": round(float(v), 6), "unit": u,
+                                        "standard_error": None if not np.isfinite(e) else round(float(e), 6)}
+                                    for n, v, u, e in zip(spec.names, r.fit.values, spec.units,
+                                                          r.fit.standard_errors, strict=True)},
+                     "strong_correlations": _correlated(r.fit)}
+    chosen = cal.runs[cal.chosen]
+    return {"mapping": cal.mapping.as_dict(), "models": models, "chosen_model": cal.chosen, "why": cal.reason,
+            "validation": chosen.validation, "prediction_rms_mm": chosen.cv_scores["rms_xyz_mm"],
+            "prediction_error_kind": "blocked-cv"}
+
+
+def _correlated(f: Fit, limit: float = 0.95) -> list[list[Any]]:
+    free = [n for n, lo, hi in zip(f.spec.names, f.spec.lower, f.spec.upper, strict=True) if lo < hi]
+    out = []
+    for i in range(len(free)):
+        for j in range(i + 1, len(free)):
+            c = float(f.correlation[i, j])
+            if abs(c) >= limit:
+                out.append([free[i], free[j], round(c, 3)])
+    return out
+
+
+def fitted_text(cal: TendonCalibration, base_text: str, data_label: str, data_sha256: str) -> str:
+    """The base robot file with the identified motors, the fitted tendon angles and the
+    ``[calibration]`` table (the chosen model, its parameters and its blocked-CV error)."""
+    doc = tomlkit.parse(base_text)
+    run = cal.runs[cal.chosen]
+    v = dict(zip(run.fit.spec.names, run.fit.values, strict=True))
+    for j, sec in enumerate(doc["sections"]):
+        sec["motors"] = [int(cal.mapping.columns[3 * j + k]) for k in range(3)]
+        sec["motors"].comment("identified by tendril calibrate: servo columns in file order, 0-based")
+        sec["tendon_angles_deg"] = [round(v[f"tendon{3 * j + k}.angle_deg"], 4) for k in range(3)]
+        sec["tendon_angles_deg"].comment(f"fitted by tendril calibrate ({cal.chosen})")
+    if "calibration" in doc:
+        del doc["calibration"]
+    t = tomlkit.table()
+    t.add(tomlkit.comment("Written by tendril calibrate (docs/calibration.md): the chosen model, its expected"))
+    t.add(tomlkit.comment("prediction error (blocked cross-validation, tip, per axis, mm) and its parameters."))
+    t["model"] = cal.chosen
+    t["prediction_rms_mm"] = [round(float(x), 3) for x in run.cv_scores["rms_xyz_mm"]]
+    t["prediction_error_kind"] = "blocked-cv"
+    t["prediction_euclidean_rmse_mm"] = round(float(run.cv_scores["euclidean_rmse_mm"]), 3)
+    t["data"] = data_label
+    t["data_sha256"] = data_sha256
+    t["servo_columns"] = [f"servo_{cal.mapping.servo_ids[c]}_mm" for c in cal.mapping.columns]
+    t["servo_signs"] = list(cal.mapping.signs)
+    params = tomlkit.table()
+    for n, val in v.items():
+        params[n] = round(float(val), 6)
+    t["parameters"] = params
+    doc["calibration"] = t
+    return tomlkit.dumps(doc)
