@@ -110,6 +110,24 @@ class Prickles:
     opposed_tip_spacer: int = 1
 
 
+@dataclass(frozen=True)
+class PredictionError:
+    """What a calibration expects its tip predictions to be off by (the ``[calibration]`` table
+    ``tendril calibrate`` writes; docs/calibration.md). SI: m.
+
+    ``rms_m``: RMS per axis (x, y, z) of the tip, in the frame the calibration measured in;
+    ``kind``: how it was measured, ``"blocked-cv"`` (blocked cross-validation in time, the
+    default), ``"held-out"`` or ``"fit"`` (on the fitted rows: optimistic); ``model``: the model
+    it belongs to; ``euclidean_rmse_m``: the 3-D RMSE when given.
+    """
+
+    rms_m: tuple[float, float, float]
+    kind: str
+    model: str
+    euclidean_rmse_m: float | None = None
+
+
+PREDICTION_ERROR_KINDS = ("blocked-cv", "held-out", "fit")
 STATICS_MODELS = ("kinematic", "statics")
 
 
@@ -152,6 +170,7 @@ class RobotDescription:
     document: dict[str, Any] = field(repr=False, compare=False)
     source: str = "builtin:default"
     statics: Statics | None = None   # always set by parse_robot (model "kinematic" without a table)
+    prediction_error: PredictionError | None = None   # the [calibration] table, when calibrated
 
     def to_json_dict(self) -> dict[str, Any]:
         """The description as the JSON object plan.json carries under ``robot`` (units mm)."""
@@ -408,7 +427,31 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
     statics = parse_statics(doc, sections_doc, f)
     return RobotDescription(name=name, sections=tuple(sections), motors=motors,  # type: ignore[arg-type]
                             prickles=prickles, strain_rate_max_per_s=strain_max,
-                            document=document, source=source, statics=statics)
+                            document=document, source=source, statics=statics,
+                            prediction_error=parse_prediction_error(doc, f))
+
+
+def parse_prediction_error(doc: dict[str, Any], f: _Fields) -> PredictionError | None:
+    """The ``[calibration]`` table's expected prediction error (file units mm), in SI; ``None``
+    without the table. Other keys of the table (the fitted parameters) are informational."""
+    cal = doc.get("calibration")
+    if cal is None:
+        return None
+    if not isinstance(cal, dict):
+        raise f.fail("calibration", "a table")
+    rms = f.vector(cal, "prediction_rms_mm", "calibration.", 3)
+    if any(not (math.isfinite(v) and v >= 0) for v in rms):
+        raise f.fail("calibration.prediction_rms_mm", "3 non-negative numbers (mm, x y z)", rms)
+    kind = cal.get("prediction_error_kind", "blocked-cv")
+    if kind not in PREDICTION_ERROR_KINDS:
+        raise f.fail("calibration.prediction_error_kind", " or ".join(f'"{k}"' for k in PREDICTION_ERROR_KINDS), kind)
+    model = cal.get("model", "kinematic")
+    if not isinstance(model, str):
+        raise f.fail("calibration.model", "a string", model)
+    eu = cal.get("prediction_euclidean_rmse_mm")
+    if eu is not None:
+        eu = f.number(cal, "prediction_euclidean_rmse_mm", "calibration.", nonneg=True) * MM
+    return PredictionError(tuple(v * MM for v in rms), kind, model, eu)  # type: ignore[arg-type]
 
 
 # Defaults of the [statics] table, file units (mm, N). All ASSUMED (docs/statics.md): the paper

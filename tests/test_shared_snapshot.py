@@ -14,7 +14,8 @@ def _digests(root: Path) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file() and p.name != "README.md"}
 
 
-@pytest.mark.parametrize("part", ["vectors", "external/motion_bench_maker"])
+@pytest.mark.parametrize("part", ["vectors", "external/motion_bench_maker", "external/opencr_mujoco_sysid",
+                                  "data/real"])
 def test_snapshot_matches_shared(part: str) -> None:
     snap = _digests(SNAPSHOT / part)
     assert snap, f"the snapshot {SNAPSHOT / part} is empty"

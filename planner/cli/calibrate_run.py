@@ -17,6 +17,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -39,6 +40,8 @@ from tendril_model.calibration import (
     report_dict,
     validate_fitted,
 )
+from tendril_model.calibration.fit import forward_chain
+from tendril_model.calibration.select import choose, scores
 
 if TYPE_CHECKING:
     from tendril_model import RobotDescription
@@ -82,22 +85,28 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
     robot, base_text = load_base(args.robot)
     data = load_measurements(args.data, counts=args.counts)
     holdout = parse_holdout(args.holdout, data.n)
-    kind = getattr(args, "model", "kinematic")
-    params, notes = default_parameters(robot, data, kind)
-    params = apply_options(params, args.free, args.fix, args.start)
-    problem = CalibrationProblem(robot, data, params, args.handedness, notes, model_kind=kind)
-    result = calibrate(problem, holdout, n_starts=args.starts, seed=args.seed)
-    comparison = {kind: result}
-    if kind == "statics":
-        comparison = {"kinematic": _kinematic_fit(args, robot, data, holdout), "statics": result}
-    toml_text = fitted_robot_text(result, base_text, data_label=str(Path(args.data)))
+    kind = args.model or "auto"
+    if kind == "auto":
+        result, comparison, selection = _auto(args, robot, data, holdout)
+    else:
+        params, notes = default_parameters(robot, data, kind)
+        params = apply_options(params, args.free, args.fix, args.start)
+        problem = CalibrationProblem(robot, data, params, args.handedness, notes, model_kind=kind)
+        result = calibrate(problem, holdout, n_starts=args.starts, seed=args.seed)
+        comparison, selection = {kind: result}, None
+        if kind == "statics":
+            comparison = {"kinematic": _kinematic_fit(args, robot, data, holdout), "statics": result}
+    toml_text = with_prediction_error(fitted_robot_text(result, base_text, data_label=str(Path(args.data))), result)
     fitted = validate_fitted(toml_text, str(out))
     report = report_dict(result)
     report["robot_out"] = {"path": str(out), "sha256": fitted.sha256()}
     report["plot"] = None if plot_path is None else str(plot_path)
-    report["comparison"] = {k: {"rms_fit_mm": [float(x) for x in r.rms_fit_mm],
-                                "rms_holdout_mm": None if r.rms_holdout_mm is None else
-                                [float(x) for x in r.rms_holdout_mm]} for k, r in comparison.items()}
+    report["comparison"] = {k: _model_summary(r) for k, r in comparison.items()}
+    report["chosen_model"] = result.problem.model_kind
+    report["why"] = selection or f"{kind}: given by --model"
+    report["validation"] = _validation(args, robot, result) if args.validate else None
+    report["mapping"] = {"source": "the robot file's sections.*.motors (motor_k columns)",
+                         "moving_motors": [int(k) for k in np.flatnonzero(data.moving_motors())]}
     report["options"] = {"model": kind, "holdout": args.holdout, "seed": args.seed, "starts": args.starts,
                          "handedness": args.handedness, "counts": args.counts,
                          "free": args.free or [], "fix": args.fix or [], "start": args.start or []}
@@ -109,6 +118,91 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
                               title=f"tendril calibrate: {Path(args.data).name} ({holdout.describe()})")
     result.comparison = comparison
     return result, fitted, (out, toml_text), (report_path, report), (plot_path, png)
+
+
+AUTO_MODELS = ("kinematic", "statics")
+
+
+def _auto(args: argparse.Namespace, robot: RobotDescription, data: Any,
+          holdout: Any) -> tuple[CalibrationResult, dict[str, CalibrationResult], str]:
+    """``--model auto``: every model fitted and cross-validated in contiguous time blocks
+    (``--holdout kfold:K`` if given, else ``--folds``, default 4), the best chosen by
+    :func:`~tendril_model.calibration.select.choose` against the kinematic model."""
+    cv = holdout if holdout.kind == "kfold" else parse_holdout(f"kfold:{args.folds or 4}", data.n)
+    results: dict[str, CalibrationResult] = {}
+    for kind in AUTO_MODELS:
+        params, notes = default_parameters(robot, data, kind)
+        params = _apply_known(params, args)
+        hand, starts = args.handedness, args.starts
+        if kind != "kinematic":
+            # the slower models start once, from the kinematic fit's frame and handedness
+            kin = results["kinematic"]
+            frame = {p.name: v for p, v in zip(kin.problem.parameters, kin.values, strict=True)
+                     if p.name.startswith("frame.") and p.free}
+            params = [replace(p, value=frame[p.name]) if p.name in frame and p.free else p for p in params]
+            hand, starts = kin.handedness, 1
+        problem = CalibrationProblem(robot, data, params, hand, notes, model_kind=kind)
+        results[kind] = calibrate(problem, cv, n_starts=starts, seed=args.seed)
+        results[kind].forward_mm = forward_chain(problem, len(cv.folds), starts, args.seed)
+    chosen, why = choose({k: [float(x) for x in r.rms_holdout_mm] for k, r in results.items()}, "kinematic")
+    return results[chosen], results, why
+
+
+def _apply_known(params: list, args: argparse.Namespace) -> list:
+    """--free/--fix/--start items that name parameters of this model (the others are another model's)."""
+    known = {p.name for p in params}
+
+    def keep(items: list[str] | None) -> list[str]:
+        parts = [x.strip() for item in items or [] for x in item.split(",") if x.strip()]
+        return [x for x in parts if x.partition("=")[0].strip() in known]
+
+    return apply_options(params, keep(args.free), keep(args.fix), keep(args.start))
+
+
+def _model_summary(r: CalibrationResult) -> dict[str, Any]:
+    """One model's fit / blocked-CV / forward-chaining figures for the report (mm)."""
+    data = r.problem.data
+    cv = None
+    if r.holdout.kind == "kfold" and r.holdout_predicted_mm is not None:
+        cv = {"kind": f"blocked, {len(r.holdout.folds)} contiguous folds",
+              **scores(r.holdout_predicted_mm, data.tip_mm)}
+    fwd = getattr(r, "forward_mm", None)
+    return {"rms_fit_mm": [float(x) for x in r.rms_fit_mm],
+            "rms_holdout_mm": None if r.rms_holdout_mm is None else [float(x) for x in r.rms_holdout_mm],
+            "holdout_kind": {"kfold": "cross-validation", "rows": "held-out", "none": None}[r.holdout.kind],
+            "fit": scores(r.predicted_mm, data.tip_mm), "cross_validation": cv,
+            "forward_chaining": None if fwd is None else {"kind": "blocked, fit on the earlier blocks",
+                                                          **scores(fwd, data.tip_mm)}}
+
+
+def _validation(args: argparse.Namespace, robot: RobotDescription, result: CalibrationResult) -> dict[str, Any]:
+    """The fitted model's errors on the --validate file (same format, same robot; mm)."""
+    val = load_measurements(args.validate, counts=args.counts)
+    pr = result.problem
+    problem = CalibrationProblem(robot, val, pr.parameters, result.handedness, [], model_kind=pr.model_kind)
+    return {"source": val.source, "sha256": val.sha256,
+            **scores(problem.predict(result.values, result.handedness), val.tip_mm)}
+
+
+def with_prediction_error(text: str, result: CalibrationResult) -> str:
+    """Add the ``[calibration]`` table (docs/calibration.md): the tip's expected prediction error,
+    per axis (mm), and how it was measured (blocked-cv, held-out, or only fit)."""
+    import tomlkit
+
+    doc = tomlkit.parse(text)
+    kind = {"kfold": "blocked-cv", "rows": "held-out", "none": "fit"}[result.holdout.kind]
+    rms = result.rms_fit_mm if result.rms_holdout_mm is None else result.rms_holdout_mm
+    t = tomlkit.table()
+    t.add(tomlkit.comment("Written by tendril calibrate: the tip's expected prediction error (mm, per axis, the"))
+    t.add(tomlkit.comment("measurement frame's axes) and how it was measured (docs/calibration.md)."))
+    t["model"] = result.problem.model_kind
+    t["prediction_rms_mm"] = [round(float(x), 3) for x in rms]
+    t["prediction_error_kind"] = kind
+    t["prediction_euclidean_rmse_mm"] = round(float(np.sqrt(np.sum(np.square(rms)))), 3)
+    if "calibration" in doc:
+        del doc["calibration"]
+    doc["calibration"] = t
+    return tomlkit.dumps(doc)
 
 
 def _kinematic_fit(args: argparse.Namespace, robot: RobotDescription, data: Any, holdout: Any) -> CalibrationResult:
@@ -135,7 +229,8 @@ def _fmt(v: float, unit: str) -> str:
 
 
 def print_summary(result: CalibrationResult, fitted: RobotDescription, out: Path, report_path: Path | None,
-                  plot_path: Path | None, seconds: float, stream: Any = None) -> None:
+                  plot_path: Path | None, seconds: float, stream: Any = None,
+                  extra: dict[str, Any] | None = None) -> None:
     """The parameter table, RMS per axis (mm) on fit and held-out rows, notes and warnings."""
     pr = result.problem
     data = pr.data
@@ -165,6 +260,17 @@ def print_summary(result: CalibrationResult, fitted: RobotDescription, out: Path
             w(_rms_line(f"{tag}{label} ({int(res.holdout_mask.sum())} rows)", res.rms_holdout_mm))
         else:
             w(f"  {tag}held out (none: give --holdout rows:A-B or kfold:K)\n")
+        if res.forward_mm is not None and np.isfinite(res.forward_mm).any():
+            ok = np.all(np.isfinite(res.forward_mm), axis=1)
+            w(_rms_line(f"{tag}forward chaining ({int(ok.sum())} rows)",
+                        np.sqrt(np.mean((res.forward_mm[ok] - data.tip_mm[ok]) ** 2, axis=0))))
+    if extra:
+        w(f"\n  chosen: {extra['why']}\n")
+        val = extra.get("validation")
+        if val:
+            w(_rms_line(f"held-out (--validate, {val['rows']} rows)", np.asarray(val["rms_xyz_mm"])))
+            w(f"  {'':<30} mean tip error {val['mean_error_mm']:.3f} mm, "
+              f"{val['mean_error_mean_aligned_mm']:.3f} mm with the mean offset removed\n")
     for title, items in (("notes", result.notes), ("warnings", result.warnings)):
         if items:
             w(f"\n  {title}:\n")
@@ -208,5 +314,5 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if plot_path is not None and png is not None:
         files.append((plot_path, png))
     write_files_atomic(files)
-    print_summary(result, fitted, out, report_path, plot_path, time.perf_counter() - start)
+    print_summary(result, fitted, out, report_path, plot_path, time.perf_counter() - start, extra=report)
     return EXIT_OK

@@ -189,6 +189,7 @@ class CalibrationResult:
     notes: list[str]
     other_handedness_cost: float | None
     comparison: dict[str, CalibrationResult] = field(default_factory=dict)   # by model, set by the CLI
+    forward_mm: np.ndarray | None = None   # (n, 3) forward-chaining predictions (NaN where none), set by auto
 
     def value(self, name: str) -> float:
         return float(self.values[self.problem.names.index(name)])
@@ -291,3 +292,21 @@ def _holdout_evaluation(problem: CalibrationProblem, holdout: Holdout, values: n
     fold = FoldResult((int(rows[0]), int(rows[-1])), values, handedness,
                       rms(predicted_mm[mask] - problem.data.tip_mm[mask]))
     return mask, hold_pred, [fold]
+
+
+def forward_chain(problem: CalibrationProblem, k: int, n_starts: int, seed: int) -> np.ndarray:
+    """Forward-chaining predictions (n, 3, mm; NaN where none): the rows split into ``k``
+    contiguous blocks in time; block b+1 predicted by a fit on blocks 1..b, from the first b
+    whose rows number at least the free parameters (earlier blocks are not predicted)."""
+    n = problem.data.n
+    blocks = [b for b in np.array_split(np.arange(n), k) if b.size]
+    pred = np.full((n, 3), np.nan)
+    n_free = int(problem.free.sum())
+    for b in range(1, len(blocks)):
+        train = np.zeros(n, dtype=bool)
+        train[np.concatenate(blocks[:b])] = True
+        if train.sum() < n_free:
+            continue
+        best, _ = best_start(multi_start(problem, train, n_starts, seed))
+        pred[blocks[b]] = problem.predict(best.values, best.handedness)[blocks[b]]
+    return pred

@@ -8,8 +8,7 @@ and judging them only on rows they were not fitted to.
 * :func:`blocked_cv`: contiguous folds in time (never shuffled rows) and forward chaining
   (fit on blocks 1..k, predict block k+1); every prediction comes from a fit that did not see
   its row.
-* :func:`scores`: per-axis RMS, Euclidean RMSE, and mean tip error with the mean offset
-  removed, the way the opencr-mujoco authors score.
+* the scores and the choice of a model: :mod:`tendril_model.calibration.select`.
 
 Units: tips and errors in mm, tracker frame; parameters in display units (deg, mm, gains, log
 ratios).
@@ -17,7 +16,6 @@ ratios).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,35 +120,3 @@ def blocked_cv(kind: str, spec: Spec, geom: Geometry, pull: np.ndarray, tip: np.
         f = fit(kind, spec, geom, pull[train], tip[train], start, max_nfev)
         forward_[bs[k]] = predict(kind, spec, f.values, geom, pull[bs[k]])
     return CrossValidation(folds, contiguous, forward_)
-
-
-def scores(predicted: np.ndarray, measured: np.ndarray) -> dict[str, object]:
-    """Errors of the rows where ``predicted`` is finite: rows, RMS per axis, Euclidean RMSE,
-    and (mean offset removed) Euclidean RMSE and mean tip error; mm."""
-    ok = np.all(np.isfinite(predicted), axis=1)
-    e = predicted[ok] - measured[ok]
-    if not len(e):
-        return {"rows": 0}
-    a = e - e.mean(axis=0)
-    return {"rows": int(ok.sum()),
-            "rms_xyz_mm": [round(float(x), 4) for x in np.sqrt(np.mean(e ** 2, axis=0))],
-            "euclidean_rmse_mm": round(float(math.sqrt(np.mean(np.sum(e ** 2, axis=1)))), 4),
-            "euclidean_rmse_mean_aligned_mm": round(float(math.sqrt(np.mean(np.sum(a ** 2, axis=1)))), 4),
-            "mean_error_mm": round(float(np.mean(np.linalg.norm(e, axis=1))), 4),
-            "mean_error_mean_aligned_mm": round(float(np.mean(np.linalg.norm(a, axis=1))), 4)}
-
-
-def choose(cv_rms: dict[str, list[float]], baseline: str) -> tuple[str, str]:
-    """The model with the smallest blocked-CV error (sum of squared per-axis RMS) among those
-    no worse than ``baseline`` on any axis; the baseline when none is. (name, reason)."""
-    base = np.asarray(cv_rms[baseline])
-    ok = {k: v for k, v in cv_rms.items() if np.all(np.asarray(v) <= base + 1e-9)}
-    best = min(ok, key=lambda k: (float(np.sum(np.square(ok[k]))), k))
-    total = {k: math.sqrt(float(np.sum(np.square(v)))) for k, v in cv_rms.items()}
-    worse = [k for k in cv_rms if k not in ok]
-    why = (f"{best}: the smallest blocked cross-validation error ({total[best]:.2f} mm, root sum of the per-axis "
-           f"RMS) of the models no worse than {baseline} on any axis")
-    if worse:
-        why += "; " + ", ".join(f"{k} ({total[k]:.2f} mm) is worse than {baseline} on at least one axis"
-                                for k in worse)
-    return best, why

@@ -17,7 +17,8 @@ import tomlkit
 from tendril_model.calibration.data import CalibrationDataError
 from tendril_model.calibration.mapping import Mapping
 from tendril_model.calibration.recordings import Recording
-from tendril_model.calibration.tendon_fit import CrossValidation, Fit, blocked_cv, choose, fit, scores
+from tendril_model.calibration.select import choose, scores
+from tendril_model.calibration.tendon_fit import CrossValidation, Fit, blocked_cv, fit
 from tendril_model.calibration.tendons import Geometry, model_spec, predict
 from tendril_model.description import RobotDescription
 

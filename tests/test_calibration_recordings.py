@@ -1,0 +1,250 @@
+"""``tendril calibrate`` on another lab's real recordings (opencr-mujoco FTDCR v4, MIT; see
+tests/data/shared/external/opencr_mujoco_sysid/README.md) and ``tendril robot init``.
+
+The models are checked against independent references (numerical integration of the
+backbone, a general-purpose minimiser of the energy, the other lab's own tendon labels and
+identified angles) and judged only on rows they were not fitted to: their validation split,
+and blocked (contiguous, forward-chaining) cross-validation. Units: mm, deg.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import minimize
+
+from planner.cli.main import main
+from tendril_model import load_robot
+from tendril_model.calibration.mapping import identify_mapping
+from tendril_model.calibration.recordings import load_recording, parse_recording
+from tendril_model.calibration.tendon_fit import blocks
+from tendril_model.calibration.tendons import Geometry, forward, routing, slack_equilibrium
+
+ROOT = Path(__file__).resolve().parents[1]
+LAB = Path(__file__).resolve().parent / "data" / "shared" / "external" / "opencr_mujoco_sysid" / "ftdcr_v4"
+ROBOT = ROOT / "docs" / "robots" / "ftdcr_v4.toml"
+THEIR_MEAN_ERROR_MM = 7.7      # their MuJoCo model's held-out mean tip error (README)
+
+
+def _main(args: list[str]) -> tuple[int, str]:
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(args)
+    return code, buf.getvalue()
+
+
+# ----------------------------------------------------------------------------------------
+# the model against independent references
+
+
+def _integrated_tip(theta: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Tip of piecewise constant curvature by integrating R' = R [k]x, p' = R e3 (scipy)."""
+    R, p = np.eye(3), np.zeros(3)
+    for j in range(3):
+        k = np.array([-theta[j, 1], theta[j, 0], 0.0]) / lengths[j]     # curvature vector, section frame
+        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+
+        def rhs(_s, y, K=K):
+            Rm = y[3:].reshape(3, 3)
+            return np.concatenate([Rm[:, 2], (Rm @ K).ravel()])
+
+        sol = solve_ivp(rhs, (0, lengths[j]), np.concatenate([p, R.ravel()]), rtol=1e-11, atol=1e-12)
+        p, R = sol.y[:3, -1], sol.y[3:, -1].reshape(3, 3)
+    return p
+
+
+def test_forward_kinematics_matches_numerical_integration():
+    rng = np.random.default_rng(1)
+    L = np.array([60.0, 62.5, 64.0])
+    theta = rng.normal(0.0, 0.6, (5, 3, 2))
+    theta[0] = 0.0                                   # straight
+    theta[1, 1:] = 0.0                               # one section bent
+    tips = forward(theta, L)
+    np.testing.assert_allclose(tips[0], [0, 0, L.sum()], atol=1e-12)
+    for t, tip in zip(theta, tips, strict=True):
+        np.testing.assert_allclose(tip, _integrated_tip(t, L), atol=1e-7)
+
+
+def test_slack_equilibrium_is_the_energy_minimum_of_a_general_minimiser():
+    rng = np.random.default_rng(2)
+    A = routing(np.array([4.5, 4.2, 4.0]), np.radians([0, 120, 240, 30, 150, 270, 60, 180, 300]))
+    K, c = np.array([1.0, 0.8, 1.5]), 40.0
+    pull = rng.uniform(-3.0, 3.0, (6, 9))
+    x, active = slack_equilibrium(pull, A, K, c)
+
+    def energy(v, b):
+        return 0.5 * np.sum(np.repeat(K, 2) * v ** 2) + 0.5 * c * np.sum(np.maximum(b - A @ v, 0.0) ** 2)
+
+    for b, xi, act in zip(pull, x.reshape(6, -1), active, strict=True):
+        ref = minimize(energy, np.zeros(6), args=(b,), method="BFGS", options={"gtol": 1e-10}).x
+        np.testing.assert_allclose(xi, ref, atol=1e-5)
+        np.testing.assert_array_equal(act, b - A @ xi > 0)
+    assert not active.all() and active.any()          # some tendons slack, some taut
+
+
+# ----------------------------------------------------------------------------------------
+# the mapping
+
+
+def test_mapping_from_the_pulls_is_the_labs_own():
+    """Their labels name each pull ``tendon<k>_id<servo>`` (their tendons 0-2 are the base's):
+    the mapping identified from the data alone must be theirs, with the directions near their
+    identified tendon angles (generation_config.json, written into docs/robots/ftdcr_v4.toml)."""
+    rec = load_recording(LAB / "tendon_pull.csv")
+    robot = load_robot(ROBOT)
+    nominal = [math.degrees(a) for s in robot.sections for a in s.tendon_angles_rad]
+    m = identify_mapping(rec, nominal)
+    labelled = {}
+    for lab in rec.labels:
+        part = lab.split("_")
+        labelled[int(part[1].removeprefix("tendon"))] = part[2].removeprefix("id")
+    assert [m.servo_ids[c] for c in m.columns] == [labelled[k] for k in range(9)]
+    assert m.signs == (1,) * 9
+    miss = [abs(math.remainder(d - a, 360.0)) for d, a in zip(m.directions_deg, nominal, strict=True)]
+    assert max(miss) < 12.0, miss
+    assert m.runner_up_spacing_error_deg > 2 * m.spacing_error_deg
+
+
+def test_blocked_folds_are_contiguous_and_in_time_order():
+    bs = blocks(23, 5)
+    assert [b[0] for b in bs] == sorted(b[0] for b in bs)
+    assert all(np.array_equal(b, np.arange(b[0], b[-1] + 1)) for b in bs)
+    assert np.array_equal(np.concatenate(bs), np.arange(23))
+
+
+# ----------------------------------------------------------------------------------------
+# end to end on their split
+
+
+@pytest.fixture(scope="module")
+def lab_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("lab")
+    robot = d / "robot.toml"
+    code, _ = _main(["robot", "init", "--out", str(robot), "--section-lengths-mm", "60,62.5,64",
+                     "--tendon-radius-mm", "4.5", "--outer-diameter-mm", "11"])
+    assert code == 0
+    out, report = d / "fitted.toml", d / "report.json"
+    code, stdout = _main(["calibrate", "--robot", str(robot), "--data", str(LAB / "train.csv"), "--validate",
+                          str(LAB / "val.csv"), "--pull", str(LAB / "tendon_pull.csv"), "--out", str(out),
+                          "--report", str(report)])
+    return code, stdout, out, json.loads(report.read_text()) if report.exists() else None
+
+
+def test_their_validation_split_beats_their_model(lab_run):
+    code, stdout, _out, r = lab_run
+    assert code == 0, stdout
+    v = r["validation"]
+    assert set(v) >= {"rows", "rms_xyz_mm", "euclidean_rmse_mm", "euclidean_rmse_mean_aligned_mm", "mean_error_mm"}
+    assert v["rows"] == 443
+    assert v["mean_error_mm"] <= THEIR_MEAN_ERROR_MM, v
+    assert r["chosen_model"] == "slack" and "cross-validation" in r["why"]
+    pcc = r["models"]["pcc"]
+    for kind in ("fit", "cross_validation", "forward_chaining", "validation"):
+        assert set(r["models"]["slack"][kind]["rms_xyz_mm"]) and pcc[kind]["rows"] > 0
+    # the chosen model beats the uncoupled one on every axis of the blocked CV and of validation
+    for kind in ("cross_validation", "validation"):
+        assert np.all(np.array(r["models"]["slack"][kind]["rms_xyz_mm"]) < np.array(pcc[kind]["rms_xyz_mm"]))
+    assert "held-out (--validate)" in stdout and "cross-validation (5 blocks)" in stdout
+
+
+def test_fitted_robot_carries_the_mapping_and_its_prediction_error(lab_run):
+    _code, _stdout, out, r = lab_run
+    fitted = load_robot(out)
+    pe = fitted.prediction_error
+    assert pe is not None and pe.kind == "blocked-cv" and pe.model == "slack"
+    np.testing.assert_allclose(np.array(pe.rms_m) * 1e3, r["models"]["slack"]["cross_validation"]["rms_xyz_mm"],
+                               atol=1e-3)
+    cols = [t["column"] for t in r["mapping"]["tendons"]]
+    assert cols == ["servo_4_mm", "servo_3_mm", "servo_9_mm", "servo_5_mm", "servo_2_mm", "servo_8_mm",
+                    "servo_6_mm", "servo_1_mm", "servo_7_mm"]
+    header = (LAB / "train.csv").read_text().splitlines()[0].split(",")[2:11]
+    assert [header[m] for s in fitted.sections for m in s.motors] == cols
+
+
+def test_kept_robot_file_is_the_labs_generation_config():
+    robot = load_robot(ROBOT)
+    cfg = json.loads((LAB / "generation_config.json").read_text())
+    assert [s.length_min_m for s in robot.sections] == pytest.approx(list(cfg["segment_lengths"].values()))
+    d = cfg["actuation_details"]["segments"]
+    assert [s.tendon_radius_m for s in robot.sections] == pytest.approx([x["distance_to_backbone"] for x in d])
+    assert not any(s.extensible for s in robot.sections)
+    assert robot.prediction_error is None
+
+
+# ----------------------------------------------------------------------------------------
+# bad input
+
+
+@pytest.mark.parametrize(("edit", "expected"), [
+    (lambda rows: rows.__setitem__(3, rows[3].replace(",", ",,", 1)), "fields; expected 14"),
+    (lambda rows: rows.__setitem__(2, ",".join(rows[2].split(",")[:5] + [""] + rows[2].split(",")[6:])),
+     "row 2 (line 3), column servo_5_mm: expected a finite number (mm), got ''"),
+    (lambda rows: rows.__setitem__(4, rows[4].replace(rows[4].split(",")[11], "nan")),
+     "column tip_x: expected a finite number (mm), got 'nan'"),
+])
+def test_malformed_rows_are_one_line_and_exit_2(tmp_path, capsys, edit, expected):
+    rows = (LAB / "tendon_pull.csv").read_text().splitlines()
+    edit(rows)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(rows) + "\n")
+    code = main(["calibrate", "--robot", str(ROBOT), "--data", str(bad), "--out", str(tmp_path / "o.toml")])
+    err = capsys.readouterr().err
+    assert code == 2 and expected in err and str(bad) in err, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "o.toml").exists()
+
+
+def test_blank_lines_are_skipped_and_a_missing_column_is_named():
+    text = (LAB / "tendon_pull.csv").read_text()
+    lines = text.splitlines()
+    assert parse_recording("\n".join(lines[:3] + [""] + lines[3:6])).n == 5
+    from tendril_model.calibration.data import CalibrationDataError
+    with pytest.raises(CalibrationDataError, match="missing column\\(s\\) tip_z"):
+        parse_recording("\n".join(",".join(r.split(",")[:-1]) for r in lines[:5]), source="x.csv")
+
+
+def test_recordings_need_a_non_extensible_robot(tmp_path, capsys):
+    code = main(["calibrate", "--data", str(LAB / "tendon_pull.csv"), "--out", str(tmp_path / "o.toml"),
+                 "--robot", str(ROOT / "tendril_model" / "data" / "default_robot.toml")])
+    err = capsys.readouterr().err
+    assert code == 2 and "extensible" in err and len(err.strip().splitlines()) == 1
+
+
+# ----------------------------------------------------------------------------------------
+# robot init
+
+
+def test_robot_init_writes_a_file_robot_show_and_plan_accept(tmp_path):
+    out = tmp_path / "r.toml"
+    code, stdout = _main(["robot", "init", "--out", str(out), "--section-lengths-mm", "300,290,98",
+                          "--extensible", "middle,tip", "--max-lengths-mm", "300,502,208"])
+    assert code == 0, stdout
+    text = out.read_text()
+    robot = load_robot(out)
+    assert [s.extensible for s in robot.sections] == [False, True, True]
+    assert robot.sections[1].length_max_m == pytest.approx(0.502)
+    # every value not given is marked ASSUMED
+    for key in ("tendon_radius_mm", "spacer_count", "bend_max_deg", "counts_per_mm", "tendon_angles_deg"):
+        line = next(x for x in text.splitlines() if x.startswith(key))
+        assert "ASSUMED" in line, line
+    code, shown = _main(["robot", "show", "--robot", str(out)])
+    assert code == 0 and "ASSUMED" in shown
+
+
+@pytest.mark.parametrize(("args", "expected"), [
+    (["--section-lengths-mm", "60,62.5"], "--section-lengths-mm '60,62.5': expected 3"),
+    (["--section-lengths-mm", "60,62.5,64", "--extensible", "base"], "--extensible base: expected none or"),
+    (["--section-lengths-mm", "60,-1,64"], "positive numbers"),
+])
+def test_robot_init_bad_input(tmp_path, capsys, args, expected):
+    code = main(["robot", "init", "--out", str(tmp_path / "r.toml"), *args])
+    err = capsys.readouterr().err
+    assert code == 2 and expected in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r.toml").exists()
