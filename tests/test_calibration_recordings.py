@@ -25,7 +25,7 @@ from tendril_model import load_robot
 from tendril_model.calibration.mapping import identify_mapping
 from tendril_model.calibration.recordings import load_recording, parse_recording
 from tendril_model.calibration.tendon_fit import blocks
-from tendril_model.calibration.tendons import Geometry, forward, routing, slack_equilibrium
+from tendril_model.calibration.tendons import forward, routing, slack_equilibrium
 
 ROOT = Path(__file__).resolve().parents[1]
 LAB = Path(__file__).resolve().parent / "data" / "shared" / "external" / "opencr_mujoco_sysid" / "ftdcr_v4"

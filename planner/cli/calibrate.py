@@ -50,7 +50,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the random starts (default: 0)")
     p.add_argument("--starts", type=int, default=8, metavar="N",
                    help="starts per handedness; start 0 = base robot (default: 8)")
-    p.add_argument("--model", default=None, choices=("auto", "kinematic", "statics", "pcc", "slack"),
+    p.add_argument("--model", default=None, choices=("auto", "kinematic", "compression", "statics", "pcc", "slack"),
                    help="model to fit: auto (every model the data allows, blocked cross-validation picks), "
                    "kinematic or statics (measurement CSVs; docs/statics.md), pcc or slack (recordings; "
                    "docs/calibration.md) (default: auto)")

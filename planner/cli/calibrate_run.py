@@ -120,7 +120,7 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
     return result, fitted, (out, toml_text), (report_path, report), (plot_path, png)
 
 
-AUTO_MODELS = ("kinematic", "statics")
+AUTO_MODELS = ("kinematic", "compression", "statics")
 
 
 def _auto(args: argparse.Namespace, robot: RobotDescription, data: Any,

@@ -37,7 +37,8 @@ N_CAL = 12
 N_THETA = N_CAL + 6          # cal (12), yaw, tilt_x, tilt_y (rad), x, y, z (m)
 YAW, TILT_X, TILT_Y, OFF_X, OFF_Y, OFF_Z = range(N_CAL, N_THETA)
 HANDEDNESS = {"right": 1.0, "left": -1.0}
-MODELS = ("kinematic", "statics")
+MODELS = ("kinematic", "statics", "compression")
+COMPRESSION = "middle.compression_mm_per_mm"
 N_THETA_STATICS = N_THETA + N_P   # ... then the statics vector P (tendril_model.statics.STATICS_FIELDS)
 
 
@@ -160,7 +161,7 @@ def default_parameters(robot: RobotDescription, data: Measurements,
     them with --free to fit both layers together).
     """
     if model not in MODELS:
-        raise CalibrationDataError(f"--model {model!r}: expected kinematic or statics")
+        raise CalibrationDataError(f"--model {model!r}: expected kinematic, statics or compression")
     moving = moving_sections(robot, data)
     notes = [f"{name}: none of its motors moved; its calibration parameters are fixed at the base robot's "
              f"values (free them with --free if the data excites it through coupling)"
@@ -169,6 +170,12 @@ def default_parameters(robot: RobotDescription, data: Measurements,
     sections = _section_parameters(robot, moving)
     if model == "kinematic":
         return sections + _frame_parameters(duration), notes
+    if model == "compression":
+        loaded = any(moving[s.name] for s in robot.sections[2:])
+        return sections + _frame_parameters(duration) + [Parameter(
+            COMPRESSION, "", 1.0, -1.0, 1.0, 0.0, loaded, None,
+            "middle: length change along the base axis per mm of mean tip-tendon pay-out (the middle's springs "
+            "unloaded as the tip tendons slacken)", "free" if loaded else "fixed (no tip tendon moved)")], notes
     sections = [replace(p, free=False, status="fixed (default)") if p.free else p for p in sections]
     return sections + _frame_parameters(duration) + _statics_parameters(robot, moving), notes
 
@@ -344,7 +351,7 @@ class CalibrationProblem:
         if self.handedness not in ("auto", *HANDEDNESS):
             raise CalibrationDataError(f"--handedness {self.handedness!r}: expected right, left or auto")
         if self.model_kind not in MODELS:
-            raise CalibrationDataError(f"--model {self.model_kind!r}: expected kinematic or statics")
+            raise CalibrationDataError(f"--model {self.model_kind!r}: expected kinematic, statics or compression")
         self.model = TendrilModel(self.robot)
         act = Actuation(self.model)
         self.payout_tendon = self.data.payout_m(act.counts_per_m)[:, act.motor_of_tendon]
@@ -401,11 +408,29 @@ class CalibrationProblem:
             m, j_theta, j_payout = self.model.evaluate_fast(self.function, payout, theta, [HANDEDNESS[handedness]])
         J = np.zeros((len(m), 3, len(self.parameters)))
         for k, p in enumerate(self.parameters):
-            if p.theta_index is not None:
+            if p.name == COMPRESSION:
+                m, J[:, :, k] = self._compression(m, values, payout, k)
+            elif p.theta_index is not None:
                 J[:, :, k] = j_theta[:, :, p.theta_index] * p.si
             else:
                 J[:, :, k] = -np.einsum("nij,nj->ni", j_payout, slope)
         return m, J
+
+    def _compression(self, m: np.ndarray, values: np.ndarray, payout: np.ndarray,
+                     k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The compression model's term: the middle's length change ``c * u`` (mm) along the
+        robot base axis, u the mean pay-out of the tip tendons (mm), c the parameter; added to
+        the tips m, and its derivative in c. The base axis in the measurement frame is R e3 (the
+        frame's tilts enter only here through R; their small effect on this term is not in the
+        tilt columns of the Jacobian, exact while the tilts are fixed, the default)."""
+        names = self.names
+        yaw, tx, ty = (values[names.index(n)] * DEG for n in ("frame.yaw_deg", "frame.tilt_x_deg", "frame.tilt_y_deg"))
+        axis = np.array([math.cos(yaw) * math.sin(ty) + math.sin(yaw) * math.sin(tx) * math.cos(ty),
+                         math.sin(yaw) * math.sin(ty) - math.cos(yaw) * math.sin(tx) * math.cos(ty),
+                         math.cos(tx) * math.cos(ty)])
+        u = payout[:, 6:9].mean(axis=1) * 1e3
+        d = u[:, None] * axis[None, :]
+        return m + values[k] * d, d
 
     def _equilibrium(self, payout: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """The statics equilibrium x (n, 8) for every row, warm-started from the last solve."""
