@@ -38,7 +38,8 @@ def run(tmp_path_factory) -> SimpleNamespace:
     data = d / "cycles.csv"
     data.write_text(standard_csv())
     out, report = d / "fitted.toml", d / "fit.json"
-    code, stdout = _main(["calibrate", "--data", str(data), "--out", str(out), "--holdout", "rows:101-200",
+    code, stdout = _main(["calibrate", "--model", "kinematic",
+                          "--data", str(data), "--out", str(out), "--holdout", "rows:101-200",
                           "--report", str(report)])
     return SimpleNamespace(dir=d, data=data, out=out, report=report, code=code, stdout=stdout,
                            json=json.loads(report.read_text()) if report.exists() else None)
@@ -139,7 +140,8 @@ def test_a_failing_run_leaves_an_existing_out_untouched(run, tmp_path, capsys):
     out = tmp_path / "robot.toml"
     out.write_text("# my robot\n")
     report = tmp_path / "fit.json"
-    args = ["calibrate", "--data", str(run.data), "--out", str(out), "--report", str(report)]
+    args = ["calibrate", "--model", "kinematic",
+                          "--data", str(run.data), "--out", str(out), "--report", str(report)]
     assert main([*args, "--holdout", "kfold:x"]) == 2
     # a fit whose values make an invalid robot (zero length 200 mm and extension gain 0.05 give a
     # negative geometric length): the job ran, the result is refused, exit 1
@@ -155,14 +157,16 @@ def test_a_failing_run_leaves_an_existing_out_untouched(run, tmp_path, capsys):
 def test_kfold_and_no_holdout_through_the_cli(run, tmp_path):
     fast = ["--starts", "2", "--handedness", "right"]
     out = tmp_path / "k.toml"
-    code, stdout = _main(["calibrate", "--data", str(run.data), "--out", str(out), "--holdout", "kfold:4",
+    code, stdout = _main(["calibrate", "--model", "kinematic",
+                          "--data", str(run.data), "--out", str(out), "--holdout", "kfold:4",
                           "--report", str(tmp_path / "k.json"), *fast])
     assert code == 0, stdout
     r = json.loads((tmp_path / "k.json").read_text())
     assert r["n_fit"] == 200 and r["n_holdout"] == 200 and len(r["holdout"]["folds"]) == 4
     assert max(r["rms_holdout_mm"]) < 1.3 * NOISE_MM
     assert re.search(r"cross-validated \(200 rows\)", stdout)
-    code, stdout = _main(["calibrate", "--data", str(run.data), "--out", str(tmp_path / "plain.toml"), *fast])
+    code, stdout = _main(["calibrate", "--model", "kinematic",
+                          "--data", str(run.data), "--out", str(tmp_path / "plain.toml"), *fast])
     assert code == 0 and "held out" in stdout and "(none:" in stdout
     assert (tmp_path / "plain.png").read_bytes()[:8] == PNG_MAGIC      # no report: the plot sits next to --out
     assert "rms_holdout_mm" not in tomllib.loads((tmp_path / "plain.toml").read_text())["calibration_fit"]
@@ -170,7 +174,8 @@ def test_kfold_and_no_holdout_through_the_cli(run, tmp_path):
 
 def test_refitting_a_fitted_robot_replaces_its_fit_table(run, tmp_path):
     out = tmp_path / "again.toml"
-    code, _ = _main(["calibrate", "--data", str(run.data), "--out", str(out), "--robot", str(run.out),
+    code, _ = _main(["calibrate", "--model", "kinematic",
+                          "--data", str(run.data), "--out", str(out), "--robot", str(run.out),
                      "--starts", "1", "--handedness", "right", "--no-plot"])
     assert code == 0
     text = out.read_text()

@@ -36,7 +36,8 @@ def _run(tmp_path: Path, capsys, text: str | None, *extra: str) -> tuple[int, st
     data = tmp_path / "data.csv"
     if text is not None:
         data.write_text(text)
-    code = main(["calibrate", "--data", str(data), "--out", str(tmp_path / "fit.toml"),
+    code = main(["calibrate", "--model", "kinematic",
+                          "--data", str(data), "--out", str(tmp_path / "fit.toml"),
                  "--report", str(tmp_path / "fit.json"), *extra])
     err = capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ([] if text is None else ["data.csv"])
@@ -140,7 +141,8 @@ def test_missing_and_empty_files(tmp_path, capsys):
 def test_out_is_a_folder(tmp_path, capsys, good_text):
     (tmp_path / "data.csv").write_text(good_text)
     (tmp_path / "robot_dir").mkdir()
-    code = main(["calibrate", "--data", str(tmp_path / "data.csv"), "--out", str(tmp_path / "robot_dir"), *FAST])
+    code = main(["calibrate", "--model", "kinematic",
+                          "--data", str(tmp_path / "data.csv"), "--out", str(tmp_path / "robot_dir"), *FAST])
     assert code == 2 and "is a folder; expected a robot description file" in _one_line(capsys.readouterr().err)
 
 
@@ -155,7 +157,8 @@ def test_counts_give_the_same_fit_as_millimetres(tmp_path):
     for name, motors, flag in (("mm", counts / 38.2, []), ("counts", counts, ["--counts"])):
         (tmp_path / f"{name}.csv").write_text(csv_text(t, motors, tips))
         report = tmp_path / f"{name}.json"
-        assert main(["calibrate", "--data", str(tmp_path / f"{name}.csv"), "--out", str(tmp_path / f"{name}.toml"),
+        assert main(["calibrate", "--model", "kinematic",
+                          "--data", str(tmp_path / f"{name}.csv"), "--out", str(tmp_path / f"{name}.toml"),
                      "--report", str(report), *FAST, *flag]) == 0
         reports.append(json.loads(report.read_text()))
     assert reports[1]["data"]["counts"] is True
@@ -166,7 +169,8 @@ def test_counts_give_the_same_fit_as_millimetres(tmp_path):
 
 def test_outputs_must_not_overwrite_the_data(tmp_path, capsys, good_text):
     (tmp_path / "data.csv").write_text(good_text)
-    code = main(["calibrate", "--data", str(tmp_path / "data.csv"), "--out", str(tmp_path / "fit.toml"),
+    code = main(["calibrate", "--model", "kinematic",
+                          "--data", str(tmp_path / "data.csv"), "--out", str(tmp_path / "fit.toml"),
                  "--report", str(tmp_path / "data.csv"), *FAST])
     assert code == 2 and "--report" in (line := _one_line(capsys.readouterr().err)) and "is the --data file" in line
     assert (tmp_path / "data.csv").read_text() == good_text

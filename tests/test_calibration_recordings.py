@@ -25,7 +25,16 @@ from tendril_model import load_robot
 from tendril_model.calibration.mapping import identify_mapping
 from tendril_model.calibration.recordings import load_recording, parse_recording
 from tendril_model.calibration.tendon_fit import blocks
-from tendril_model.calibration.tendons import forward, routing, slack_equilibrium
+from tendril_model.calibration.tendons import (
+    Geometry,
+    forward,
+    model_spec,
+    predict,
+    predict_jacobian,
+    routing,
+    slack_equilibrium,
+    with_directions,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 LAB = Path(__file__).resolve().parent / "data" / "shared" / "external" / "opencr_mujoco_sysid" / "ftdcr_v4"
@@ -87,6 +96,27 @@ def test_slack_equilibrium_is_the_energy_minimum_of_a_general_minimiser():
         np.testing.assert_allclose(xi, ref, atol=1e-5)
         np.testing.assert_array_equal(act, b - A @ xi > 0)
     assert not active.all() and active.any()          # some tendons slack, some taut
+
+
+@pytest.mark.parametrize("kind", ["pcc", "slack"])
+def test_model_jacobian_is_the_central_difference_one(kind):
+    geom = Geometry((60.0, 62.5, 64.0), (4.5, 4.5, 4.5), tuple(np.radians([0, 120, 240, 30, 150, 270, 60, 180, 300])))
+    spec = model_spec(kind, geom)
+    rng = np.random.default_rng(3)
+    pull = with_directions(np.cumsum(rng.normal(0.0, 0.5, (40, 9)), axis=0))
+    v = spec.start.copy()
+    v[list(spec.names).index("frame.rot_z_deg")] = 30.0
+    v[list(spec.names).index("frame.rot_x_deg")] = 4.0
+    if kind == "slack":
+        v[list(spec.names).index("tendons.friction_mm")] = 0.3
+    _m, J = predict_jacobian(kind, spec, v, geom, pull)
+    for k in np.flatnonzero(spec.lower < spec.upper):
+        h = 1e-5
+        up, dn = v.copy(), v.copy()
+        up[k] += h
+        dn[k] -= h
+        fd = (predict(kind, spec, up, geom, pull) - predict(kind, spec, dn, geom, pull)) / (2 * h)
+        np.testing.assert_allclose(J[:, :, k], fd, atol=1e-4 * max(1.0, np.abs(fd).max()), err_msg=spec.names[k])
 
 
 # ----------------------------------------------------------------------------------------

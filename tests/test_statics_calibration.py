@@ -1,131 +1,64 @@
-"""``tendril calibrate --model statics`` on synthetic truth (docs/statics.md, "Fit").
-
-The data: a robot with known statics parameters (model = "statics"); commanded lengths from
-the kinematic model of a trajectory in which the middle and tip lengths oscillate at
-different frequencies (so the tip's tension, which compresses the middle, is not a function
-of the middle's own command) and the bends loop, with an extra common pay-out of both
-sections' tendons (some go slack); the tips from the statics equilibrium (the unrolled CasADi
-solve, not the fitter's NumPy one), a yawed, offset measurement frame, N(0, 1 mm) noise.
-Fit on the first 100 rows, the other 100 held out. Units: mm, N, N mm^2 in parameters.
+"""``tendril calibrate`` with the statics and compression models, and ``--model auto``, on the
+28 real measured rows of this robot (tests/data/shared/data/real/README.md: Wooten & Walker
+2018, Table 4). No test here uses data a model generated itself: the models are judged on
+measured tips they were not fitted to (contiguous held-out rows, blocked cross-validation),
+and their derivatives against finite differences. Units: mm, N, N mm^2 in parameters.
 """
 
 from __future__ import annotations
 
 import json
-import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
-from test_calibration import TRUE_FRAME, csv_text
 
 from planner.cli.main import main
-from tendril_model import Actuation, TendrilModel, load_default_robot, load_robot, parse_robot
+from tendril_model import load_default_robot, load_robot
 from tendril_model.calibration import (
     CalibrationProblem,
-    calibrate,
+    apply_options,
     default_parameters,
-    parse_holdout,
-    parse_measurements,
+    load_measurements,
 )
-from tendril_model.description import default_robot_text
-from tendril_model.statics import StaticsModel
 
-TRUTH = {"statics.tendon_stiffness_n": 400.0, "statics.middle.bending_stiffness_n_mm2": 3000.0,
-         "statics.middle.spring_preload_n": 3.0, "statics.tip.bending_stiffness_n_mm2": 300.0,
-         "statics.tip.spring_preload_n": 2.0}
-EXTRA_PAYOUT_MM = 6.0
+REAL = Path(__file__).resolve().parent / "data" / "shared" / "data" / "real" / "tip_circumnutation_fit.csv"
+YAW = ["frame.yaw_deg=77"]          # near the kinematic fit's yaw: one start suffices
 
 
-def truth_robot():
-    doc = tomllib.loads(default_robot_text())
-    doc["statics"]["model"] = "statics"
-    for name, value in TRUTH.items():
-        *where, key = name.split(".")[1:]
-        (doc["statics"][where[0]] if where else doc["statics"])[key] = value
-    return parse_robot(doc, source="<statics truth>")
-
-
-def statics_csv(seed: int = 0) -> str:
-    robot = truth_robot()
-    m = TendrilModel(robot)
-    sm, act = StaticsModel(m), Actuation(m)
-    n = 200
-    u = np.arange(n) / 100                     # cycles
-    Q = np.zeros((n, 9))
-    Q[:, 0] = 0.616
-    Q[:, 3] = 0.33 + 0.03 * np.sin(np.pi * u + 0.3)
-    Q[:, 6] = 0.13 + 0.03 * np.sin(2.5 * np.pi * u)
-    bm = 0.4 * (0.6 + 0.4 * np.sin(0.6 * np.pi * u))
-    bt = 0.7 * (0.6 + 0.4 * np.cos(1.4 * np.pi * u))
-    Q[:, 4], Q[:, 5] = bm * np.cos(2 * np.pi * u), bm * np.sin(2 * np.pi * u)
-    Q[:, 7], Q[:, 8] = bt * np.cos(1 - 4 * np.pi * u), bt * np.sin(1 - 4 * np.pi * u)
-    L = m.evaluate(m.tendon_lengths, Q)[0]
-    L[:, 3:] += EXTRA_PAYOUT_MM * 1e-3 * 0.5 * (1 + np.sin(1.6 * np.pi * u))[:, None]
-    q, T, res = m.evaluate(sm.equilibrium, L)
-    assert res.max() < 1e-9 and (T[:, 3:] < 1e-3).any()          # converged, and some tendon slack
-    p = m.evaluate(m.tip_pose, q)[0] * 1e3
-    a = np.radians(TRUE_FRAME["frame.yaw_deg"])
-    R = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
-    offset = np.array([TRUE_FRAME[k] for k in ("frame.x_mm", "frame.y_mm", "frame.z_mm")])
-    tips = p @ R.T + offset + np.random.default_rng(seed).normal(0.0, 1.0, p.shape)
-    return csv_text(u * 50.0, act.payout_from_lengths(L) * 1e3, tips)
-
-
-@pytest.fixture(scope="module")
-def fits():
-    data = parse_measurements(statics_csv(), source="<statics synthetic>")
-    robot = load_default_robot()                 # starts from the default robot's ASSUMED values
-    out = {}
-    for kind in ("kinematic", "statics"):
-        params, notes = default_parameters(robot, data, kind)
-        pr = CalibrationProblem(robot, data, params, "right", notes, model_kind=kind)
-        out[kind] = calibrate(pr, parse_holdout("rows:101-200", data.n), n_starts=2, seed=0)
-    return out
-
-
-def test_statics_fit_recovers_the_parameters_within_three_standard_errors(fits):
-    res = fits["statics"]
-    free = [p.name for p in res.problem.parameters if p.free]
-    assert free == ["frame.yaw_deg", "frame.x_mm", "frame.y_mm", "frame.z_mm", *TRUTH]
-    truth = {**TRUTH, **TRUE_FRAME}
-    for name in free:
-        est, se = res.value(name), res.standard_error(name)
-        assert np.isfinite(se) and se > 0, name
-        assert abs(est - truth[name]) <= 3 * se, f"{name}: {est} vs true {truth[name]} (s.e. {se})"
-    assert np.all(res.rms_holdout_mm < 1.2) and np.all(res.rms_fit_mm < 1.2)
-    assert res.uncertainty.sigma_mm == pytest.approx(1.0, rel=0.15)
-
-
-def test_kinematic_fit_of_the_same_data_is_clearly_worse_along_the_axis(fits):
-    kin, sta = fits["kinematic"], fits["statics"]
-    assert sta.rms_holdout_mm[2] <= 0.5 * kin.rms_holdout_mm[2], (sta.rms_holdout_mm, kin.rms_holdout_mm)
-    assert np.all(sta.rms_holdout_mm < kin.rms_holdout_mm)
-
-
-def test_statics_gradient_is_the_finite_difference_one(fits):
-    """The implicit-function-theorem Jacobian of the predicted tips (mm per display unit)."""
-    pr = fits["statics"].problem
-    v = fits["statics"].values.copy()
+@pytest.mark.parametrize(("kind", "checks"), [
+    ("statics", (("statics.tendon_stiffness_n", 1e-2), ("statics.tip.spring_preload_n", 1e-5),
+                 ("middle.zero_length_mm", 1e-3), ("frame.yaw_deg", 1e-4))),
+    ("compression", (("middle.compression_mm_per_mm", 1e-4), ("tip.extension_gain", 1e-5),
+                     ("frame.yaw_deg", 1e-4))),
+])
+def test_model_jacobian_is_the_finite_difference_one_on_the_real_rows(kind, checks):
+    """The Jacobian of the predicted tips (mm per display unit): the statics one by the
+    implicit function theorem, the compression term's analytically."""
+    data = load_measurements(REAL)
+    params, notes = default_parameters(load_default_robot(), data, kind)
+    params = apply_options(params, start=YAW)
+    pr = CalibrationProblem(load_default_robot(), data, params, "right", notes, model_kind=kind)
+    v = pr.start_values()
+    v[pr.names.index("middle.zero_length_mm")] = 300.0      # off the bound, so both differences are valid
     _m, J = pr.evaluate(v, "right")
-    for name, h in (("statics.tendon_stiffness_n", 1e-2), ("statics.tip.spring_preload_n", 1e-5),
-                    ("middle.zero_length_mm", 1e-3)):
+    for name, h in checks:
         i = pr.names.index(name)
         up, dn = v.copy(), v.copy()
         up[i] += h
         dn[i] -= h
         fd = (pr.predict(up, "right") - pr.predict(dn, "right")) / (2 * h)
-        np.testing.assert_allclose(J[:, :, i], fd, atol=1e-5 * np.abs(fd).max() + 1e-9)
+        np.testing.assert_allclose(J[:, :, i], fd, atol=1e-5 * np.abs(fd).max() + 1e-9, err_msg=name)
 
 
-def test_cli_model_statics_reports_both_models_and_writes_a_statics_robot(tmp_path, capsys):
-    data = tmp_path / "statics.csv"
-    data.write_text(statics_csv())
+def test_statics_on_the_real_rows_reports_both_models_and_writes_a_statics_robot(tmp_path, capsys):
     out, report = tmp_path / "fitted.toml", tmp_path / "fit.json"
-    code = main(["calibrate", "--data", str(data), "--out", str(out), "--report", str(report), "--model",
-                 "statics", "--holdout", "rows:101-200", "--handedness", "right", "--starts", "2", "--no-plot"])
+    code = main(["calibrate", "--data", str(REAL), "--out", str(out), "--report", str(report), "--model",
+                 "statics", "--holdout", "rows:22-28", "--handedness", "right", "--starts", "1", "--start", *YAW,
+                 "--no-plot"])
     assert code == 0
     stdout = capsys.readouterr().out
-    assert "kinematic: held out (100 rows)" in stdout and "statics: held out (100 rows)" in stdout
+    assert "kinematic: held out (7 rows)" in stdout and "statics: held out (7 rows)" in stdout
     r = json.loads(report.read_text())
     assert r["model"] == "statics" and set(r["comparison"]) == {"kinematic", "statics"}
     assert r["comparison"]["statics"]["rms_holdout_mm"] == r["rms_holdout_mm"]
@@ -133,8 +66,48 @@ def test_cli_model_statics_reports_both_models_and_writes_a_statics_robot(tmp_pa
     assert fitted.statics.model == "statics"
     assert fitted.statics.tendon_stiffness_n == pytest.approx(r["parameters"]["statics.tendon_stiffness_n"],
                                                                rel=1e-6)
-    assert fitted.statics.spring_preload_n[2] == pytest.approx(r["parameters"]["statics.tip.spring_preload_n"],
-                                                                rel=1e-6)
-    assert "fitted by tendril calibrate: statics.tip.spring_preload_n +-" in out.read_text()
-    # the kinematic calibration of the base robot is untouched
+    # the expected prediction error travels with the robot, labelled held-out
+    pe = fitted.prediction_error
+    assert pe.kind == "held-out" and pe.model == "statics"
+    np.testing.assert_allclose(np.array(pe.rms_m) * 1e3, r["rms_holdout_mm"], atol=1e-3)
     assert fitted.sections == load_default_robot().sections
+
+
+def test_statics_frees_the_middle_the_tip_tendons_load():
+    """Only the tip's motors move in the real rows, but the tip tendons run through the middle
+    and load its spring: its statics parameters are free, its kinematic ones fixed."""
+    data = load_measurements(REAL)
+    params, _ = default_parameters(load_default_robot(), data, "statics")
+    status = {p.name: p.free for p in params}
+    assert status["statics.middle.spring_preload_n"] and status["statics.middle.bending_stiffness_n_mm2"]
+    assert not status["middle.bending_gain"] and not status["statics.base.bending_stiffness_n_mm2"]
+
+
+@pytest.fixture(scope="module")
+def auto(tmp_path_factory):
+    d = tmp_path_factory.mktemp("auto")
+    out, report = d / "fitted.toml", d / "fit.json"
+    code = main(["calibrate", "--data", str(REAL), "--out", str(out), "--report", str(report), "--no-plot"])
+    return code, out, json.loads(report.read_text())
+
+
+def test_auto_on_the_real_rows_is_no_worse_than_kinematic_on_any_axis(auto):
+    code, _out, r = auto
+    assert code == 0
+    models = r["comparison"]
+    assert set(models) == {"kinematic", "compression", "statics"}
+    kin = np.array(models["kinematic"]["cross_validation"]["rms_xyz_mm"])
+    chosen = np.array(models[r["chosen_model"]]["cross_validation"]["rms_xyz_mm"])
+    assert np.all(chosen <= kin + 1e-9), (r["chosen_model"], chosen, kin)
+    assert models["statics"]["cross_validation"]["rows"] == 28         # the statics CV is reported beside it
+    assert "blocked cross-validation" in r["why"]
+    for m in models.values():
+        assert m["holdout_kind"] == "cross-validation" and m["forward_chaining"]["rows"] > 0
+
+
+def test_auto_writes_its_blocked_cv_error_into_the_robot(auto):
+    _code, out, r = auto
+    pe = load_robot(out).prediction_error
+    assert pe.kind == "blocked-cv" and pe.model == r["chosen_model"]
+    np.testing.assert_allclose(np.array(pe.rms_m) * 1e3,
+                               r["comparison"][r["chosen_model"]]["cross_validation"]["rms_xyz_mm"], atol=1e-3)

@@ -125,10 +125,12 @@ AUTO_MODELS = ("kinematic", "compression", "statics")
 
 def _auto(args: argparse.Namespace, robot: RobotDescription, data: Any,
           holdout: Any) -> tuple[CalibrationResult, dict[str, CalibrationResult], str]:
-    """``--model auto``: every model fitted and cross-validated in contiguous time blocks
-    (``--holdout kfold:K`` if given, else ``--folds``, default 4), the best chosen by
-    :func:`~tendril_model.calibration.select.choose` against the kinematic model."""
-    cv = holdout if holdout.kind == "kfold" else parse_holdout(f"kfold:{args.folds or 4}", data.n)
+    """``--model auto``: every model fitted and judged on rows it was not fitted to: the
+    ``--holdout`` given (rows:A-B or kfold:K), else blocked cross-validation in ``--folds``
+    contiguous blocks (default 4); the best chosen by
+    :func:`~tendril_model.calibration.select.choose` against the kinematic model. Forward
+    chaining over the same number of blocks is reported beside it."""
+    cv = holdout if holdout.kind != "none" else parse_holdout(f"kfold:{args.folds or 4}", data.n)
     results: dict[str, CalibrationResult] = {}
     for kind in AUTO_MODELS:
         params, notes = default_parameters(robot, data, kind)
@@ -143,8 +145,10 @@ def _auto(args: argparse.Namespace, robot: RobotDescription, data: Any,
             hand, starts = kin.handedness, 1
         problem = CalibrationProblem(robot, data, params, hand, notes, model_kind=kind)
         results[kind] = calibrate(problem, cv, n_starts=starts, seed=args.seed)
-        results[kind].forward_mm = forward_chain(problem, len(cv.folds), starts, args.seed)
-    chosen, why = choose({k: [float(x) for x in r.rms_holdout_mm] for k, r in results.items()}, "kinematic")
+        results[kind].forward_mm = forward_chain(problem, len(cv.folds) if cv.kind == "kfold" else args.folds or 4,
+                                                 starts, args.seed)
+    judged = "blocked cross-validation" if cv.kind == "kfold" else "held-out"
+    chosen, why = choose({k: [float(x) for x in r.rms_holdout_mm] for k, r in results.items()}, "kinematic", judged)
     return results[chosen], results, why
 
 
@@ -285,9 +289,14 @@ def _rms_line(label: str, v: np.ndarray) -> str:
 
 
 def _is_recording(path: str) -> bool:
+    """Does ``path`` start with a recordings header? (Unreadable files: no; the measurement
+    loader then names the problem.)"""
     from tendril_model.calibration.recordings import is_recording_header, read_text
 
-    return is_recording_header(read_text(path, "--data")[0])
+    try:
+        return is_recording_header(read_text(path, "--data")[0])
+    except CalibrationDataError:
+        return False
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:

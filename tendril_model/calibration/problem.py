@@ -121,7 +121,9 @@ def _frame_parameters(duration_s: float) -> list[Parameter]:
 
 def _statics_parameters(robot: RobotDescription, moving: dict[str, bool]) -> list[Parameter]:
     """The statics layer's parameters (docs/statics.md). Free by default: the tendon EA, the
-    middle's and tip's bending stiffness and spring preload (of moving sections). Fixed: the
+    middle's and tip's bending stiffness and spring preload of every loaded section (one whose
+    own tendons, or tendons passing through it to a distal section, moved: a section is loaded
+    through the tip tendons even when its own motors rest). Fixed: the
     base's bending stiffness and the spring rates, the scale the rest is measured against
     (positions alone cannot tell all stiffnesses scaled together)."""
     st = robot.statics
@@ -129,8 +131,10 @@ def _statics_parameters(robot: RobotDescription, moving: dict[str, bool]) -> lis
     out = [Parameter("statics.tendon_stiffness_n", "N", 1.0, 10.0, 1e6, st.tendon_stiffness_n, True,
                      idx["tendon_stiffness_n"], "tendon EA: tension = EA * stretch / commanded length", "free")]
     for j, sec in enumerate(robot.sections):
-        name, move = sec.name, moving[sec.name] and sec.extensible
-        status = "free" if move else ("fixed (default)" if sec.extensible else "fixed (section did not move)")
+        # loaded: its own tendons or those running through it to a distal section moved
+        loaded = any(moving[s.name] for s in robot.sections[j:])
+        name, move = sec.name, loaded and sec.extensible
+        status = "free" if move else ("fixed (default)" if sec.extensible else "fixed (no tendon through it moved)")
         out.append(Parameter(f"statics.{name}.bending_stiffness_n_mm2", "N mm^2", 1e-6, 1.0, 1e7,
                              round(st.bending_stiffness_nm2[j] * 1e6, 9), move,
                              idx[f"{name}_bending_stiffness_nm2"], f"{name}: backbone bending stiffness EI",

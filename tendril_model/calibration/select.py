@@ -27,7 +27,8 @@ def scores(predicted: np.ndarray, measured: np.ndarray) -> dict[str, object]:
             "mean_error_mean_aligned_mm": round(float(np.mean(np.linalg.norm(a, axis=1))), 4)}
 
 
-def choose(cv_rms: dict[str, list[float]], baseline: str) -> tuple[str, str]:
+def choose(cv_rms: dict[str, list[float]], baseline: str,
+           judged: str = "blocked cross-validation") -> tuple[str, str]:
     """The model with the smallest blocked-CV error (sum of squared per-axis RMS) among those
     no worse than ``baseline`` on any axis; the baseline when none is. (name, reason)."""
     base = np.asarray(cv_rms[baseline])
@@ -35,7 +36,7 @@ def choose(cv_rms: dict[str, list[float]], baseline: str) -> tuple[str, str]:
     best = min(ok, key=lambda k: (float(np.sum(np.square(ok[k]))), k))
     total = {k: math.sqrt(float(np.sum(np.square(v)))) for k, v in cv_rms.items()}
     worse = [k for k in cv_rms if k not in ok]
-    why = (f"{best}: the smallest blocked cross-validation error ({total[best]:.2f} mm, root sum of squares of the "
+    why = (f"{best}: the smallest {judged} error ({total[best]:.2f} mm, root sum of squares of the "
            f"per-axis RMS) of the models no worse than {baseline} on any axis")
     if worse:
         why += "; " + ", ".join(f"{k} ({total[k]:.2f} mm) is worse than {baseline} on at least one axis"

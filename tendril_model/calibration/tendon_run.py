@@ -19,7 +19,7 @@ from tendril_model.calibration.mapping import Mapping
 from tendril_model.calibration.recordings import Recording
 from tendril_model.calibration.select import choose, scores
 from tendril_model.calibration.tendon_fit import CrossValidation, Fit, blocked_cv, fit
-from tendril_model.calibration.tendons import Geometry, model_spec, predict
+from tendril_model.calibration.tendons import Geometry, model_spec, predict, with_directions
 from tendril_model.description import RobotDescription
 
 TENDON_MODELS = ("pcc", "slack")
@@ -85,12 +85,13 @@ def run_model(kind: str, geom: Geometry, data: Recording, mapping: Mapping, vali
               prev: Fit | None, folds: int) -> ModelRun:
     """Fit ``kind`` on every row of ``data``, cross-validate it in time blocks, validate it."""
     spec = model_spec(kind, geom)
-    pull = mapping.pulls(data.servo_mm)
+    pull = with_directions(mapping.pulls(data.servo_mm))
     f = fit(kind, spec, geom, pull, data.tip_mm, _start(kind, geom, data, mapping, prev), max_nfev=100)
     cv = blocked_cv(kind, spec, geom, pull, data.tip_mm, f.values, folds=folds)
     val = None
     if validate is not None:
-        val = scores(predict(kind, spec, f.values, geom, mapping.pulls(validate.servo_mm)), validate.tip_mm)
+        val_pull = with_directions(mapping.pulls(validate.servo_mm))
+        val = scores(predict(kind, spec, f.values, geom, val_pull), validate.tip_mm)
     return ModelRun(kind, f, scores(predict(kind, spec, f.values, geom, pull), data.tip_mm), cv,
                     scores(cv.contiguous_mm, data.tip_mm), scores(cv.forward_mm, data.tip_mm), val)
 

@@ -15,7 +15,9 @@ Two tip models of the motor displacements, both piecewise constant curvature (PC
   reference, ``K_j`` the sections' bending stiffness and ``c`` the tendons' axial stiffness
   (finite c: tendon stretch). A tendon paid out beyond its slack carries nothing; a tip tendon
   bends every section it passes through. Only ratios matter for positions: ``K_1 = 1`` and the
-  fit has ``log K_2/K_1``, ``log K_3/K_1`` and ``log K_1/(c r^2)``.
+  fit has ``log K_2/K_1``, ``log K_3/K_1`` and ``log K_1/(c r^2)``. Friction along the tendon
+  path (hysteresis: the recordings repeat directions and have ``_hold`` samples) makes the
+  effective pull lag the command: ``d_i - h * direction_i`` (:func:`with_directions`).
 
 Both map the tip from the robot base frame (z along the straight backbone) to the tracker
 frame by a rotation vector and a translation. Units: inputs and outputs in mm, angles in
@@ -80,6 +82,20 @@ def forward(theta: np.ndarray, lengths_mm: np.ndarray) -> np.ndarray:
         w = np.column_stack([-v[:, 1], v[:, 0], np.zeros(n)])
         R = R @ _rotvec_matrix(w)
     return p
+
+
+def with_directions(pull_mm: np.ndarray, eps_mm: float = 0.05) -> np.ndarray:
+    """(n, 18): the pulls (n, 9, mm) and each tendon's direction of travel (+1 pulling, -1
+    releasing), from the change since the previous row, held while it changes by less than
+    ``eps_mm`` (a few servo quanta); 0 before the first move. The ``slack`` model's friction
+    makes the effective pull lag the command by ``tendons.friction_mm`` in that direction."""
+    out = np.zeros_like(pull_mm)
+    last = np.zeros(pull_mm.shape[1])
+    for i in range(1, len(pull_mm)):
+        step = pull_mm[i] - pull_mm[i - 1]
+        last = np.where(np.abs(step) > eps_mm, np.sign(step), last)
+        out[i] = last
+    return np.hstack([pull_mm, out])
 
 
 def routing(radii_mm: np.ndarray, angles: np.ndarray) -> np.ndarray:
@@ -162,6 +178,7 @@ def model_spec(kind: str, geom: Geometry) -> Spec:
         e += [(f"{names[j]}.radius_gain", "", 1.0, 0.5, 2.0, 1.0, 0.3) for j in range(N_SEC)]
         e += [(f"{names[j]}.log_stiffness_ratio", "", 0.0, -4.0, 4.0, 0.0, 1.5) for j in (1, 2)]
         e.append(("tendons.log_compliance", "", -3.0, -9.0, 2.0, -3.0, math.inf))
+        e.append(("tendons.friction_mm", "mm", 0.05, 0.0, 2.0, 0.0, math.inf))
     else:
         raise ValueError(kind)
     cols = list(zip(*e, strict=True))
@@ -171,7 +188,8 @@ def model_spec(kind: str, geom: Geometry) -> Spec:
 
 def bends(kind: str, spec: Spec, values: np.ndarray, geom: Geometry, pull_mm: np.ndarray,
           active: np.ndarray | None = None, iterations: int = 30) -> tuple[np.ndarray, np.ndarray | None]:
-    """Bend vectors (n, 3, 2, rad) of tendon pulls ``pull_mm`` (n, 9, section-major, + = pull, mm)
+    """Bend vectors (n, 3, 2, rad) of tendon pulls ``pull_mm`` (n, 9, section-major, + = pull, mm;
+    or (n, 18) with the directions of :func:`with_directions`)
     and, for ``slack``, the taut set (n, 9)."""
     v = dict(zip(spec.names, values, strict=True))
     angles = np.radians([v[f"tendon{i}.angle_deg"] for i in range(N_TEN)])
@@ -179,7 +197,7 @@ def bends(kind: str, spec: Spec, values: np.ndarray, geom: Geometry, pull_mm: np
     if kind == "pcc":
         gains = np.array([v[f"{s}.bending_gain"] for s in SECTIONS])
         U = np.column_stack([np.cos(angles), np.sin(angles)])                 # (9, 2)
-        w = (2.0 / 3.0) * np.repeat(gains / r, 3)[None, :] * pull_mm          # (n, 9)
+        w = (2.0 / 3.0) * np.repeat(gains / r, 3)[None, :] * pull_mm[:, :N_TEN]   # (n, 9)
         return np.einsum("nsk,skc->nsc", w.reshape(-1, N_SEC, 3), U.reshape(N_SEC, 3, 2)), None
     return slack_equilibrium(*_slack_terms(spec, values, geom, pull_mm), active, iterations)
 
@@ -195,7 +213,10 @@ def _slack_terms(spec: Spec, values: np.ndarray, geom: Geometry,
     K = np.array([1.0, math.exp(v["middle.log_stiffness_ratio"]), math.exp(v["tip.log_stiffness_ratio"])])
     c = 1.0 / (math.exp(v["tendons.log_compliance"]) * r[0] ** 2)
     delta = np.array([v[f"tendon{i}.pretension_mm"] for i in range(N_TEN)])
-    return pull_mm + delta, routing(r_eff, angles), K / L * L[0], c
+    d, direction = pull_mm[:, :N_TEN], pull_mm[:, N_TEN:]
+    if direction.shape[1]:
+        d = d - v["tendons.friction_mm"] * direction
+    return d + delta, routing(r_eff, angles), K / L * L[0], c
 
 
 def _slack_system(b: np.ndarray, A: np.ndarray, K: np.ndarray, c: float,
@@ -220,7 +241,7 @@ def frame_transform(spec: Spec, values: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def predict(kind: str, spec: Spec, values: np.ndarray, geom: Geometry, pull_mm: np.ndarray) -> np.ndarray:
-    """Tips (n, 3, mm, tracker frame) of tendon pulls ``pull_mm`` (n, 9, section-major, + = pull)."""
+    """Tips (n, 3, mm, tracker frame) of tendon pulls ``pull_mm`` (n, 9 or 18: see :func:`bends`)."""
     theta, _ = bends(kind, spec, values, geom, pull_mm)
     R, t = frame_transform(spec, values)
     return forward(theta, np.asarray(geom.lengths_mm, dtype=float)) @ R.T + t
