@@ -33,6 +33,22 @@ BEST_RTOL = 1e-6             # starts within this relative cost of the best "rea
 # one fit, many starts
 
 
+PRIOR_NOISE_MM = 1.0        # tip noise a prior is weighed against, mm per coordinate
+
+
+def prior_rows(problem: CalibrationProblem, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Penalty rows of the free parameters' Gaussian priors: residuals ``(v - mean) / sd`` times
+    ``PRIOR_NOISE_MM`` and their Jacobian (k, n_free)."""
+    free = [p for p in problem.parameters if p.free]
+    rows = [(i, p) for i, p in enumerate(free) if p.prior is not None]
+    r = np.array([PRIOR_NOISE_MM * (values[problem.parameters.index(p)] - p.prior[0]) / p.prior[1]
+                  for _, p in rows])
+    J = np.zeros((len(rows), len(free)))
+    for k, (i, p) in enumerate(rows):
+        J[k, i] = PRIOR_NOISE_MM / p.prior[1]
+    return r.reshape(-1), J
+
+
 class _Objective:
     """Residuals (mm) and Jacobian on the rows of ``mask`` for the free parameters; caches the
     last evaluation (scipy asks for the residual and the Jacobian at the same point)."""
@@ -51,8 +67,9 @@ class _Objective:
     def _eval(self, x: np.ndarray) -> None:
         if self._x is None or not np.array_equal(x, self._x):
             m, J = self.problem.evaluate(self.full(x), self.handedness)
-            self._r = (m - self.problem.data.tip_mm)[self.mask].ravel()
-            self._J = J[self.mask][:, :, self.free].reshape(-1, len(self.free))
+            r_p, J_p = prior_rows(self.problem, self.full(x))
+            self._r = np.concatenate([(m - self.problem.data.tip_mm)[self.mask].ravel(), r_p])
+            self._J = np.vstack([J[self.mask][:, :, self.free].reshape(-1, len(self.free)), J_p])
             self._x = np.array(x, copy=True)
 
     def residual(self, x: np.ndarray) -> np.ndarray:
@@ -252,8 +269,9 @@ def calibrate(problem: CalibrationProblem, holdout: Holdout, n_starts: int = 8, 
     values = _wrap_yaw(problem, best.values)
     m, J = problem.evaluate(values, best.handedness)
     free = problem.free
-    J_fit = J[fit_mask][:, :, free].reshape(-1, int(free.sum()))
-    r_fit = (m - data.tip_mm)[fit_mask].ravel()
+    r_p, J_p = prior_rows(problem, values)
+    J_fit = np.vstack([J[fit_mask][:, :, free].reshape(-1, int(free.sum())), J_p])
+    r_fit = np.concatenate([(m - data.tip_mm)[fit_mask].ravel(), r_p])
     unc = uncertainty(J_fit, r_fit, [p.name for p in problem.parameters if p.free])
     se = np.full(len(problem.parameters), np.nan)
     se[free] = unc.standard_errors

@@ -70,6 +70,8 @@ class Parameter:
     description: str
     status: str = ""         # "free", "fixed (default)", "fixed (section did not move)", "fixed (--fix)"
     user_value: bool = False  # value given on the command line (written to the robot file)
+    prior: tuple[float, float] | None = None   # Gaussian prior (mean, sd), display units; a penalty row
+    prior_source: str = ""
 
 
 def _section_parameters(robot: RobotDescription, moving: dict[str, bool]) -> list[Parameter]:
@@ -141,13 +143,38 @@ def _statics_parameters(robot: RobotDescription, moving: dict[str, bool]) -> lis
                              status if sec.extensible else "fixed (default)"))
         if not sec.extensible:
             continue
-        out.append(Parameter(f"statics.{name}.spring_preload_n", "N", 1.0, 0.0, 50.0, st.spring_preload_n[j], move,
-                             idx[f"{name}_spring_preload_n"], f"{name}: spring stack push at the minimum length",
-                             status))
-        out.append(Parameter(f"statics.{name}.spring_rate_n_per_mm", "N/mm", 1e3, 1e-4, 10.0,
-                             round(st.spring_rate_n_per_m[j] * 1e-3, 12), False, idx[f"{name}_spring_rate_n_per_m"],
-                             f"{name}: spring stack rate (one spring's rate / springs in series)", "fixed (default)"))
+        out += _spring_parameters(robot, j, idx, move, status)
     return out
+
+
+SPRING_RATE_SD = 0.10      # ASSUMED: relative uncertainty of a Table 2 spring rate (no tolerance is given)
+FREE_LENGTH_SD_MM = 0.5    # ASSUMED: uncertainty of a Table 2 free length, per spring
+
+
+def _spring_parameters(robot: RobotDescription, j: int, idx: dict[str, int], move: bool,
+                       status: str) -> list[Parameter]:
+    """A section's spring stack: its preload (free when loaded) and its rate (fixed: positions
+    alone cannot tell every stiffness scaled together), each with its Table 2 prior: the rate
+    one spring's rate / springs in series +- 10 % (ASSUMED), the preload rate * (count * free
+    length - minimum length) with the free length +- 0.5 mm per spring (ASSUMED) and the rate's
+    +- 10 %, added in quadrature. The count of springs in series is the robot file's (ASSUMED)."""
+    sec, st = robot.sections[j], robot.statics
+    name, doc = sec.name, robot.document["sections"][j].get("spring", {})
+    rate = st.spring_rate_n_per_m[j] * 1e-3                                      # N/mm
+    count = float(doc.get("count", 1))
+    stack = count * float(doc.get("free_length_mm", 0.0)) - sec.length_min_m * 1e3   # mm of compression
+    push = rate * stack
+    push_sd = math.hypot(rate * count * FREE_LENGTH_SD_MM, SPRING_RATE_SD * push) if stack > 0 else None
+    src = f"Table 2 springs ({doc.get('free_length_mm')} mm, {doc.get('rate_n_per_mm')} N/mm), {count:g} in series"
+    return [
+        Parameter(f"statics.{name}.spring_preload_n", "N", 1.0, 0.0, 50.0, st.spring_preload_n[j], move,
+                  idx[f"{name}_spring_preload_n"], f"{name}: spring stack push at the minimum length", status,
+                  prior=None if push_sd is None else (round(push, 6), round(push_sd, 6)), prior_source=src),
+        Parameter(f"statics.{name}.spring_rate_n_per_mm", "N/mm", 1e3, 1e-4, 10.0, round(rate, 12), False,
+                  idx[f"{name}_spring_rate_n_per_m"],
+                  f"{name}: spring stack rate (one spring's rate / springs in series)", "fixed (default)",
+                  prior=(round(rate, 12), round(SPRING_RATE_SD * rate, 12)), prior_source=src),
+    ]
 
 
 def moving_sections(robot: RobotDescription, data: Measurements) -> dict[str, bool]:

@@ -62,9 +62,16 @@ def _rotvec_matrix(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + a * K + b * (K @ K)
 
 
-def forward(theta: np.ndarray, lengths_mm: np.ndarray) -> np.ndarray:
+def forward(theta: np.ndarray, lengths_mm: np.ndarray, marker_mm: np.ndarray | None = None) -> np.ndarray:
     """Tip positions (n, 3, mm, robot base frame) of bend vectors ``theta`` (n, 3, 2; rad, each
-    section's bend angle times its bending direction in its own base frame)."""
+    section's bend angle times its bending direction in its own base frame); with
+    ``marker_mm`` (3, tip frame) the tracked point that far from the backbone's end."""
+    p, R = forward_pose(theta, lengths_mm)
+    return p if marker_mm is None else p + R @ marker_mm
+
+
+def forward_pose(theta: np.ndarray, lengths_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Backbone end (n, 3, mm) and its frame (n, 3, 3), robot base frame, of ``theta``."""
     n = theta.shape[0]
     R = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
     p = np.zeros((n, 3))
@@ -81,7 +88,7 @@ def forward(theta: np.ndarray, lengths_mm: np.ndarray) -> np.ndarray:
         p = p + np.einsum("nij,nj->ni", R, local)
         w = np.column_stack([-v[:, 1], v[:, 0], np.zeros(n)])
         R = R @ _rotvec_matrix(w)
-    return p
+    return p, R
 
 
 def with_directions(pull_mm: np.ndarray, eps_mm: float = 0.05) -> np.ndarray:
@@ -170,6 +177,7 @@ def model_spec(kind: str, geom: Geometry) -> Spec:
         a = math.degrees(geom.angles_rad[i])
         sd = 0.0 if i == 0 else 10.0
         e.append((f"tendon{i}.angle_deg", "deg", a, a - 30.0 if i else a, a + 30.0 if i else a, a, sd))
+    e += [(f"marker.{a}_mm", "mm", 0.0, -30.0, 30.0, 0.0, 10.0) for a in "xyz"]
     names = ("base", "middle", "tip")
     if kind == "pcc":
         e += [(f"{names[j]}.bending_gain", "", 1.0, 0.1, 5.0, 1.0, math.inf) for j in range(N_SEC)]
@@ -244,7 +252,13 @@ def predict(kind: str, spec: Spec, values: np.ndarray, geom: Geometry, pull_mm: 
     """Tips (n, 3, mm, tracker frame) of tendon pulls ``pull_mm`` (n, 9 or 18: see :func:`bends`)."""
     theta, _ = bends(kind, spec, values, geom, pull_mm)
     R, t = frame_transform(spec, values)
-    return forward(theta, np.asarray(geom.lengths_mm, dtype=float)) @ R.T + t
+    return forward(theta, np.asarray(geom.lengths_mm, dtype=float), marker(spec, values)) @ R.T + t
+
+
+def marker(spec: Spec, values: np.ndarray) -> np.ndarray:
+    """The tracked point in the tip frame (3, mm)."""
+    v = dict(zip(spec.names, values, strict=True))
+    return np.array([v["marker.x_mm"], v["marker.y_mm"], v["marker.z_mm"]])
 
 
 def predict_jacobian(kind: str, spec: Spec, values: np.ndarray, geom: Geometry, pull_mm: np.ndarray,
@@ -256,11 +270,13 @@ def predict_jacobian(kind: str, spec: Spec, values: np.ndarray, geom: Geometry, 
     its derivative there); the tip's derivative in the bend vectors by forward differences."""
     L = np.asarray(geom.lengths_mm, dtype=float)
     theta, active = bends(kind, spec, values, geom, pull_mm)
-    p = forward(theta, L)
+    mk = marker(spec, values)
+    end, R_tip = forward_pose(theta, L)
+    p = end + R_tip @ mk
     R, t = frame_transform(spec, values)
     m = p @ R.T + t
     J = np.zeros(m.shape + (len(values),))
-    dp_dx = _shape_jacobian(theta, L, p)
+    dp_dx = _shape_jacobian(theta, L, p, mk)
     x = theta.reshape(len(theta), -1)
     if kind == "slack":
         H, g = _slack_system(*_slack_terms(spec, values, geom, pull_mm), active)
@@ -271,6 +287,9 @@ def predict_jacobian(kind: str, spec: Spec, values: np.ndarray, geom: Geometry, 
         h = step * max(1.0, abs(values[k]))
         v = values.copy()
         v[k] += h
+        if name.startswith("marker."):
+            J[:, :, k] = R_tip[:, :, "xyz".index(name[7])] @ R.T
+            continue
         if name.startswith("frame."):
             if name.endswith("_mm"):
                 J[:, "xyz".index(name[6]), k] = 1.0
@@ -288,7 +307,7 @@ def predict_jacobian(kind: str, spec: Spec, values: np.ndarray, geom: Geometry, 
     return m, J
 
 
-def _shape_jacobian(theta: np.ndarray, L: np.ndarray, p: np.ndarray, h: float = 1e-7) -> np.ndarray:
+def _shape_jacobian(theta: np.ndarray, L: np.ndarray, p: np.ndarray, mk: np.ndarray, h: float = 1e-7) -> np.ndarray:
     """d tip / d bend vector (n, 3, 6), robot frame, by forward differences."""
     n = theta.shape[0]
     flat = theta.reshape(n, -1)
@@ -296,5 +315,5 @@ def _shape_jacobian(theta: np.ndarray, L: np.ndarray, p: np.ndarray, h: float = 
     for a in range(flat.shape[1]):
         t2 = flat.copy()
         t2[:, a] += h
-        out[:, :, a] = (forward(t2.reshape(theta.shape), L) - p) / h
+        out[:, :, a] = (forward(t2.reshape(theta.shape), L, mk) - p) / h
     return out
