@@ -111,3 +111,22 @@ def test_auto_writes_its_blocked_cv_error_into_the_robot(auto):
     assert pe.kind == "blocked-cv" and pe.model == r["chosen_model"]
     np.testing.assert_allclose(np.array(pe.rms_m) * 1e3,
                                r["comparison"][r["chosen_model"]]["cross_validation"]["rms_xyz_mm"], atol=1e-3)
+
+
+def test_validate_file_scores_what_holdout_rows_score(tmp_path, capsys):
+    """``--validate`` on the last 7 real rows as a separate file gives the held-out RMS of
+    ``--holdout rows:22-28`` on the whole file (two code paths, one answer)."""
+    lines = REAL.read_text().splitlines()
+    fit, val = tmp_path / "fit.csv", tmp_path / "val.csv"
+    fit.write_text("\n".join(lines[:22]) + "\n")
+    val.write_text("\n".join([lines[0], *lines[22:]]) + "\n")
+    common = ["--model", "kinematic", "--handedness", "right", "--starts", "2", "--no-plot"]
+    assert main(["calibrate", "--data", str(fit), "--validate", str(val), "--out", str(tmp_path / "a.toml"),
+                 "--report", str(tmp_path / "a.json"), *common]) == 0
+    assert main(["calibrate", "--data", str(REAL), "--holdout", "rows:22-28", "--out", str(tmp_path / "b.toml"),
+                 "--report", str(tmp_path / "b.json"), *common]) == 0
+    a, b = (json.loads((tmp_path / f"{k}.json").read_text()) for k in "ab")
+    assert a["validation"]["rows"] == 7 and "held-out (--validate, 7 rows)" in capsys.readouterr().out
+    np.testing.assert_allclose(a["validation"]["rms_xyz_mm"], b["rms_holdout_mm"], rtol=1e-3, atol=1e-3)
+    e = np.array(a["validation"]["rms_xyz_mm"])
+    assert a["validation"]["euclidean_rmse_mm"] == pytest.approx(float(np.sqrt(np.sum(e ** 2))), rel=1e-3)
