@@ -25,6 +25,7 @@ from tendril_model import load_robot
 from tendril_model.calibration.mapping import identify_mapping
 from tendril_model.calibration.recordings import load_recording, parse_recording
 from tendril_model.calibration.tendon_fit import blocks
+from tendril_model.calibration.tendon_run import geometry, order_sections
 from tendril_model.calibration.tendons import (
     Geometry,
     forward,
@@ -140,6 +141,19 @@ def test_mapping_from_the_pulls_is_the_labs_own():
     miss = [abs(math.remainder(d - a, 360.0)) for d, a in zip(m.directions_deg, nominal, strict=True)]
     assert max(miss) < 12.0, miss
     assert m.runner_up_spacing_error_deg > 2 * m.spacing_error_deg
+
+
+def test_section_order_from_the_training_file_alone_is_the_labs_own():
+    """Without --pull the single pulls in train.csv misorder the sections by tip motion per mm;
+    the fits of the six orders put them right."""
+    train = load_recording(LAB / "train.csv")
+    robot = load_robot(ROBOT)
+    nominal = [math.degrees(a) for s in robot.sections for a in s.tendon_angles_rad]
+    m = order_sections(geometry(robot), train, nominal, train)
+    assert [m.servo_ids[c] for c in m.columns] == ["4", "3", "9", "5", "2", "8", "6", "1", "7"]
+    assert identify_mapping(train, nominal).columns != m.columns        # the slope order alone is wrong here
+    best = min(m.section_order.values())
+    assert sorted(m.section_order.values())[1] > 1.1 * best
 
 
 def test_blocked_folds_are_contiguous_and_in_time_order():

@@ -17,10 +17,17 @@ from typing import Any
 
 from planner.output.atomic import check_output_path, write_files_atomic
 from tendril_model.calibration.data import CalibrationDataError
-from tendril_model.calibration.mapping import identify_mapping
 from tendril_model.calibration.output import validate_fitted
 from tendril_model.calibration.recordings import load_recording, read_text
-from tendril_model.calibration.tendon_run import TendonCalibration, calibrate_recordings, fitted_text, report_section
+from tendril_model.calibration.tendon_run import (
+    TendonCalibration,
+    calibrate_recordings,
+    correlated,
+    fitted_text,
+    geometry,
+    order_sections,
+    report_section,
+)
 from tendril_model.description import load_robot
 
 
@@ -45,9 +52,12 @@ def run(args: argparse.Namespace) -> int:
             raise CalibrationDataError(f"{other.source}: header: servo columns {', '.join(other.servo_ids)}; expected "
                                        f"those of {data.source} ({', '.join(data.servo_ids)}) in the same order")
     nominal = [a * 57.29577951308232 for s in robot.sections for a in s.tendon_angles_rad]
-    mapping = identify_mapping(pull, nominal)
+    mapping = order_sections(geometry(robot), pull, nominal, data)
     model = "auto" if args.model is None else args.model
     cal = calibrate_recordings(robot, data, mapping, model=model, validate=val, folds=args.folds or 5)
+    if not args.pull:
+        cal.notes.append(f"the mapping comes from the single pulls found in {data.source}; pulls from other "
+                         f"states of the robot can misorder the sections: check it, or give --pull")
     text = fitted_text(cal, base_text, str(Path(args.data)), data.sha256)
     fitted = validate_fitted(text, str(out))
     seconds = time.perf_counter() - t0
@@ -80,6 +90,10 @@ def print_summary(cal: TendonCalibration, source: str, written: list[str], secon
     m = cal.mapping
     w(f"tendril calibrate: recordings {source}\n  mapping (from {m.source}; 120-deg spacing error "
       f"{m.spacing_error_deg:.1f} deg, next best split {m.runner_up_spacing_error_deg:.1f} deg):\n")
+    if m.section_order:
+        tried = ", ".join(f"{k} {v:.2f} mm" for k, v in m.section_order.items())
+        w("    section orders tried (triples by tip motion per mm -> base, middle, tip), slack fit RMS of the "
+          f"single pulls and every 4th training row: {tried}\n")
     for i, c in enumerate(m.columns):
         sec = ("base", "middle", "tip")[i // 3]
         w(f"    {sec:<6} tendon {i % 3}: servo_{m.servo_ids[c]}_mm  sign {m.signs[i]:+d}  direction "
@@ -92,6 +106,8 @@ def print_summary(cal: TendonCalibration, source: str, written: list[str], secon
         w(_row("forward chaining", r.forward_scores))
         w(_row("held-out (--validate)", r.validation))
     w(f"\n  chosen: {cal.reason}\n")
+    for note in cal.notes:
+        w(f"  note: {note}\n")
     run = cal.runs[cal.chosen]
     spec = run.fit.spec
     w(f"\n  {cal.chosen} parameters (value +- standard error):\n")
@@ -99,4 +115,7 @@ def print_summary(cal: TendonCalibration, source: str, written: list[str], secon
                                   spec.upper, strict=True):
         err = "fixed (gauge)" if lo == hi else f"+- {e:.3g}"
         w(f"    {n:<32} {v:10.3f} {u:<4} {err}\n")
+    corr = [f"{a} ~ {b} ({c:+.3f})" for a, b, c in correlated(run.fit)]
+    if corr:
+        w(f"  trade off (|correlation| >= 0.95): {'; '.join(corr)}\n")
     w(f"\n  wrote {', '.join(written)} in {seconds:.1f} s\n")

@@ -42,9 +42,11 @@ class Mapping:
     directions_deg: tuple[float, ...]
     tip_mm_per_mm: tuple[float, ...]
     pull_rows: tuple[int, ...]
+    single_pull_rows: tuple[int, ...]        # 0-based rows of the pull recording used
     spacing_error_deg: float
     runner_up_spacing_error_deg: float
     source: str
+    section_order: dict[str, float] | None = None   # fit RMS (mm) of each order tried, by order
 
     def pulls(self, servo_mm: np.ndarray) -> np.ndarray:
         """(n, 9) tendon pulls in section-major order, mm, + = pull."""
@@ -52,6 +54,7 @@ class Mapping:
 
     def as_dict(self) -> dict[str, object]:
         return {"source": self.source, "method": "single-tendon pulls (tendril_model.calibration.mapping)",
+                "section_order_fit_rms_mm": self.section_order,
                 "spacing_error_deg": round(self.spacing_error_deg, 3),
                 "runner_up_spacing_error_deg": round(self.runner_up_spacing_error_deg, 3),
                 "tendons": [{"section": SECTIONS[i // 3], "tendon": i % 3, "column": f"servo_{self.servo_ids[c]}_mm",
@@ -60,8 +63,8 @@ class Mapping:
                             for i, c in enumerate(self.columns)]}
 
 
-def _pull_evidence(rec: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per column: sign, direction (rad), tip motion per mm, rows used."""
+def _pull_evidence(rec: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per column: sign, direction (rad), tip motion per mm, rows used; and the rows (indices)."""
     S = rec.servo_mm
     m = S.shape[1]
     med = np.median(S, axis=1, keepdims=True)
@@ -70,6 +73,7 @@ def _pull_evidence(rec: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     others = np.where(np.arange(m)[None, :] == top[:, None], np.nan, S)
     spread = np.nanmax(others, axis=1) - np.nanmin(others, axis=1)
     alone = (dev.max(axis=1) > MARGIN_MM) & (spread < MARGIN_MM / 2)
+    used = np.flatnonzero(alone)
     sign, direc, slope, count = np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m, dtype=int)
     for c in range(m):
         rows = np.flatnonzero(alone & (top == c))
@@ -87,7 +91,7 @@ def _pull_evidence(rec: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
             upper = np.ones_like(upper)
         g = sign[c] * np.polyfit(v[upper], tip[upper, :2], 1)[0]
         direc[c], slope[c] = math.atan2(g[1], g[0]), float(np.hypot(*g))
-    return sign, direc, slope, count
+    return sign, direc, slope, count, used
 
 
 def _triple_error(angles: np.ndarray) -> float:
@@ -107,20 +111,24 @@ def _partitions(items: list[int]):
             yield [(first, *pair), *tail]
 
 
-def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None) -> Mapping:
+def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None,
+                     order: tuple[int, int, int] = (0, 1, 2)) -> Mapping:
     """The mapping of a recording with single-tendon pulls (see the module docstring).
 
     ``nominal_deg`` (9, the robot file's tendon angles) picks which tendon of a section is its
     tendon 0: the one whose direction, relative to the base's tendon 0, is nearest nominal.
+    ``order`` permutes the triples (sorted base to tip by tip motion per mm) into sections:
+    :func:`tendril_model.calibration.tendon_run.order_sections` tries every order by a fit.
     """
     if rec.servo_mm.shape[1] != 9:
         raise CalibrationDataError(f"{rec.source}: header: {rec.servo_mm.shape[1]} servo_<id>_mm columns; expected 9 "
                                    f"(three sections of three tendons)")
-    sign, direc, slope, count = _pull_evidence(rec)
+    sign, direc, slope, count, used = _pull_evidence(rec)
     scored = sorted((sum(_triple_error(direc[list(t)]) for t in part) / 3.0, part)
                     for part in _partitions(list(range(9))))
     err, part = scored[0]
     part = sorted(part, key=lambda t: -float(np.mean(slope[list(t)])))
+    part = [part[i] for i in order]
     nominal = np.zeros(9) if nominal_deg is None else np.radians(nominal_deg)
     cols: list[int] = []
     for j, triple in enumerate(part):
@@ -140,4 +148,5 @@ def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None) -> M
     return Mapping(columns=tuple(cols), signs=tuple(int(sign[c]) for c in cols), servo_ids=rec.servo_ids,
                    directions_deg=tuple(math.degrees(direc[c]) for c in cols),
                    tip_mm_per_mm=tuple(float(slope[c]) for c in cols), pull_rows=tuple(int(count[c]) for c in cols),
+                   single_pull_rows=tuple(int(i) for i in used),
                    spacing_error_deg=err, runner_up_spacing_error_deg=scored[1][0], source=rec.source)

@@ -63,6 +63,36 @@ class TendonCalibration:
     notes: list[str] = field(default_factory=list)
 
 
+ORDER_STRIDE = 4     # every 4th training row joins the single pulls in the section-order fits
+
+
+def order_sections(geom: Geometry, rec: Recording, nominal_deg: list[float], data: Recording) -> Mapping:
+    """The mapping of ``rec`` with its triples assigned to sections in the order whose ``slack``
+    fit is best (every one of the 6 orders tried, a short fit each, on the single-pull rows of
+    ``rec`` and every ``ORDER_STRIDE``-th row of the training data ``data``: single pulls alone
+    hardly tell the orders apart, the combined motions do). The tip motion per mm orders them in
+    most robots; this checks it against the mechanics."""
+    import itertools
+    from dataclasses import replace
+
+    from tendril_model.calibration.mapping import identify_mapping
+
+    best, rms = None, {}
+    for order in itertools.permutations(range(3)):
+        m = identify_mapping(rec, np.asarray(nominal_deg), order)
+        rows = np.array(m.single_pull_rows)
+        spec = model_spec("slack", geom)
+        pull = np.vstack([with_directions(m.pulls(rec.servo_mm))[rows],
+                          with_directions(m.pulls(data.servo_mm))[::ORDER_STRIDE]])
+        tip = np.vstack([rec.tip_mm[rows], data.tip_mm[::ORDER_STRIDE]])
+        f = fit("slack", spec, geom, pull, tip, _start("slack", geom, data, m, None), max_nfev=30)
+        key = "".join(str(i) for i in order)
+        rms[key] = round(float(np.sqrt(np.mean((predict("slack", spec, f.values, geom, pull) - tip) ** 2))), 4)
+        if best is None or rms[key] < best[0]:
+            best = (rms[key], m)
+    return replace(best[1], section_order=rms)
+
+
 def _start(kind: str, geom: Geometry, data: Recording, mapping: Mapping, prev: Fit | None) -> np.ndarray:
     """Start values: the frame yaw from the mapping's base tendon 0 direction, the origin from
     the first row; values shared with the previous model's fit taken from it."""
@@ -130,14 +160,15 @@ def report_section(cal: TendonCalibration) -> dict[str, Any]:
                                         "standard_error": None if not np.isfinite(e) else round(float(e), 6)}
                                     for n, v, u, e in zip(spec.names, r.fit.values, spec.units,
                                                           r.fit.standard_errors, strict=True)},
-                     "strong_correlations": _correlated(r.fit)}
+                     "strong_correlations": correlated(r.fit)}
     chosen = cal.runs[cal.chosen]
     return {"mapping": cal.mapping.as_dict(), "models": models, "chosen_model": cal.chosen, "why": cal.reason,
+            "notes": list(cal.notes),
             "validation": chosen.validation, "prediction_rms_mm": chosen.cv_scores["rms_xyz_mm"],
             "prediction_error_kind": "blocked-cv"}
 
 
-def _correlated(f: Fit, limit: float = 0.95) -> list[list[Any]]:
+def correlated(f: Fit, limit: float = 0.95) -> list[list[Any]]:
     free = [n for n, lo, hi in zip(f.spec.names, f.spec.lower, f.spec.upper, strict=True) if lo < hi]
     out = []
     for i in range(len(free)):
