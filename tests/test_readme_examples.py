@@ -129,7 +129,7 @@ def test_scene_and_robot_commands(in_workdir, capsys):
 
 def test_calibrate_then_plan_with_the_fitted_robot(in_workdir, capsys):
     cmds = readme_commands()
-    code, out, _ = _run(cmds[11], capsys)  # the real sample set of tests/data/real
+    code, out, _ = _run(cmds[11], capsys)  # the real sample set of tests/data/shared/data/real
     assert code == 0 and "RMS per axis" in out
     assert (in_workdir / "out/robot_cal.toml").exists() and (in_workdir / "out/cal.json").exists()
     code, out, _ = _run(cmds[12], capsys)

@@ -37,7 +37,8 @@ N_CAL = 12
 N_THETA = N_CAL + 6          # cal (12), yaw, tilt_x, tilt_y (rad), x, y, z (m)
 YAW, TILT_X, TILT_Y, OFF_X, OFF_Y, OFF_Z = range(N_CAL, N_THETA)
 HANDEDNESS = {"right": 1.0, "left": -1.0}
-MODELS = ("kinematic", "statics")
+MODELS = ("kinematic", "statics", "compression")
+COMPRESSION = "middle.compression_mm_per_mm"
 N_THETA_STATICS = N_THETA + N_P   # ... then the statics vector P (tendril_model.statics.STATICS_FIELDS)
 
 
@@ -69,6 +70,8 @@ class Parameter:
     description: str
     status: str = ""         # "free", "fixed (default)", "fixed (section did not move)", "fixed (--fix)"
     user_value: bool = False  # value given on the command line (written to the robot file)
+    prior: tuple[float, float] | None = None   # Gaussian prior (mean, sd), display units; a penalty row
+    prior_source: str = ""
 
 
 def _section_parameters(robot: RobotDescription, moving: dict[str, bool]) -> list[Parameter]:
@@ -120,7 +123,9 @@ def _frame_parameters(duration_s: float) -> list[Parameter]:
 
 def _statics_parameters(robot: RobotDescription, moving: dict[str, bool]) -> list[Parameter]:
     """The statics layer's parameters (docs/statics.md). Free by default: the tendon EA, the
-    middle's and tip's bending stiffness and spring preload (of moving sections). Fixed: the
+    middle's and tip's bending stiffness and spring preload of every loaded section (one whose
+    own tendons, or tendons passing through it to a distal section, moved: a section is loaded
+    through the tip tendons even when its own motors rest). Fixed: the
     base's bending stiffness and the spring rates, the scale the rest is measured against
     (positions alone cannot tell all stiffnesses scaled together)."""
     st = robot.statics
@@ -128,21 +133,48 @@ def _statics_parameters(robot: RobotDescription, moving: dict[str, bool]) -> lis
     out = [Parameter("statics.tendon_stiffness_n", "N", 1.0, 10.0, 1e6, st.tendon_stiffness_n, True,
                      idx["tendon_stiffness_n"], "tendon EA: tension = EA * stretch / commanded length", "free")]
     for j, sec in enumerate(robot.sections):
-        name, move = sec.name, moving[sec.name] and sec.extensible
-        status = "free" if move else ("fixed (default)" if sec.extensible else "fixed (section did not move)")
+        # loaded: its own tendons or those running through it to a distal section moved
+        loaded = any(moving[s.name] for s in robot.sections[j:])
+        name, move = sec.name, loaded and sec.extensible
+        status = "free" if move else ("fixed (default)" if sec.extensible else "fixed (no tendon through it moved)")
         out.append(Parameter(f"statics.{name}.bending_stiffness_n_mm2", "N mm^2", 1e-6, 1.0, 1e7,
                              round(st.bending_stiffness_nm2[j] * 1e6, 9), move,
                              idx[f"{name}_bending_stiffness_nm2"], f"{name}: backbone bending stiffness EI",
                              status if sec.extensible else "fixed (default)"))
         if not sec.extensible:
             continue
-        out.append(Parameter(f"statics.{name}.spring_preload_n", "N", 1.0, 0.0, 50.0, st.spring_preload_n[j], move,
-                             idx[f"{name}_spring_preload_n"], f"{name}: spring stack push at the minimum length",
-                             status))
-        out.append(Parameter(f"statics.{name}.spring_rate_n_per_mm", "N/mm", 1e3, 1e-4, 10.0,
-                             round(st.spring_rate_n_per_m[j] * 1e-3, 12), False, idx[f"{name}_spring_rate_n_per_m"],
-                             f"{name}: spring stack rate (one spring's rate / springs in series)", "fixed (default)"))
+        out += _spring_parameters(robot, j, idx, move, status)
     return out
+
+
+SPRING_RATE_SD = 0.10      # ASSUMED: relative uncertainty of a Table 2 spring rate (no tolerance is given)
+FREE_LENGTH_SD_MM = 0.5    # ASSUMED: uncertainty of a Table 2 free length, per spring
+
+
+def _spring_parameters(robot: RobotDescription, j: int, idx: dict[str, int], move: bool,
+                       status: str) -> list[Parameter]:
+    """A section's spring stack: its preload (free when loaded) and its rate (fixed: positions
+    alone cannot tell every stiffness scaled together), each with its Table 2 prior: the rate
+    one spring's rate / springs in series +- 10 % (ASSUMED), the preload rate * (count * free
+    length - minimum length) with the free length +- 0.5 mm per spring (ASSUMED) and the rate's
+    +- 10 %, added in quadrature. The count of springs in series is the robot file's (ASSUMED)."""
+    sec, st = robot.sections[j], robot.statics
+    name, doc = sec.name, robot.document["sections"][j].get("spring", {})
+    rate = st.spring_rate_n_per_m[j] * 1e-3                                      # N/mm
+    count = float(doc.get("count", 1))
+    stack = count * float(doc.get("free_length_mm", 0.0)) - sec.length_min_m * 1e3   # mm of compression
+    push = rate * stack
+    push_sd = math.hypot(rate * count * FREE_LENGTH_SD_MM, SPRING_RATE_SD * push) if stack > 0 else None
+    src = f"Table 2 springs ({doc.get('free_length_mm')} mm, {doc.get('rate_n_per_mm')} N/mm), {count:g} in series"
+    return [
+        Parameter(f"statics.{name}.spring_preload_n", "N", 1.0, 0.0, 50.0, st.spring_preload_n[j], move,
+                  idx[f"{name}_spring_preload_n"], f"{name}: spring stack push at the minimum length", status,
+                  prior=None if push_sd is None else (round(push, 6), round(push_sd, 6)), prior_source=src),
+        Parameter(f"statics.{name}.spring_rate_n_per_mm", "N/mm", 1e3, 1e-4, 10.0, round(rate, 12), False,
+                  idx[f"{name}_spring_rate_n_per_m"],
+                  f"{name}: spring stack rate (one spring's rate / springs in series)", "fixed (default)",
+                  prior=(round(rate, 12), round(SPRING_RATE_SD * rate, 12)), prior_source=src),
+    ]
 
 
 def moving_sections(robot: RobotDescription, data: Measurements) -> dict[str, bool]:
@@ -160,7 +192,7 @@ def default_parameters(robot: RobotDescription, data: Measurements,
     them with --free to fit both layers together).
     """
     if model not in MODELS:
-        raise CalibrationDataError(f"--model {model!r}: expected kinematic or statics")
+        raise CalibrationDataError(f"--model {model!r}: expected kinematic, statics or compression")
     moving = moving_sections(robot, data)
     notes = [f"{name}: none of its motors moved; its calibration parameters are fixed at the base robot's "
              f"values (free them with --free if the data excites it through coupling)"
@@ -169,6 +201,12 @@ def default_parameters(robot: RobotDescription, data: Measurements,
     sections = _section_parameters(robot, moving)
     if model == "kinematic":
         return sections + _frame_parameters(duration), notes
+    if model == "compression":
+        loaded = any(moving[s.name] for s in robot.sections[2:])
+        return sections + _frame_parameters(duration) + [Parameter(
+            COMPRESSION, "", 1.0, -1.0, 1.0, 0.0, loaded, None,
+            "middle: length change along the base axis per mm of mean tip-tendon pay-out (the middle's springs "
+            "unloaded as the tip tendons slacken)", "free" if loaded else "fixed (no tip tendon moved)")], notes
     sections = [replace(p, free=False, status="fixed (default)") if p.free else p for p in sections]
     return sections + _frame_parameters(duration) + _statics_parameters(robot, moving), notes
 
@@ -344,7 +382,7 @@ class CalibrationProblem:
         if self.handedness not in ("auto", *HANDEDNESS):
             raise CalibrationDataError(f"--handedness {self.handedness!r}: expected right, left or auto")
         if self.model_kind not in MODELS:
-            raise CalibrationDataError(f"--model {self.model_kind!r}: expected kinematic or statics")
+            raise CalibrationDataError(f"--model {self.model_kind!r}: expected kinematic, statics or compression")
         self.model = TendrilModel(self.robot)
         act = Actuation(self.model)
         self.payout_tendon = self.data.payout_m(act.counts_per_m)[:, act.motor_of_tendon]
@@ -401,11 +439,29 @@ class CalibrationProblem:
             m, j_theta, j_payout = self.model.evaluate_fast(self.function, payout, theta, [HANDEDNESS[handedness]])
         J = np.zeros((len(m), 3, len(self.parameters)))
         for k, p in enumerate(self.parameters):
-            if p.theta_index is not None:
+            if p.name == COMPRESSION:
+                m, J[:, :, k] = self._compression(m, values, payout, k)
+            elif p.theta_index is not None:
                 J[:, :, k] = j_theta[:, :, p.theta_index] * p.si
             else:
                 J[:, :, k] = -np.einsum("nij,nj->ni", j_payout, slope)
         return m, J
+
+    def _compression(self, m: np.ndarray, values: np.ndarray, payout: np.ndarray,
+                     k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The compression model's term: the middle's length change ``c * u`` (mm) along the
+        robot base axis, u the mean pay-out of the tip tendons (mm), c the parameter; added to
+        the tips m, and its derivative in c. The base axis in the measurement frame is R e3 (the
+        frame's tilts enter only here through R; their small effect on this term is not in the
+        tilt columns of the Jacobian, exact while the tilts are fixed, the default)."""
+        names = self.names
+        yaw, tx, ty = (values[names.index(n)] * DEG for n in ("frame.yaw_deg", "frame.tilt_x_deg", "frame.tilt_y_deg"))
+        axis = np.array([math.cos(yaw) * math.sin(ty) + math.sin(yaw) * math.sin(tx) * math.cos(ty),
+                         math.sin(yaw) * math.sin(ty) - math.cos(yaw) * math.sin(tx) * math.cos(ty),
+                         math.cos(tx) * math.cos(ty)])
+        u = payout[:, 6:9].mean(axis=1) * 1e3
+        d = u[:, None] * axis[None, :]
+        return m + values[k] * d, d
 
     def _equilibrium(self, payout: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """The statics equilibrium x (n, 8) for every row, warm-started from the last solve."""
