@@ -17,13 +17,13 @@ import textwrap
 import warnings
 from collections.abc import Callable, Sequence
 
-from planner.cli import batch, calibrate, compare, plan, robot, scene, schedule, verify
+from planner.cli import batch, calibrate, compare, plan, robot, scene, schedule, simulate, verify
 from planner.cli.arguments import join_negative_values
 from planner.cli.startup import STARTUP, process_age_s
 from planner.core.errors import PlanInputError
 
 EXIT_OK, EXIT_REJECTED, EXIT_BAD_INPUT = 0, 1, 2
-COMMANDS = (robot, scene, plan, compare, verify, schedule, calibrate, batch)
+COMMANDS = (robot, scene, plan, compare, verify, schedule, simulate, calibrate, batch)
 
 
 class _HelpFormatter(argparse.HelpFormatter):

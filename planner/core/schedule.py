@@ -243,8 +243,79 @@ def c_identifier(name: str) -> str:
     return ident
 
 
-def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril_schedule") -> str:
-    """A C header for the motor-controller sketch: steps x 9 int32 counts plus times in ms.
+@dataclass(frozen=True)
+class HeaderV2:
+    """What format 2 of schedule.h adds (docs: firmware/README.md, "Header"): the SHA-256 (hex)
+    of plan.json, schedule.csv, the robot and the scene, whether verify checked the planned
+    scene, the hashed files for the comment block ((label, sha256) pairs), the clearance rule
+    in words, the position limits (counts, motor order) and, optionally, tension bands (N,
+    motor order): fixed (9,) and per row (rows, 9)."""
+
+    plan_sha256: str
+    schedule_sha256: str
+    robot_sha256: str
+    scene_sha256: str
+    checked_against_planned_scene: bool
+    files: tuple[tuple[str, str], ...]
+    clearance_rule: str
+    count_min: tuple[int, ...]
+    count_max: tuple[int, ...]
+    tension_min_n: tuple[float, ...] | None = None
+    tension_max_n: tuple[float, ...] | None = None
+    row_tension_min_n: np.ndarray | None = None
+    row_tension_max_n: np.ndarray | None = None
+
+
+def _c_float(v: float) -> str:
+    """A C float literal: 9 significant digits, always with a point or exponent."""
+    text = f"{float(v):.9g}"
+    return (text if any(c in text for c in ".en") else text + ".0") + "f"
+
+
+def _c_floats(values: Sequence[float]) -> str:
+    return ", ".join(_c_float(v) for v in values)
+
+
+def _v2_lines(name: str, up: str, robot: RobotDescription, v2: HeaderV2) -> list[str]:
+    """The format-2 constants, in the contract's order, plus the optional tension bands."""
+    out = [f"#define {up}_HEADER_FORMAT 2",
+           f'#define {up}_PLAN_SHA256 "{v2.plan_sha256}"',
+           f'#define {up}_SCHEDULE_SHA256 "{v2.schedule_sha256}"',
+           f'#define {up}_ROBOT_SHA256 "{v2.robot_sha256}"',
+           f'#define {up}_SCENE_SHA256 "{v2.scene_sha256}"',
+           f'#define {up}_VERIFY_VERDICT "PASS"',
+           f"#define {up}_CHECKED_AGAINST_PLANNED_SCENE {int(v2.checked_against_planned_scene)}",
+           f"static const float {name}_counts_per_mm[{up}_MOTORS] = {{{_c_floats(robot.motors.counts_per_mm)}}};",
+           f"static const float {name}_rate_limit_counts_per_s[{up}_MOTORS] = "
+           f"{{{_c_floats(robot.motors.rate_limit_counts_per_s)}}};",
+           f"static const int32_t {name}_count_min[{up}_MOTORS] = {{{', '.join(str(int(x)) for x in v2.count_min)}}};",
+           f"static const int32_t {name}_count_max[{up}_MOTORS] = {{{', '.join(str(int(x)) for x in v2.count_max)}}};"]
+    if v2.tension_min_n is not None and v2.tension_max_n is not None:
+        out += [f"#define {up}_HAS_TENSION_BANDS 1",
+                f"static const float {name}_tension_min_n[{up}_MOTORS] = {{{_c_floats(v2.tension_min_n)}}};",
+                f"static const float {name}_tension_max_n[{up}_MOTORS] = {{{_c_floats(v2.tension_max_n)}}};"]
+    if v2.row_tension_min_n is not None and v2.row_tension_max_n is not None:
+        out.append(f"#define {up}_HAS_ROW_TENSION_BANDS 1")
+        for key, arr in (("min", v2.row_tension_min_n), ("max", v2.row_tension_max_n)):
+            out.append(f"static const float {name}_row_tension_{key}_n[{up}_STEPS][{up}_MOTORS] = {{")
+            out += ["  {" + _c_floats(row) + "}," for row in np.asarray(arr, dtype=float)]
+            out.append("};")
+    return out
+
+
+def _v2_comment(v2: HeaderV2) -> list[str]:
+    lines = ["/* Hashed files (sha256):"]
+    lines += [f"     {label.replace('*/', '* /')}: {sha}" for label, sha in v2.files]
+    checked = ("the planned scene and base pose" if v2.checked_against_planned_scene else
+               "a scene or base pose given on the command line, not the planned one")
+    return lines + [f"   Clearance rule: {v2.clearance_rule.replace('*/', '* /')}",
+                    f"   Verify verdict: PASS, checked against {checked}. */"]
+
+
+def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril_schedule",
+                  v2: HeaderV2 | None = None) -> str:
+    """A C header for the motor-controller sketch: steps x 9 int32 counts plus times in ms;
+    with ``v2`` format 2 (hashes, limits, optional tension bands; :class:`HeaderV2`).
     ``name`` is made a C identifier first (:func:`c_identifier`)."""
     name = c_identifier(name)
     K = len(sched.t_s)
@@ -256,6 +327,7 @@ def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril
         "/* Encoder-count targets relative to the zero reference (every extensible section fully",
         "   compressed, straight); motors 0-2 base, 3-5 middle, 6-8 tip. Times in milliseconds. */",
         f"/* robot_sha256: {robot.sha256()} */",
+        *(_v2_comment(v2) if v2 is not None else []),
         f"#ifndef {up}_H",
         f"#define {up}_H",
         "#include <stdint.h>",
@@ -264,6 +336,8 @@ def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril
     ]
     if uniform:
         lines.append(f"#define {up}_DT_MS {int(round(dt[0] * 1000))}")
+    if v2 is not None:
+        lines += _v2_lines(name, up, robot, v2)
     lines.append(f"static const uint32_t {name}_t_ms[{up}_STEPS] = {{")
     lines.append("  " + ", ".join(str(int(round(t * 1000))) for t in sched.t_s))
     lines.append("};")

@@ -1,0 +1,45 @@
+"""``simulate_folder``: verify the plan folder, build the firmware with its schedule.h, run it
+against the plant, write simulation.json and simulation.png into the folder (each atomically).
+Returns the document and its problems (empty: the executed motion stayed inside what verify
+accepted). Units as outcome.py.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from planner.core.errors import PlanInputError
+from planner.core.verify import verify_folder
+from planner.output.atomic import write_text_atomic
+from planner.simulate import binding, build, figure
+from planner.simulate.faults import FaultSpec
+from planner.simulate.outcome import document
+from planner.simulate.setup import config, load_inputs
+
+
+@dataclass
+class Simulation:
+    doc: dict
+    problems: list[str]
+    verified: bool
+    verify_problems: list[str]
+
+
+def simulate_folder(folder: Path, fault: FaultSpec | None = None, seed: int = 0, plot: bool = True) -> Simulation:
+    folder = Path(folder)
+    if not (folder / "plan.json").is_file():
+        raise PlanInputError(f"{folder}: no plan.json; expected a plan folder (tendril plan --out)")
+    verdict = verify_folder(folder)
+    if not verdict.ok:
+        return Simulation({}, [], False, verdict.problems)
+    inp = load_inputs(folder)
+    lib = build.build_host_library(inp.header)
+    cfg, motor, t = config(inp, fault, seed)
+    out = binding.run(lib, cfg, len(inp.sched.t_s), float(inp.sched.t_s[-1] - inp.sched.t_s[0]))
+    doc, problems = document(inp, out, fault, motor, t)
+    write_text_atomic(folder / "simulation.json", json.dumps(doc, indent=1) + "\n")
+    if plot:
+        figure.draw(out.samples, doc, folder / "simulation.png")
+    return Simulation(doc, problems, True, [])

@@ -1,0 +1,96 @@
+"""Everything one simulation needs from a plan folder: the verified schedule, the robot and its
+model, the planned tensions, the plant's per-motor parameters and the C configuration.
+SI inside (m, N, s); counts relative to the zero reference; motor order.
+"""
+
+from __future__ import annotations
+
+import ctypes as C
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from planner.core.plan_types import robot_model
+from planner.core.schedule import Schedule, read_schedule_csv
+from planner.simulate import assumed, binding
+from planner.simulate.faults import FaultSpec, default_motor_and_time
+from planner.simulate.header import header_text, read_json
+from planner.simulate.tendons import planned_tension_n, stiffness_n_per_m
+from tendril_model import Actuation, RobotDescription, TendrilModel, parse_robot
+
+
+@dataclass
+class Inputs:
+    folder: Path
+    plan: dict
+    sched: Schedule
+    robot: RobotDescription
+    model: TendrilModel
+    act: Actuation
+    statics_tension_n: np.ndarray | None
+    t0_n: np.ndarray            # (K, 9) planned tension, N
+    stiffness: np.ndarray       # (9,) N/m
+    header: str
+
+
+def load_inputs(folder: Path) -> Inputs:
+    plan = read_json(folder / "plan.json")
+    sched = read_schedule_csv(folder / "schedule.csv")
+    robot = parse_robot(plan["robot"], source=f"{folder / 'plan.json'}:robot")
+    model = robot_model(robot)
+    act = Actuation(model)
+    meta = read_json(folder / "schedule.json")
+    tension = np.asarray(meta["tension_n"], dtype=float) if meta.get("tension_model") == "statics" else None
+    t0 = np.ascontiguousarray(planned_tension_n(robot, act, sched.counts, tension))
+    return Inputs(folder, plan, sched, robot, model, act, tension, t0,
+                  stiffness_n_per_m(robot, act, sched.counts),
+                  header_text(folder, plan, sched, robot, act, tension))
+
+
+def spool_radius_m(counts_per_mm: float) -> float:
+    """The spool radius (m) that makes one output turn (gear x encoder counts) pay out
+    that many counts at ``counts_per_mm``: r = N c / (2 pi counts_per_m)."""
+    mo = assumed.MOTOR
+    return mo.gear_ratio * mo.encoder_cpr / (2.0 * math.pi * counts_per_mm * 1e3)
+
+
+def motor_params(inp: Inputs, m: int) -> binding.MotorParams:
+    mo = assumed.MOTOR
+    return binding.MotorParams(
+        supply_v=mo.supply_v, resistance_ohm=mo.resistance_ohm, kt_nm_per_a=mo.kt_nm_per_a,
+        ke_v_s_per_rad=mo.ke_v_s_per_rad, inertia_kg_m2=mo.inertia_kg_m2, coulomb_nm=mo.coulomb_nm,
+        viscous_nm_s_per_rad=mo.viscous_nm_s_per_rad, gear_ratio=mo.gear_ratio,
+        spool_radius_m=spool_radius_m(inp.robot.motors.counts_per_mm[m]), encoder_cpr=mo.encoder_cpr,
+        count_sign=float(inp.robot.motors.count_sign), stiffness_n_per_m=float(inp.stiffness[m]),
+        load_noise_n=assumed.LOAD_CELL_NOISE_N)
+
+
+def config(inp: Inputs, fault: FaultSpec | None, seed: int) -> tuple[binding.Config, int, float]:
+    """The C configuration, and the fault's motor and time (s) as used (-1, nan without one)."""
+    cfg = binding.Config()
+    for m in range(9):
+        cfg.motor[m] = motor_params(inp, m)
+        cfg.gains[m] = binding.Gains(assumed.KP, assumed.KI, assumed.KD, assumed.KFF, 4095.0)
+        cfg.tension_min_n[m] = assumed.SLACK_THRESHOLD_N
+        cfg.tension_max_n[m] = inp.robot.statics.tension_max_n
+    cfg.t0_n = inp.t0_n.ctypes.data_as(C.POINTER(C.c_double))
+    motor, t = -1, float("nan")
+    if fault is not None:
+        d_motor, d_t = default_motor_and_time(inp.sched.counts, inp.sched.t_s)
+        motor = d_motor if fault.motor is None else fault.motor
+        t = d_t if fault.t_s is None else fault.t_s
+        cfg.fault = binding.FAULTS.index(fault.kind)
+        cfg.fault_motor = motor
+        cfg.fault_t_s = t
+    cfg.jam_rate_n_per_s = assumed.JAM_RATE_N_PER_S
+    cfg.late_row_delay_s = assumed.LATE_ROW_DELAY_S
+    cfg.corrupt_every = 0
+    cfg.bytes_per_ms = assumed.SERIAL_BYTES_PER_MS
+    cfg.lead_rows = assumed.LEAD_ROWS
+    cfg.seed = seed
+    cfg.settle_s = assumed.SETTLE_S
+    cfg.sample_every_ms = assumed.SAMPLE_EVERY_MS
+    cfg.substeps = assumed.SUBSTEPS
+    return cfg, motor, t
