@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint clean firmware
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -23,7 +23,13 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(MAKE) -C firmware test
 	$(BIN)/python -m pytest -q
+
+# the firmware core: host library and unit tests, the Cortex-M3 (Due) image with its size report,
+# the unit tests on QEMU mps2-an385 (needs gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm)
+firmware:
+	$(MAKE) -C firmware all
 
 bench: $(STAMP)
 	$(BIN)/pip install --quiet -e '.[test,bench]'
@@ -33,4 +39,4 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf out build *.egg-info
+	rm -rf out build *.egg-info firmware/build
