@@ -163,12 +163,22 @@ def rule_output_imports_no_method(modules: set[str], imports: list[Import]) -> l
             and any(in_room(i.target, r) for r in (*METHOD_ROOMS, "planner.methods"))]
 
 
-CORE_ABOVE = ("planner.output", "planner.batch", "planner.cli", "planner.methods", "planner.options")
+CORE_ABOVE = ("planner.output", "planner.batch", "planner.cli", "planner.methods", "planner.options",
+              "planner.simulate")
 
 
 def rule_core_is_the_base(modules: set[str], imports: list[Import]) -> list[str]:
     return [str(i) for i in imports if in_room(i.module, "planner.core")
             and any(in_room(i.target, r) for r in CORE_ABOVE)]
+
+
+SIMULATE_MAY_NOT = (*METHOD_ROOMS, "planner.methods", "planner.options", "planner.batch")
+
+
+def rule_simulate_stands_on_core_and_output(modules: set[str], imports: list[Import]) -> list[str]:
+    """planner.simulate (the hardware-in-the-loop room) reads plan folders: no method, option schema or batch."""
+    return [str(i) for i in imports if in_room(i.module, "planner.simulate")
+            and any(in_room(i.target, r) for r in SIMULATE_MAY_NOT)]
 
 
 Rule = Callable[[set[str], list[Import]], list[str]]
@@ -179,6 +189,7 @@ RULES: dict[str, Rule] = {
     "d_method_rooms_apart": rule_method_rooms_apart,
     "e_output_imports_no_method": rule_output_imports_no_method,
     "f_core_is_the_base": rule_core_is_the_base,
+    "g_simulate_on_core_and_output": rule_simulate_stands_on_core_and_output,
 }
 # Rules that code in flight elsewhere still breaks (see the issue 15 report); strict, so the
 # mark fails the suite once the code is fixed and must then be removed.
@@ -256,3 +267,16 @@ def test_checker_passes_a_clean_tree(tmp_path: Path) -> None:
     })
     modules, imports = collect(tmp_path)
     assert all(not rule(modules, imports) for rule in RULES.values())
+
+
+def test_checker_catches_the_simulate_room_reaching_a_method(tmp_path: Path) -> None:
+    _write(tmp_path, {
+        "tendril_model/__init__.py": "", "scenes/__init__.py": "", "planner/__init__.py": "",
+        "planner/core/__init__.py": "", "planner/core/s.py": "import planner.simulate.run\n",
+        "planner/simulate/__init__.py": "", "planner/simulate/run.py": "def f():\n    from planner import methods\n",
+        "planner/methods.py": "",
+    })
+    modules, imports = collect(tmp_path)
+    assert rule_simulate_stands_on_core_and_output(modules, imports) == [
+        "planner/simulate/run.py:2: function-local import of planner.methods"]
+    assert rule_core_is_the_base(modules, imports) == ["planner/core/s.py:1: import of planner.simulate.run"]

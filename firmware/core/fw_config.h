@@ -14,8 +14,8 @@
 
 /* fault detection, fixed by the controller design (see firmware/README.md) */
 #define FW_POSITION_TOL_COUNTS 2       /* measured position may leave the header limits by this much */
-#define FW_NO_MOTION_MS 50u            /* saturated PWM with an unchanged encoder this long: no motion */
-#define FW_NO_MOTION_PWM_FRACTION 0.95f
+#define FW_NO_MOTION_MS 50u            /* PWM above the fraction below, encoder unchanged this long: no motion */
+#define FW_NO_MOTION_PWM_FRACTION 0.35f  /* |PWM| this high moves a free motor ~2000 counts/s */
 #define FW_TRACK_FAULT_MM 1.0f          /* |setpoint - encoder| beyond this (x counts per mm): tracking fault */
 #define FW_TENSION_FILTER_ALPHA 0.2f   /* first-order filter on the load cells, per tick */
 #define FW_TENSION_DEBOUNCE_MS 10u     /* filtered tension outside its band this long: fault */

@@ -57,3 +57,4 @@ def header_text(folder: Path, plan: dict, sched: Schedule, robot: RobotDescripti
 
 def read_json(path: Path) -> dict:
     return json.loads(Path(path).read_text())
+

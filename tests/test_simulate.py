@@ -1,0 +1,122 @@
+"""``tendril simulate`` (issue 25): the demo plan's schedule through the compiled firmware core
+against the plant, each injected fault's documented outcome, the header checks, the serial
+protocol's recovery, determinism. Counts, N, mm, s as simulation.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.cli.main import main as tendril
+from planner.core.schedule import c_header_text
+from planner.simulate import binding, build, setup
+from planner.simulate.faults import EXPECTED, KINDS, parse_fault
+from planner.simulate.run import simulate_folder
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sim") / "demo"
+    assert tendril(["plan", "--scene", "builtin:iss-rack", "--task", "attach", "--plots", "none", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def inputs(demo) -> setup.Inputs:
+    return setup.load_inputs(demo)
+
+
+def _run(inputs: setup.Inputs, header: str | None = None, fault: str | None = None, **cfg_fields):
+    lib = build.build_host_library(header or inputs.header)
+    cfg, _, _ = setup.config(inputs, parse_fault(fault) if fault else None, 0)
+    for k, v in cfg_fields.items():
+        setattr(cfg, k, v)
+    return binding.run(lib, cfg, len(inputs.sched.t_s), float(inputs.sched.t_s[-1]))
+
+
+def test_demo_simulates_inside_what_verify_accepted(demo, capsys) -> None:
+    assert tendril(["simulate", str(demo)]) == 0
+    printed = capsys.readouterr().out
+    assert "tracking error max" in printed and "tip deviation" in printed
+    doc = json.loads((demo / "simulation.json").read_text())
+    assert (demo / "simulation.png").stat().st_size > 10_000
+    assert doc["final_state"] == "done" and doc["rows_reached"] == doc["rows"] and doc["faults"] == []
+    assert doc["limits_exceeded"] == [] and doc["problems"] == []
+    assert all(0 <= e <= tol for e, tol in zip(doc["tracking_error_counts_max"], doc["tracking_tolerance_counts"],
+                                               strict=True))
+    band = doc["tension_band"]
+    assert min(doc["tension_n_min"]) > band["tension_min_n"] and max(doc["tension_n_max"]) < band["tension_max_n"]
+    assert 0.0 <= doc["tip_deviation_mm_median"] <= doc["tip_deviation_mm_max"] < 5.0
+    # the moving motors really moved (a controller that never left row 0 would pass the checks above)
+    assert max(doc["position_counts_max"]) > 1000
+
+
+def test_achieved_rows_match_the_schedule_and_the_tip_follows(inputs) -> None:
+    """Independent of the controller's own bookkeeping: the plant's shaft counts at each row time
+    are within a few counts of the row, and the tip of those counts (forward kinematics) is within
+    the reported deviation of the planned tip."""
+    out = _run(inputs)
+    assert out.row_reached.all()
+    err = np.abs(out.row_counts - inputs.sched.counts)
+    assert err.max() < 6.0
+    from planner.simulate.outcome import tip_deviation_mm, tips_mm
+    dev = tip_deviation_mm(inputs, out)
+    planned = tips_mm(inputs, inputs.sched.counts)
+    assert np.linalg.norm(planned[-1] - planned[0]) > 50.0          # the tip travels; deviation is small against it
+    assert dev.max() < 0.05 * np.linalg.norm(planned[-1] - planned[0])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_each_fault_ends_in_its_documented_state(demo, kind) -> None:
+    sim = simulate_folder(demo, fault=parse_fault(kind), plot=False)
+    doc = sim.doc
+    out = doc["fault_outcome"]
+    assert out["as_documented"], out
+    assert doc["final_state"] == EXPECTED[kind].state
+    assert sim.problems                                  # a fault is motion verify did not accept: exit 1
+    assert not [p for p in doc["limits_exceeded"] if "position" in p]   # no motor past its position limits
+    assert doc["log_dropped"] == 0
+    # nothing lost from the log: every state change is there, in order, chained from ok
+    states = ["ok"] + [e["to"] for e in doc["log"]]
+    assert all(e["from"] == states[i] for i, e in enumerate(doc["log"]))
+    assert states[-1] == doc["final_state"]
+    if kind in ("stall", "encoder-loss", "snap", "jam"):
+        stop = next(e for e in doc["log"] if e["to"] in ("controlled-stop", "e-stop"))
+        assert stop["motor"] == doc["injected_fault"]["motor"]
+
+
+def test_fault_on_the_command_line(demo, capsys) -> None:
+    assert tendril(["simulate", str(demo), "--no-plot", "--fault", "snap:motor=7,t=20"]) == 1
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1].startswith("simulate: the executed motion leaves what verify accepted: slack at t = ")
+    assert "motor_7" in lines[-1]
+    assert tendril(["simulate", str(demo), "--fault", "melt"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_header_refusals(inputs) -> None:
+    refused = _run(inputs, header=inputs.header.replace('VERIFY_VERDICT "PASS"', 'VERIFY_VERDICT "FAIL"'))
+    assert binding.STATES[refused.result.final_state] == "refused" and refused.result.header_error == 4
+    assert np.abs(refused.samples[:, 2 + 27:2 + 36]).max() == 0.0          # never drove
+    with pytest.raises(RuntimeError, match="HEADER_FORMAT"):               # format 1 does not compile in
+        build.build_host_library(c_header_text(inputs.sched, inputs.robot))
+
+
+def test_corrupted_frames_are_sent_again(inputs) -> None:
+    out = _run(inputs, corrupt_every=5)
+    r = out.result
+    assert binding.STATES[r.final_state] == "done" and r.crc_errors > 10 and r.naks >= r.crc_errors
+    assert out.row_reached.all()
+
+
+def test_same_inputs_same_file(demo) -> None:
+    a = simulate_folder(demo, plot=False).doc
+    b = simulate_folder(demo, plot=False).doc
+    for d in (a, b):
+        d.pop("timing"), d.pop("control_tick_us_max")
+    assert json.dumps(a) == json.dumps(b)
+    c = simulate_folder(demo, seed=1, plot=False).doc
+    assert c["tension_n_min"] == a["tension_n_min"] or c["tracking_error_counts_max"] != a["tracking_error_counts_max"]
