@@ -1,4 +1,5 @@
-"""Run every benchmark (model, collision, mesh, cli, statics, ocp, solver, ompl) in one process and combine the results.
+"""Run every benchmark (model, collision, mesh, cli, statics, ocp, solver, ompl, simulate) in one process
+and combine the results.
 
 ``python -m bench.run_all`` (``make bench``). Each benchmark prints its own table; this
 prints a summary at the end and writes bench/results/all.json with every benchmark's
@@ -30,6 +31,7 @@ def _benches(results: dict[str, Any]):
         bench_model,
         bench_ocp,
         bench_ompl,
+        bench_simulate,
         bench_solver,
         bench_statics,
     )
@@ -43,6 +45,7 @@ def _benches(results: dict[str, Any]):
         ("ocp", bench_ocp.main),
         ("solver", bench_solver.main),
         ("ompl", lambda: bench_ompl.main(ocp=results.get("ocp") if "error" not in results.get("ocp", {}) else None)),
+        ("simulate", lambda: bench_simulate.main([])),
     ]
 
 
@@ -96,6 +99,11 @@ def summary_lines(results: dict[str, Any]) -> list[str]:
                    f"median; ours/OMPL: time {ratio['time']:.3g}, jerk {ratio['mean_squared_jerk']:.3g} "
                    f"(rest to rest {ratio['mean_squared_jerk_rest_to_rest']:.3g}), "
                    f"min clearance {ratio['min_clearance']:.3g}")
+    s = results.get("simulate", {})
+    if "error" not in s and s:
+        out.append(f"simulate   {s['simulated_s_per_wall_s']:.0f} simulated s per wall s; control tick worst "
+                   f"{s['control_tick_us_max']:.0f} us, p99.9 {s['control_tick_us_p999_max']:.0f} us, mean "
+                   f"{s['control_tick_us_mean']:.2f} us on the host")
     for name, r in results.items():
         if isinstance(r, dict) and "error" in r and name not in ("ompl",):
             out.append(f"{name:<10} FAILED: {r['error']}")

@@ -20,7 +20,8 @@ from planner.simulate.run import simulate_folder
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("sim") / "demo"
-    assert tendril(["plan", "--scene", "builtin:iss-rack", "--task", "attach", "--plots", "none", "--out", str(out)]) == 0
+    args = ["plan", "--scene", "builtin:iss-rack", "--task", "attach", "--plots", "none", "--out", str(out)]
+    assert tendril(args) == 0
     return out
 
 

@@ -17,7 +17,8 @@ float fw_pid_step(fw_pid *p, float setpoint, float setpoint_rate, float measured
     float de = p->primed ? (e - p->prev_error) / dt_s : 0.0f;
     p->prev_error = e;
     p->primed = 1;
-    float base = p->g.kp * e + p->g.kd * de + p->g.kff * setpoint_rate;
+    float friction = setpoint_rate > 0.0f ? p->g.kfc : (setpoint_rate < 0.0f ? -p->g.kfc : 0.0f);
+    float base = p->g.kp * e + p->g.kd * de + p->g.kff * setpoint_rate + friction;
     float trial = base + p->g.ki * (p->integral + e * dt_s);
     int saturated_same_way = (trial > p->g.out_max && e > 0.0f) || (trial < -p->g.out_max && e < 0.0f);
     if (!saturated_same_way) {

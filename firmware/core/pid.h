@@ -1,4 +1,4 @@
-/* pid.h - per-motor PID on encoder counts with velocity feed-forward, anti-windup (integration
+/* pid.h - per-motor PID on encoder counts with velocity and friction feed-forward, anti-windup (integration
  * stops while the output is saturated in the error's direction; the integral is clamped) and a
  * PWM limit. Units: error in counts, rate in counts/s, output in PWM duty steps. */
 #ifndef FW_PID_H
@@ -10,6 +10,7 @@ typedef struct fw_pid_gains {
     float kd;        /* duty steps per count/s */
     float kff;       /* duty steps per count/s of setpoint rate */
     float out_max;   /* |output| limit, duty steps */
+    float kfc;       /* duty steps added in the direction of a moving setpoint (Coulomb friction) */
 } fw_pid_gains;
 
 typedef struct fw_pid {

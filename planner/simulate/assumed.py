@@ -41,10 +41,11 @@ BAND_REL = 0.5
 
 # The controller's gains, the same for every motor (duty steps of 4095, counts, s). Tuned on
 # this plant (docs: firmware/README.md); ASSUMED until tuned on the robot.
-KP = 40.0       # duty steps per count
-KI = 400.0      # duty steps per count-second
+KP = 80.0       # duty steps per count
+KI = 800.0      # duty steps per count-second
 KD = 0.5        # duty steps per count/s
 KFF = 0.64      # duty steps per count/s of setpoint rate (4095 / 6400 counts/s at full duty)
+KFC = 300.0     # duty steps in the direction of motion: most of the gearbox friction (358 steps)
 
 #: Serial link: 115200 baud, 8N1, is 11.5 bytes per ms; 11 each way.
 SERIAL_BYTES_PER_MS = 11
@@ -60,8 +61,9 @@ SAMPLE_EVERY_MS = 10
 #: Tracking tolerance: |setpoint - encoder| beyond this many mm of tendon (times counts per mm)
 #: is motion verify did not accept. ASSUMED: a quarter of a millimetre.
 TRACKING_TOLERANCE_MM = 0.25
-#: A motor's speed over 10 ms may exceed its rate limit by this factor before it counts as a
-#: crossed limit (the PID's transients). ASSUMED.
+#: A motor's speed over 10 ms above this factor x its rate limit is reported (``rate_overshoot``):
+#: the rate limit is a planning limit on the rows (verify checks it there), and a motor that
+#: starts from rest overshoots it for some 30 ms while it takes up its lag; not an exit-1 reason.
 RATE_TOLERANCE = 1.25
 
 # Injected faults

@@ -28,7 +28,7 @@ class MotorParams(C.Structure):
 
 
 class Gains(C.Structure):
-    _fields_ = [(n, C.c_float) for n in ("kp", "ki", "kd", "kff", "out_max")]
+    _fields_ = [(n, C.c_float) for n in ("kp", "ki", "kd", "kff", "out_max", "kfc")]
 
 
 class Config(C.Structure):

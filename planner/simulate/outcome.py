@@ -31,17 +31,17 @@ def _per_motor(values, nd: int = 4) -> list:
 
 
 def limit_problems(inp: Inputs, res: binding.Result) -> list[str]:
+    """Position limits crossed by the motors' shafts (the header's count limits)."""
     lo, hi = inp.act.position_limits()
+    return [f"motor_{m} position {res.counts_min[m]:.1f}..{res.counts_max[m]:.1f} counts outside the limits "
+            f"[{lo[m]}, {hi[m]}]" for m in range(9)
+            if res.counts_min[m] < lo[m] - 0.5 or res.counts_max[m] > hi[m] + 0.5]
+
+
+def rate_overshoot(inp: Inputs, res: binding.Result) -> list[str]:
     rates = inp.robot.motors.rate_limit_counts_per_s
-    out = []
-    for m in range(9):
-        if res.counts_min[m] < lo[m] - 0.5 or res.counts_max[m] > hi[m] + 0.5:
-            out.append(f"motor_{m} position {res.counts_min[m]:.1f}..{res.counts_max[m]:.1f} counts outside "
-                       f"the limits [{lo[m]}, {hi[m]}]")
-        if res.speed_max[m] > assumed.RATE_TOLERANCE * rates[m]:
-            out.append(f"motor_{m} speed {res.speed_max[m]:.0f} counts/s over {assumed.RATE_TOLERANCE:g} x its rate "
-                       f"limit ({rates[m]:g} counts/s)")
-    return out
+    return [f"motor_{m} speed {res.speed_max[m]:.0f} counts/s over {assumed.RATE_TOLERANCE:g} x its rate limit "
+            f"({rates[m]:g} counts/s)" for m in range(9) if res.speed_max[m] > assumed.RATE_TOLERANCE * rates[m]]
 
 
 def tracking_problems(inp: Inputs, res: binding.Result) -> list[str]:
@@ -134,6 +134,7 @@ def document(inp: Inputs, run: binding.RunOutput, fault: FaultSpec | None, fault
         "tip_deviation_mm_max": _r(float(dev.max())) if len(dev) else None,
         "tip_deviation_mm_median": _r(float(np.median(dev))) if len(dev) else None,
         "speed_counts_per_s_max": _per_motor(res.speed_max, 2),
+        "rate_overshoot": rate_overshoot(inp, res),
         "position_counts_min": _per_motor(res.counts_min, 2), "position_counts_max": _per_motor(res.counts_max, 2),
         "faults": faults, "log": run.log, "log_dropped": int(res.log_dropped),
         "log_frames_received_by_host": int(res.log_frames_received),

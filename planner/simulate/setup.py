@@ -72,7 +72,7 @@ def config(inp: Inputs, fault: FaultSpec | None, seed: int) -> tuple[binding.Con
     cfg = binding.Config()
     for m in range(9):
         cfg.motor[m] = motor_params(inp, m)
-        cfg.gains[m] = binding.Gains(assumed.KP, assumed.KI, assumed.KD, assumed.KFF, 4095.0)
+        cfg.gains[m] = binding.Gains(assumed.KP, assumed.KI, assumed.KD, assumed.KFF, 4095.0, assumed.KFC)
         cfg.tension_min_n[m] = assumed.SLACK_THRESHOLD_N
         cfg.tension_max_n[m] = inp.robot.statics.tension_max_n
     cfg.t0_n = inp.t0_n.ctypes.data_as(C.POINTER(C.c_double))
