@@ -1,6 +1,7 @@
 """Issue 11's campaign: a plan is ``ok`` exactly when ``tendril verify`` passes its folder,
-and a folder without ``ok`` holds no schedule (and issue 25: ok plans run on the firmware), over 46 plans (rack seeds 0-9 x attach and
-circumnutate x optimal and heuristic, plus robots with tighter limits and coarser counts)."""
+and a folder without ``ok`` holds no schedule (issue 25: and ok plans run on the firmware), over 46
+plans (rack seeds 0-9 x attach and circumnutate x optimal and heuristic, plus robots with tighter
+limits and coarser counts)."""
 
 from pathlib import Path
 

@@ -53,8 +53,8 @@ def in_workdir(workdir, monkeypatch):
 
 def test_the_readme_lists_these_commands():
     heads = [" ".join(c[:2]) if c[0] in ("scene", "schedule", "robot") else c[0] for c in readme_commands()]
-    assert heads == ["plan", "plan", "plan", "compare", "verify", "schedule export", "scene build", "scene info",
-                     "robot show", "calibrate", "plan", "batch"]
+    assert heads == ["plan", "plan", "plan", "compare", "verify", "schedule export", "simulate", "scene build",
+                     "scene info", "robot show", "calibrate", "plan", "batch"]
 
 
 def test_every_readme_line_parses_as_written():
@@ -81,6 +81,9 @@ def test_plans_verify_and_export(in_workdir, capsys):
     assert code == 0 and "verify: PASS" in out
     code, out, _ = _run(cmds[5], capsys)  # schedule export into a folder that does not exist yet
     assert code == 0 and "#define TENDRIL_SCHEDULE_STEPS" in (in_workdir / "sketch/schedule.h").read_text()
+    code, out, _ = _run(cmds[6], capsys)  # simulate with a snapped tendon: a controlled stop, exit 1
+    assert code == 1 and "fault snap: controlled-stop (slack)" in out and "as documented" in out
+    assert json.loads((in_workdir / "out/attach/simulation.json").read_text())["final_state"] == "controlled-stop"
 
 
 def test_the_fatrop_plan(in_workdir, capsys):
@@ -100,11 +103,11 @@ def test_compare(in_workdir, capsys):
 
 def test_scene_and_robot_commands(in_workdir, capsys):
     cmds = readme_commands()
-    code, out, _ = _run(cmds[6], capsys)
-    assert code == 0 and (in_workdir / "rack7.glb").stat().st_size > 0
     code, out, _ = _run(cmds[7], capsys)
+    assert code == 0 and (in_workdir / "rack7.glb").stat().st_size > 0
+    code, out, _ = _run(cmds[8], capsys)
     assert code == 0 and "objects: 7" in out
-    for variant in _expand_optional(cmds[8]):
+    for variant in _expand_optional(cmds[9]):
         code, out, _ = _run(variant, capsys)
         assert code == 0
         if "--json" in variant:
@@ -115,15 +118,15 @@ def test_scene_and_robot_commands(in_workdir, capsys):
 
 def test_calibrate_then_plan_with_the_fitted_robot(in_workdir, capsys):
     cmds = readme_commands()
-    code, out, _ = _run(cmds[9], capsys)
+    code, out, _ = _run(cmds[10], capsys)
     assert code == 0 and "RMS per axis" in out
     assert (in_workdir / "robot_cal.toml").exists() and (in_workdir / "cal.json").exists()
-    code, out, _ = _run(cmds[10], capsys)
+    code, out, _ = _run(cmds[11], capsys)
     assert code == 0 and "optimal attach: ok" in out
 
 
 def test_batch_on_a_smaller_range(in_workdir, capsys):
-    argv = readme_commands()[11]
+    argv = readme_commands()[12]
     assert argv[argv.index("--scenes") + 1] == "iss-rack:0-99"
     small = [a if a != "iss-rack:0-99" else "iss-rack:0" for a in argv] + ["--workers", "1", "--quiet"]
     code, out, _ = _run(small, capsys)

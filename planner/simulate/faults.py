@@ -36,8 +36,8 @@ EXPECTED = {
     "jam": Expected("e-stop", ("over-tension",), 1.5, "the tendon catches and its tension rises: over-tension"),
     "serial-loss": Expected("controlled-stop", ("hold-timeout",), 1.0,
                             "the link goes dead: the buffered rows run out, HOLD, then the hold timeout"),
-    "late-row": Expected("done", ("row-late", "row-arrived"), 0.0,
-                         "one row arrives late: HOLD until it comes, then the schedule finishes"),
+    "late-row": Expected("done", ("row-late", "row-arrived"), 0.31,
+                         "one row arrives late: HOLD until it comes (within_s: the HOLD's length), then done"),
 }
 
 

@@ -66,8 +66,10 @@ def fault_check(fault: FaultSpec | None, run: binding.RunOutput, row_dt: float) 
     causes = sorted({e["event"] for e in run.log} - {"end"})
     within = expected_within_s(fault.kind, row_dt, assumed.LEAD_ROWS)
     if exp.state == "done":
-        delay = None
-        ok = state == "done" and not stops and "row-late" in causes and "row-arrived" in causes
+        late = [e["t_s"] for e in run.log if e["event"] == "row-late"]
+        back = [e["t_s"] for e in run.log if e["event"] == "row-arrived"]
+        delay = back[0] - late[0] if late and back else None
+        ok = state == "done" and not stops and delay is not None and delay <= within
     else:
         first = reached[0] if reached else None
         t0 = run.result.fault_at_s
