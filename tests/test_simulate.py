@@ -121,3 +121,23 @@ def test_same_inputs_same_file(demo) -> None:
     assert json.dumps(a) == json.dumps(b)
     c = simulate_folder(demo, seed=1, plot=False).doc
     assert c["tension_n_min"] == a["tension_n_min"] or c["tracking_error_counts_max"] != a["tracking_error_counts_max"]
+
+
+def test_a_statics_plan_is_supervised_against_its_own_per_row_bands(tmp_path) -> None:
+    out = tmp_path / "statics"
+    robot = Path(__file__).resolve().parent / "data" / "statics_robot.toml"
+    assert tendril(["plan", "--robot", str(robot), "--scene", "builtin:iss-rack", "--task", "attach", "--plots",
+                    "none", "--out", str(out)]) == 0
+    inp = setup.load_inputs(out)
+    assert "#define TENDRIL_SCHEDULE_HAS_ROW_TENSION_BANDS 1" in inp.header
+    assert inp.statics_tension_n is not None and np.allclose(inp.t0_n, inp.statics_tension_n)
+    sim = simulate_folder(out, plot=False)
+    doc = sim.doc
+    assert doc["tension_band"]["kind"].startswith("per-row") and not sim.problems, sim.problems
+    assert min(doc["tension_margin_low_n"]) > 0.0 and min(doc["tension_margin_high_n"]) > 0.0
+    # the bands follow the plan's own tensions, row by row (not one fixed band)
+    from planner.simulate.header import bands
+    b = bands(inp.robot, inp.statics_tension_n)
+    T = inp.statics_tension_n
+    assert np.all(b["row_tension_min_n"] <= T) and np.all(T <= b["row_tension_max_n"])
+    assert np.ptp(b["row_tension_min_n"], axis=0).max() > 0.1 and b["row_tension_min_n"].max() > 0.1
