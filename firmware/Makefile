@@ -29,9 +29,9 @@ $(B)/host/libtendril_fw.so: $(CORE) $(wildcard host/*.c) $(HDRS) $(SCHED_DIR)/sc
 
 host: $(B)/host/libtendril_fw.so
 
-$(B)/host/run_tests: $(CORE) $(HOSTSIM) $(TESTS) $(HDRS)
+$(B)/host/run_tests: $(CORE) $(HOSTSIM) $(TESTS) $(HDRS) due/hal_due.c
 	mkdir -p $(B)/host
-	$(CC) $(WARN) -O2 -Icore -Itests $(TESTS) $(CORE) $(HOSTSIM) -o $@ -lm
+	$(CC) $(WARN) -O2 -Icore -Itests -Idue $(TESTS) $(CORE) $(HOSTSIM) due/hal_due.c -o $@ -lm
 
 test: $(B)/host/run_tests
 	./$(B)/host/run_tests | tee $(B)/host/test_output.txt
@@ -51,10 +51,10 @@ $(B)/m3/tendril_due.elf: $(CORE) $(wildcard due/*.c) $(HDRS) due/sam3x8e.ld $(SC
 
 arm: $(B)/m3/tendril_due.elf
 
-$(B)/m3/run_tests.elf: $(CORE) $(HOSTSIM) $(TESTS) $(HDRS) qemu/startup.c qemu/mps2_an385.ld
+$(B)/m3/run_tests.elf: $(CORE) $(HOSTSIM) $(TESTS) $(HDRS) due/hal_due.c qemu/startup.c qemu/mps2_an385.ld
 	mkdir -p $(B)/m3
-	$(ARM_CC) $(WARN) $(M3) -O2 --specs=rdimon.specs -Icore -Itests -T qemu/mps2_an385.ld qemu/startup.c \
-	  $(TESTS) $(CORE) $(HOSTSIM) -o $@ -lm
+	$(ARM_CC) $(WARN) $(M3) -O2 --specs=rdimon.specs -Icore -Itests -Idue -T qemu/mps2_an385.ld qemu/startup.c \
+	  $(TESTS) $(CORE) $(HOSTSIM) due/hal_due.c -o $@ -lm
 
 qemu-test: $(B)/m3/run_tests.elf
 	timeout 120 $(QEMU) -M mps2-an385 -cpu cortex-m3 -nographic -monitor none -serial none \

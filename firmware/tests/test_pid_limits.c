@@ -7,7 +7,7 @@
 
 void test_pid_limits(void)
 {
-    fw_pid_gains g = {10.0f, 100.0f, 0.0f, 0.0f, 1000.0f};
+    fw_pid_gains g = {10.0f, 100.0f, 0.0f, 0.0f, 1000.0f, 0.0f};
     fw_pid p;
     fw_pid_init(&p, &g);
     float u = 0.0f;
