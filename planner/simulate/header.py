@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.core.plan_identity import plan_identity
 from planner.core.schedule import HeaderV2, Schedule, c_header_text
 from planner.simulate import assumed
 from tendril_model import Actuation, RobotDescription
@@ -38,7 +37,7 @@ def bands(robot: RobotDescription, statics_tension_n: np.ndarray | None) -> dict
 def header_text(folder: Path, plan: dict, sched: Schedule, robot: RobotDescription, act: Actuation,
                 statics_tension_n: np.ndarray | None) -> str:
     """schedule.h (format 2, name prefix tendril_schedule) for the plan in ``folder``."""
-    plan_sha = hashlib.sha256(plan_identity(plan)).hexdigest()
+    plan_sha = hashlib.sha256((folder / "plan.json").read_bytes()).hexdigest()   # the bytes verify read
     csv_sha = hashlib.sha256((folder / "schedule.csv").read_bytes()).hexdigest()
     lo, hi = act.position_limits()
     rule = plan.get("clearance_rule") or {}
