@@ -141,3 +141,19 @@ def test_a_statics_plan_is_supervised_against_its_own_per_row_bands(tmp_path) ->
     T = inp.statics_tension_n
     assert np.all(b["row_tension_min_n"] <= T) and np.all(T <= b["row_tension_max_n"])
     assert np.ptp(b["row_tension_min_n"], axis=0).max() > 0.1 and b["row_tension_min_n"].max() > 0.1
+
+
+def test_the_exported_header_builds_the_firmware(inputs, demo, tmp_path) -> None:
+    """``python -m planner.simulate.export`` writes the header the simulation compiles, and the
+    firmware's own Makefile builds the host library with it unchanged."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "schedule.h"
+    subprocess.run([sys.executable, "-m", "planner.simulate.export", str(demo), str(out)], check=True)
+    assert out.read_text() == inputs.header
+    firmware = Path(__file__).resolve().parents[1] / "firmware"
+    run = subprocess.run(["make", "-C", str(firmware), "host", f"SCHEDULE={out}", f"B={tmp_path / 'build'}"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert (tmp_path / "build" / "host" / "libtendril_fw.so").stat().st_size > 10_000
