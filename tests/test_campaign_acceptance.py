@@ -44,32 +44,16 @@ def test_the_campaign_is_not_trivial(campaign) -> None:
 @pytest.mark.slow
 def test_ok_plans_run_on_the_firmware(campaign, campaign_dir) -> None:
     """Issue 25: every ok plan's schedule, through the compiled firmware core against the plant,
-    ends done with no fault, no position limit crossed and tracking within the tolerance; the
-    coarse robot (9.5 counts/mm, so 0.25 mm is 2.4 counts) is the known exception, checked below."""
+    ends done with no fault, no position limit crossed and tracking within the tolerance (0.25 mm
+    of tendon: 2.4 counts on the coarse robot's 9.5 counts/mm)."""
     from planner.simulate.run import simulate_folder
 
     failed, ran = [], 0
     for c in campaign:
-        if c.status != "ok" or c.name.startswith("coarse-"):
+        if c.status != "ok":
             continue
         sim = simulate_folder(campaign_dir / c.name, plot=False)
         ran += 1
-        if sim.problems or sim.doc["final_state"] != "done":
+        if sim.problems or sim.doc["final_state"] != "done" or sim.doc["rows_reached"] != sim.doc["rows"]:
             failed.append(f"{c.name}: {sim.problems[:1]}")
-    assert ran >= 20 and not failed, failed
-
-
-@pytest.mark.slow
-def test_coarse_counts_are_followed_to_a_few_counts_not_to_a_quarter_mm(campaign, campaign_dir) -> None:
-    """A finding, kept visible: with 9.5 counts/mm the controller's 2-8 count tracking error
-    (stiction and the 1-count encoder) is more than 0.25 mm of tendon, so simulate refuses
-    these plans (exit 1, tracking), while they still end done with no fault."""
-    from planner.simulate.run import simulate_folder
-
-    coarse = [c for c in campaign if c.status == "ok" and c.name.startswith("coarse-")]
-    assert coarse
-    for c in coarse:
-        sim = simulate_folder(campaign_dir / c.name, plot=False)
-        assert sim.doc["final_state"] == "done" and not sim.doc["faults"] and not sim.doc["limits_exceeded"]
-        assert sim.problems and all("tracking error" in p for p in sim.problems)
-        assert max(sim.doc["tracking_error_counts_max"]) < 12.0
+    assert ran >= 30 and not failed, failed

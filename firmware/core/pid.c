@@ -3,7 +3,7 @@
 
 void fw_pid_init(fw_pid *p, const fw_pid_gains *g)
 {
-    p->g = *g; p->integral = 0.0f; p->prev_error = 0.0f; p->primed = 0;
+    p->g = *g; p->integral = 0.0f; p->prev_error = 0.0f; p->d_filtered = 0.0f; p->primed = 0;
 }
 
 static float clampf(float x, float lo, float hi)
@@ -14,7 +14,9 @@ static float clampf(float x, float lo, float hi)
 float fw_pid_step(fw_pid *p, float setpoint, float setpoint_rate, float measured, float dt_s)
 {
     float e = setpoint - measured;
-    float de = p->primed ? (e - p->prev_error) / dt_s : 0.0f;
+    float de_raw = p->primed ? (e - p->prev_error) / dt_s : 0.0f;
+    p->d_filtered += dt_s / (FW_PID_D_FILTER_S + dt_s) * (de_raw - p->d_filtered);
+    float de = p->d_filtered;
     p->prev_error = e;
     p->primed = 1;
     float friction = setpoint_rate > 0.0f ? p->g.kfc : (setpoint_rate < 0.0f ? -p->g.kfc : 0.0f);

@@ -4,6 +4,8 @@
 #ifndef FW_PID_H
 #define FW_PID_H
 
+#define FW_PID_D_FILTER_S 0.005f  /* time constant of the derivative's filter, s */
+
 typedef struct fw_pid_gains {
     float kp;        /* duty steps per count */
     float ki;        /* duty steps per count-second */
@@ -17,6 +19,7 @@ typedef struct fw_pid {
     fw_pid_gains g;
     float integral;   /* count-seconds */
     float prev_error; /* counts */
+    float d_filtered; /* counts/s: the error's rate through a first-order filter (the encoder is whole counts) */
     int primed;
 } fw_pid;
 

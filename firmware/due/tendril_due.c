@@ -17,7 +17,7 @@ void tendril_setup(void)
     fw_due_hal_init(&hal);
     fw_controller_config cfg;
     for (unsigned m = 0; m < FW_MOTORS; m++) {
-        fw_pid_gains g = {80.0f, 800.0f, 0.5f, 0.64f, (float)FW_PWM_MAX, 300.0f};
+        fw_pid_gains g = {120.0f, 1200.0f, 8.0f, 0.64f, (float)FW_PWM_MAX, 300.0f};
         cfg.gains[m] = g;
         cfg.tension_min_n[m] = 0.1f;
         cfg.tension_max_n[m] = 40.0f;

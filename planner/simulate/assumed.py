@@ -41,9 +41,9 @@ BAND_REL = 0.5
 
 # The controller's gains, the same for every motor (duty steps of 4095, counts, s). Tuned on
 # this plant (docs: firmware/README.md); ASSUMED until tuned on the robot.
-KP = 80.0       # duty steps per count
-KI = 800.0      # duty steps per count-second
-KD = 0.5        # duty steps per count/s
+KP = 120.0      # duty steps per count
+KI = 1200.0     # duty steps per count-second
+KD = 8.0        # duty steps per count/s (of the error's rate filtered with 5 ms, pid.h)
 KFF = 0.64      # duty steps per count/s of setpoint rate (4095 / 6400 counts/s at full duty)
 KFC = 300.0     # duty steps in the direction of motion: most of the gearbox friction (358 steps)
 
