@@ -23,6 +23,12 @@ void test_pid_limits(void)
         u = fw_pid_step(&p, 1.0f, 0.0f, 0.0f, 1e-3f);      /* small error: the integral acts */
     }
     CHECK_NEAR(u, 10.0f + 100.0f * 1.0f, 0.5f);           /* kp e + ki e t after 1 s */
+    /* the derivative of a one-count encoder step is filtered (5 ms): kd x 1000 counts/s x 1/6 */
+    fw_pid_gains gd = {0.0f, 0.0f, 1.0f, 0.0f, 1e6f, 0.0f};
+    fw_pid_init(&p, &gd);
+    fw_pid_step(&p, 0.0f, 0.0f, 0.0f, 1e-3f);
+    u = fw_pid_step(&p, 0.0f, 0.0f, -1.0f, 1e-3f);
+    CHECK_NEAR(u, 1000.0f * 1e-3f / (FW_PID_D_FILTER_S + 1e-3f), 0.01f);
     CHECK_NEAR(fw_limit_setpoint(0.0f, 10.0f, 200.0f, 1e-3f, -100, 100), 0.2f, 1e-6f);
     CHECK_NEAR(fw_limit_setpoint(0.0f, -10.0f, 200.0f, 1e-3f, -100, 100), -0.2f, 1e-6f);
     CHECK(fw_limit_setpoint(99.9f, 101.0f, 200.0f, 1e-3f, -100, 100) == 100.0f);
