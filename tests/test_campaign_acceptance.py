@@ -226,3 +226,21 @@ def test_tendril_verify_independent(campaign, tmp_path: Path, capsys) -> None:
     captured = capsys.readouterr()
     assert "verify --independent: FAIL" in captured.out and "d_safe_m" in captured.out
     assert "clearance_rule" in captured.err
+
+
+@pytest.mark.slow
+def test_ok_plans_run_on_the_firmware(campaign) -> None:
+    """Issue 25: every ok plan's schedule, through the compiled firmware core against the plant,
+    ends done with no fault, no position limit crossed and tracking within the tolerance (0.25 mm
+    of tendon: 2.4 counts on the coarse robot's 9.5 counts/mm)."""
+    from planner.simulate.run import simulate_folder
+
+    failed, ran = [], 0
+    for c in campaign:
+        if c.status != "ok":
+            continue
+        sim = simulate_folder(c.folder, plot=False)
+        ran += 1
+        if sim.problems or sim.doc["final_state"] != "done" or sim.doc["rows_reached"] != sim.doc["rows"]:
+            failed.append(f"{c.name}: {sim.problems[:1]}")
+    assert ran >= 30 and not failed, failed

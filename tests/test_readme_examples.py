@@ -51,7 +51,7 @@ def in_workdir(workdir, monkeypatch):
 
 def test_the_readme_lists_these_commands():
     heads = [" ".join(c[:2]) if c[0] in ("scene", "schedule", "robot") else c[0] for c in readme_commands()]
-    assert heads == ["plan", "plan", "plan", "compare", "verify", "schedule export", "scene build", "plan",
+    assert heads == ["plan", "plan", "plan", "compare", "verify", "schedule export", "simulate", "scene build", "plan",
                      "scene info", "plan", "robot show", "calibrate", "plan", "batch"]
 
 
@@ -89,6 +89,9 @@ def test_plans_verify_and_export(in_workdir, capsys):
     assert code == 0 and "verify: PASS" in out
     code, out, _ = _run(cmds[5], capsys)  # schedule export into a folder that does not exist yet
     assert code == 0 and "#define TENDRIL_SCHEDULE_STEPS" in (in_workdir / "out/sketch/schedule.h").read_text()
+    code, out, _ = _run(cmds[6], capsys)  # simulate with a snapped tendon: a controlled stop, exit 1
+    assert code == 1 and "fault snap: controlled-stop (slack)" in out and "as documented" in out
+    assert json.loads((in_workdir / "out/attach/simulation.json").read_text())["final_state"] == "controlled-stop"
 
 
 def test_the_fatrop_plan(in_workdir, capsys):
@@ -108,17 +111,17 @@ def test_compare(in_workdir, capsys):
 
 def test_scene_and_robot_commands(in_workdir, capsys):
     cmds = readme_commands()
-    code, out, _ = _run(cmds[6], capsys)
+    code, out, _ = _run(cmds[7], capsys)
     assert code == 0 and (in_workdir / "out/rack7.glb").stat().st_size > 0
-    code, out, _ = _run(cmds[7], capsys)  # the exported rack plans (its base pose travelled with it)
+    code, out, _ = _run(cmds[8], capsys)  # the exported rack plans (its base pose travelled with it)
     assert code == 0 and "optimal attach: ok" in out
     assert json.loads((in_workdir / "out/rack7/plan.json").read_text())["attachment"]["feature"] == "entry_bar"
-    code, out, _ = _run(cmds[8], capsys)
+    code, out, _ = _run(cmds[9], capsys)
     assert code == 0 and "objects: 7" in out
-    code, out, _ = _run(cmds[9], capsys)  # a MotionBenchMaker scene with a rail, placed automatically
+    code, out, _ = _run(cmds[10], capsys)  # a MotionBenchMaker scene with a rail, placed automatically
     assert code == 0 and "optimal attach: ok" in out
     assert json.loads((in_workdir / "out/rail/plan.json").read_text())["scene"]["base_pose_from"] == "auto"
-    for variant in _expand_optional(cmds[10]):
+    for variant in _expand_optional(cmds[11]):
         code, out, _ = _run(variant, capsys)
         assert code == 0
         if "--json" in variant:
@@ -129,10 +132,10 @@ def test_scene_and_robot_commands(in_workdir, capsys):
 
 def test_calibrate_then_plan_with_the_fitted_robot(in_workdir, capsys):
     cmds = readme_commands()
-    code, out, _ = _run(cmds[11], capsys)  # the real sample set of tests/data/shared/data/real
+    code, out, _ = _run(cmds[12], capsys)  # the real sample set of tests/data/shared/data/real
     assert code == 0 and "RMS per axis" in out
     assert (in_workdir / "out/robot_cal.toml").exists() and (in_workdir / "out/cal.json").exists()
-    code, out, _ = _run(cmds[12], capsys)
+    code, out, _ = _run(cmds[13], capsys)
     assert code == 0 and "optimal attach: ok" in out
 
 
@@ -145,7 +148,7 @@ def test_robot_show_toml_gives_a_file_to_edit(in_workdir, capsys):
 
 
 def test_batch_on_a_smaller_range(in_workdir, capsys):
-    argv = readme_commands()[13]
+    argv = readme_commands()[14]
     assert argv[argv.index("--scenes") + 1] == "iss-rack:0-99"
     small = [a if a != "iss-rack:0-99" else "iss-rack:0" for a in argv] + ["--workers", "1", "--quiet"]
     code, out, _ = _run(small, capsys)

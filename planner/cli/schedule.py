@@ -62,8 +62,8 @@ def _refuse_plan_file(folder: Path, out: Path) -> None:
 
 
 def cmd_schedule_export(args: argparse.Namespace) -> int:
-    from planner.core.schedule import c_header_text  # lazy: numpy and the robot model
-    from planner.core.verify import verify_folder
+    from planner.core.verify import verify_folder  # lazy: numpy and the robot model
+    from planner.simulate.header import header_text, statics_tension
     from scenes.loaders import parse_base_pose
 
     folder, out, name = _checked_inputs(args)
@@ -77,7 +77,8 @@ def cmd_schedule_export(args: argparse.Namespace) -> int:
                          f"{verdict.text()}\n")
         return EXIT_REJECTED
     make_parents(out, "--out")
-    write_text_atomic(out, c_header_text(verdict.schedule, verdict.robot, name=name, check=verdict.check))
+    # with the tension bands the controller's supervisor holds (firmware/README.md)
+    write_text_atomic(out, header_text(verdict, statics_tension(folder), name=name))
     against = "" if verdict.check.planned_scene else f"; checked against {verdict.check.checked_against}"
     print(f"wrote {out} ({len(verdict.schedule.t_s)} steps x 9 motors; verify: PASS{against})")
     return EXIT_OK

@@ -361,6 +361,12 @@ class HeaderCheck:
     count_min: tuple[int, ...]
     count_max: tuple[int, ...]
     verdict: str = "PASS"
+    #: optional tension bands the controller's supervisor holds (N, motor order; planner/simulate/header.py):
+    #: fixed (9,) and, for a statics plan, per row (rows, 9)
+    tension_min_n: tuple[float, ...] | None = None
+    tension_max_n: tuple[float, ...] | None = None
+    row_tension_min_n: np.ndarray | None = None
+    row_tension_max_n: np.ndarray | None = None
 
 
 def scene_files_sha256(files: Sequence[dict], source: str) -> str:
@@ -397,6 +403,22 @@ def _header_comment(check: HeaderCheck) -> list[str]:
                                                       " (NOT the planned scene/base pose)")
     return [*lines, f"   Clearance rule: {_comment_safe(check.clearance_rule)}.",
             f"   Verify verdict: {check.verdict}, checked against {against}.", "*/"]
+
+
+def _tension_band_lines(name: str, up: str, check: HeaderCheck) -> list[str]:
+    """The optional tension bands (N): fixed per motor, and per row for a statics plan."""
+    out: list[str] = []
+    if check.tension_min_n is not None and check.tension_max_n is not None:
+        out += [f"#define {up}_HAS_TENSION_BANDS 1",
+                f"static const float {name}_tension_min_n[{up}_MOTORS] = {{{_c_floats(check.tension_min_n)}}};",
+                f"static const float {name}_tension_max_n[{up}_MOTORS] = {{{_c_floats(check.tension_max_n)}}};"]
+    if check.row_tension_min_n is not None and check.row_tension_max_n is not None:
+        out.append(f"#define {up}_HAS_ROW_TENSION_BANDS 1")
+        for key, arr in (("min", check.row_tension_min_n), ("max", check.row_tension_max_n)):
+            out.append(f"static const float {name}_row_tension_{key}_n[{up}_STEPS][{up}_MOTORS] = {{")
+            out += ["  {" + _c_floats(row) + "}," for row in np.asarray(arr, dtype=float)]
+            out.append("};")
+    return out
 
 
 def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril_schedule",
@@ -440,6 +462,7 @@ def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril
         f"static const int32_t {name}_count_min[{up}_MOTORS] = {{{', '.join(str(int(v)) for v in check.count_min)}}};",
         f"static const int32_t {name}_count_max[{up}_MOTORS] = {{{', '.join(str(int(v)) for v in check.count_max)}}};",
     ]
+    lines += _tension_band_lines(name, up, check)
     lines.append(f"static const uint32_t {name}_t_ms[{up}_STEPS] = {{")
     lines.append("  " + ", ".join(str(int(round(t * 1000))) for t in sched.t_s))
     lines.append("};")
