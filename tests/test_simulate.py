@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from planner.cli.main import main as tendril
-from planner.core.schedule import c_header_text
+from planner.core.verify import verify_folder
 from planner.simulate import binding, build, setup
 from planner.simulate.faults import EXPECTED, KINDS, parse_fault
 from planner.simulate.run import simulate_folder
@@ -27,7 +27,7 @@ def demo(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def inputs(demo) -> setup.Inputs:
-    return setup.load_inputs(demo)
+    return setup.load_inputs(demo, verify_folder(demo))
 
 
 def _run(inputs: setup.Inputs, header: str | None = None, fault: str | None = None, **cfg_fields):
@@ -102,8 +102,10 @@ def test_header_refusals(inputs) -> None:
     refused = _run(inputs, header=inputs.header.replace('VERIFY_VERDICT "PASS"', 'VERIFY_VERDICT "FAIL"'))
     assert binding.STATES[refused.result.final_state] == "refused" and refused.result.header_error == 4
     assert np.abs(refused.samples[:, 2 + 27:2 + 36]).max() == 0.0          # never drove
-    with pytest.raises(RuntimeError, match="HEADER_FORMAT"):               # format 1 does not compile in
-        build.build_host_library(c_header_text(inputs.sched, inputs.robot))
+    older = inputs.header.replace("_HEADER_FORMAT 2", "_HEADER_FORMAT 1")
+    assert older != inputs.header
+    with pytest.raises(RuntimeError, match="HEADER_FORMAT"):               # another format does not compile in
+        build.build_host_library(older)
 
 
 def test_corrupted_frames_are_sent_again(inputs) -> None:
@@ -128,7 +130,7 @@ def test_a_statics_plan_is_supervised_against_its_own_per_row_bands(tmp_path) ->
     robot = Path(__file__).resolve().parent / "data" / "statics_robot.toml"
     assert tendril(["plan", "--robot", str(robot), "--scene", "builtin:iss-rack", "--task", "attach", "--plots",
                     "none", "--out", str(out)]) == 0
-    inp = setup.load_inputs(out)
+    inp = setup.load_inputs(out, verify_folder(out))
     assert "#define TENDRIL_SCHEDULE_HAS_ROW_TENSION_BANDS 1" in inp.header
     assert inp.statics_tension_n is not None and np.allclose(inp.t0_n, inp.statics_tension_n)
     sim = simulate_folder(out, plot=False)

@@ -35,6 +35,7 @@ from planner.core.schedule import (
     parse_schedule_csv,
     scene_files_sha256,
 )
+from scenes.meshes import MESH_EXTENSIONS
 from scenes.record import SceneRecordMismatch, load_recorded_scene
 from tendril_model import RobotDescription, parse_robot
 
@@ -108,7 +109,10 @@ def _scene(plan: dict, plan_path: Path, scene_spec: str | None, base_pose) -> _S
         scene = load_recorded_scene(plan, str(plan_path))
         words = f"the planned scene {rec.get('source')}"
     else:
-        scene = load_scene(scene_spec, units=rec.get("units", "m"))
+        # the recorded units apply to a bare mesh given instead (a newer scan of the same rack);
+        # any other scene file says its own units
+        bare = Path(scene_spec).suffix.lower() in MESH_EXTENSIONS
+        scene = load_scene(scene_spec, units=rec.get("units", "m") if bare else "m")
         ids = rec.get("attachable_from_command_line") or []
         if ids:
             from scenes.features import mark_attachable
