@@ -159,3 +159,95 @@ def test_the_exported_header_builds_the_firmware(inputs, demo, tmp_path) -> None
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert (tmp_path / "build" / "host" / "libtendril_fw.so").stat().st_size > 10_000
+
+
+# --- streamed mode: schedules longer than flash (firmware/README.md "Streamed mode") ---
+
+@pytest.fixture(scope="module")
+def streamed_inputs(demo) -> setup.Inputs:
+    return setup.load_inputs(demo, verify_folder(demo), streamed=True)
+
+
+def _independent_block_crcs(sched, block_rows: int) -> list[int]:
+    """The block CRCs from a numpy structured array and binascii (not the writer's struct/zlib path)."""
+    import binascii
+
+    rows = np.zeros(len(sched.t_s), dtype=[("k", "<u4"), ("t", "<u4"), ("c", "<i4", (9,))])
+    rows["k"] = np.arange(len(sched.t_s))
+    rows["t"] = np.round(np.asarray(sched.t_s) * 1000.0).astype(np.uint32)
+    rows["c"] = np.asarray(sched.counts)
+    return [binascii.crc32(rows[i:i + block_rows].tobytes()) for i in range(0, len(rows), block_rows)]
+
+
+def test_the_streamed_header_has_no_rows_and_the_block_table(inputs, streamed_inputs) -> None:
+    from planner.core.schedule import STREAM_BLOCK_ROWS
+
+    flash, streamed = inputs.header, streamed_inputs.header
+    assert "_STREAMED" not in flash and "tendril_schedule_counts[" in flash
+    assert "#define TENDRIL_SCHEDULE_STREAMED 1" in streamed
+    assert "tendril_schedule_counts[" not in streamed and "tendril_schedule_t_ms[" not in streamed
+    # every other format-2 constant is the flash header's, line for line
+    keep = [ln for ln in flash.splitlines() if "_t_ms[" not in ln and "_counts[" not in ln]
+    head = keep[:keep.index("#define TENDRIL_SCHEDULE_HAS_TENSION_BANDS 1") + 3]
+    assert streamed.splitlines()[:len(head)] == head
+    crcs = [int(x.strip().rstrip("u"), 16) for x in streamed.split("block_crc32[TENDRIL_SCHEDULE_BLOCKS] = {")[1]
+            .split("}")[0].split(",")]
+    assert crcs == _independent_block_crcs(inputs.sched, STREAM_BLOCK_ROWS)
+    assert f"#define TENDRIL_SCHEDULE_BLOCKS {-(-len(inputs.sched.t_s) // STREAM_BLOCK_ROWS)}" in streamed
+
+
+def test_export_streamed_on_the_command_line(demo, tmp_path, streamed_inputs) -> None:
+    out = tmp_path / "streamed.h"
+    assert tendril(["schedule", "export", str(demo), "--streamed", "--out", str(out)]) == 0
+    assert out.read_text() == streamed_inputs.header
+
+
+def test_a_schedule_longer_than_the_flash_budget_runs_streamed(demo, capsys) -> None:
+    """The demo's 201 rows need 8040 bytes of row arrays; with a 4000-byte flash budget the flash
+    header is refused (exit 2, one line), the streamed one plays every row to done."""
+    from planner.simulate import flash
+
+    assert flash.row_table_bytes(201, False) == 8040 > 4000
+    assert tendril(["simulate", str(demo), "--no-plot", "--flash-budget", "4000"]) == 2
+    assert "more than the budget of 4000 bytes" in capsys.readouterr().err
+    assert tendril(["simulate", str(demo), "--no-plot", "--flash-budget", "4000", "--streamed"]) == 0
+    assert "streamed" in capsys.readouterr().out
+    doc = json.loads((demo / "simulation.json").read_text())
+    assert doc["streamed"] and doc["final_state"] == "done" and doc["rows_reached"] == doc["rows"] == 201
+    assert doc["serial"]["blocks_rejected"] == 0 and doc["problems"] == []
+    assert max(doc["position_counts_max"]) > 1000
+
+
+def test_streamed_serial_loss_and_corrupted_frames(demo, streamed_inputs) -> None:
+    sim = simulate_folder(demo, fault=parse_fault("serial-loss"), plot=False, streamed=True)
+    f = sim.doc["fault_outcome"]
+    assert f["final_state"] == "controlled-stop" and f["as_documented"] and "hold-timeout" in f["causes"]
+    out = _run(streamed_inputs, corrupt_every=4)
+    r = out.result
+    assert binding.STATES[r.final_state] == "done" and r.crc_errors > 10 and r.blocks_rejected == 0
+    assert out.row_reached.all()
+
+
+def test_a_streamed_block_unlike_the_table_is_never_played(streamed_inputs) -> None:
+    """The host streams row 40 with one count changed by 1 (inside every limit; each frame's
+    CRC-16 good): block 2 (rows 32..47) fails its CRC-32 as soon as it is in (the host streams
+    ahead, so while the robot is still in block 0), and the robot stops; no row of it is played."""
+    import ctypes as C
+
+    from planner.core.schedule import STREAM_BLOCK_ROWS
+
+    inp = streamed_inputs
+    still = [m for m in range(9) if np.ptp(inp.rows_counts[:, m]) == 0]
+    assert still, "a motor that does not move"
+    rows = inp.rows_counts.copy()
+    rows[40, still[0]] += 1
+    lib = build.build_host_library(inp.header)
+    cfg, _, _ = setup.config(inp, None, 0)
+    cfg.rows_counts = rows.ctypes.data_as(C.POINTER(C.c_int32))
+    out = binding.run(lib, cfg, len(inp.sched.t_s), float(inp.sched.t_s[-1]))
+    first = 40 // STREAM_BLOCK_ROWS * STREAM_BLOCK_ROWS
+    assert binding.STATES[out.result.final_state] == "controlled-stop" and out.result.blocks_rejected >= 1
+    bad = [e for e in out.log if e["event"] == "block-invalid"]
+    assert len(bad) == 1 and bad[0]["row"] == first and bad[0]["to"] == "controlled-stop"
+    assert out.row_reached[0] and not out.row_reached[first:].any()
+    assert bad[0]["t_s"] < float(inp.sched.t_s[first])

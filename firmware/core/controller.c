@@ -4,13 +4,18 @@
 
 #define DT_S ((float)FW_TICK_MS / 1000.0f)
 
-static void event(fw_controller *c, uint8_t ev, uint8_t motor)
+static void event_at(fw_controller *c, uint8_t ev, uint32_t row, uint8_t motor)
 {
     uint8_t before = c->fsm.state;
-    uint8_t after = fw_fsm_event(&c->fsm, ev, c->uptime_ms, c->player.row, motor);
+    uint8_t after = fw_fsm_event(&c->fsm, ev, c->uptime_ms, row, motor);
     if (after == FW_CSTOP && before != FW_CSTOP && motor < FW_MOTORS) {
         c->drive_off[motor] = 1;                 /* the motor that faulted stops pulling */
     }
+}
+
+static void event(fw_controller *c, uint8_t ev, uint8_t motor)
+{
+    event_at(c, ev, c->player.row, motor);
 }
 
 int fw_controller_init(fw_controller *c, const fw_hal *hal, const fw_schedule *s, const fw_controller_config *cfg)
@@ -28,13 +33,16 @@ int fw_controller_init(fw_controller *c, const fw_hal *hal, const fw_schedule *s
         c->sp[m] = (float)c->meas[m];
     }
     c->header_error = fw_header_check(s, &c->header_row, &c->header_motor);
+    if (c->header_error == FW_HEADER_OK && s->streamed && !cfg->stream) {
+        c->header_error = FW_HEADER_BLOCKS;      /* a streamed header has no rows to play from flash */
+    }
     c->player.row = 0;
     if (c->header_error != FW_HEADER_OK) {
         event(c, FW_EV_HEADER_REFUSED, 255);
         return c->header_error;
     }
     if (cfg->stream) {
-        fw_rows_init_stream(&c->rows, s->steps);
+        fw_rows_init_stream(&c->rows, s->steps, s);
     } else {
         fw_rows_init_flash(&c->rows, s);
     }
@@ -175,8 +183,9 @@ void fw_controller_tick(fw_controller *c)
     read_inputs(c);
     uint32_t row = 0;
     uint8_t motor = 255;
-    if (fw_link_receive(&c->link, c->hal, &c->rows, c->sched, &row, &motor) == FW_EV_ROW_INVALID) {
-        event(c, FW_EV_ROW_INVALID, motor);
+    uint8_t ev = fw_link_receive(&c->link, c->hal, &c->rows, c->sched, &row, &motor);
+    if (ev != FW_EV_NONE) {
+        event_at(c, ev, row, motor);            /* logged with the streamed row (a block's first row) */
     }
     play(c);
     supervise(c);

@@ -15,6 +15,7 @@ static uint8_t next_state(uint8_t s, uint8_t ev)
     case FW_EV_HEADER_REFUSED: return FW_REFUSED;
     case FW_EV_OVER_TENSION: case FW_EV_ENCODER_ERROR: case FW_EV_POSITION_LIMIT: return FW_ESTOP;
     case FW_EV_SLACK: case FW_EV_NO_MOTION: case FW_EV_ROW_INVALID: case FW_EV_TRACKING:
+    case FW_EV_BLOCK_INVALID:
         return FW_CSTOP;
     case FW_EV_HOLD_TIMEOUT: return (s == FW_HOLD) ? FW_CSTOP : s;
     case FW_EV_ROW_LATE: return (s == FW_OK) ? FW_HOLD : s;

@@ -23,7 +23,8 @@ enum fw_event {
     FW_EV_POSITION_LIMIT, /* measured count outside the header's limits -> ESTOP */
     FW_EV_END,            /* last row reached -> DONE */
     FW_EV_HEADER_REFUSED, /* -> REFUSED */
-    FW_EV_TRACKING        /* |setpoint - encoder| beyond FW_TRACK_FAULT_MM -> CSTOP */
+    FW_EV_TRACKING,       /* |setpoint - encoder| beyond FW_TRACK_FAULT_MM -> CSTOP */
+    FW_EV_BLOCK_INVALID   /* a streamed block does not match the header's block table -> CSTOP */
 };
 
 typedef struct fw_log_entry {

@@ -7,7 +7,7 @@
 #define FW_MOTORS 9u
 #define FW_TICK_MS 1u              /* control period: 1 kHz */
 #define FW_PWM_MAX 4095            /* 12-bit PWM (the Due's analogWriteResolution(12)) */
-#define FW_STREAM_ROWS 64u         /* rows buffered from the serial stream */
+#define FW_STREAM_ROWS 128u        /* rows buffered from the serial stream (4 blocks of up to 32 rows) */
 #define FW_LOG_CAP 64u             /* transition log entries kept until read */
 #define FW_FRAME_PAYLOAD_MAX 48u   /* bytes of payload in one serial frame */
 #define FW_TX_BUF 256u             /* serial bytes queued for sending */

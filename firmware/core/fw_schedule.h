@@ -19,6 +19,13 @@ typedef struct fw_schedule {
     const float *tension_min_n, *tension_max_n;             /* NULL: no fixed bands in the header */
     const float (*row_tension_min_n)[FW_MOTORS];            /* NULL: no per-row bands */
     const float (*row_tension_max_n)[FW_MOTORS];
+    /* streamed header (UP_STREAMED 1): t_ms and counts NULL; the rows come over serial in
+     * blocks of block_rows rows, block b holding rows b*block_rows.. (the last may be short),
+     * each checked against block_crc32[b] (CRC-32 of its ROW payloads) and block_t0_ms[b]
+     * (its first row's time) before any of its rows is played */
+    int streamed;
+    uint32_t block_rows, blocks;
+    const uint32_t *block_t0_ms, *block_crc32;   /* [blocks] */
 } fw_schedule;
 
 enum fw_header_error {
@@ -30,7 +37,9 @@ enum fw_header_error {
     FW_HEADER_LIMITS,        /* counts per mm or rate <= 0, count_min > count_max, band min > max */
     FW_HEADER_TIME,          /* times do not increase */
     FW_HEADER_ROW_RANGE,     /* a row outside the position limits */
-    FW_HEADER_ROW_RATE       /* a row step faster than the rate limit */
+    FW_HEADER_ROW_RATE,      /* a row step faster than the rate limit */
+    FW_HEADER_BLOCKS         /* streamed: block_rows outside 2..FW_STREAM_ROWS/4, blocks != ceil(steps/block_rows),
+                                a table missing, or block times not increasing; or rows in a streamed header */
 };
 
 /* The first problem found (FW_HEADER_OK when none); *row and *motor say where (-1 if n/a). */

@@ -69,6 +69,22 @@ static int check_limits(const fw_schedule *s, int32_t *motor)
     return FW_HEADER_OK;
 }
 
+static int check_blocks(const fw_schedule *s, int32_t *row)
+{
+    uint32_t b = s->block_rows;
+    if (b < 2u || b > FW_STREAM_ROWS / 4u || s->blocks != (s->steps + b - 1u) / b || s->block_t0_ms == 0 ||
+        s->block_crc32 == 0 || s->t_ms != 0 || s->counts != 0 || s->row_tension_min_n != 0) {
+        return FW_HEADER_BLOCKS;
+    }
+    for (uint32_t k = 1; k < s->blocks; k++) {
+        if (s->block_t0_ms[k] <= s->block_t0_ms[k - 1u]) {
+            *row = (int32_t)(k * b);
+            return FW_HEADER_BLOCKS;
+        }
+    }
+    return FW_HEADER_OK;
+}
+
 int fw_header_check(const fw_schedule *s, int32_t *row, int32_t *motor)
 {
     *row = -1;
@@ -89,6 +105,9 @@ int fw_header_check(const fw_schedule *s, int32_t *row, int32_t *motor)
     int e = check_limits(s, motor);
     if (e != FW_HEADER_OK) {
         return e;
+    }
+    if (s->streamed) {
+        return check_blocks(s, row);      /* the rows are checked as they arrive (rows.c, link.c) */
     }
     for (uint32_t k = 0; k < s->steps; k++) {
         *row = (int32_t)k;

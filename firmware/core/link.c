@@ -4,7 +4,7 @@
 void fw_link_init(fw_link *l)
 {
     fw_decoder_init(&l->dec);
-    l->tx_len = 0; l->log_sent = 0; l->rows_rejected = 0; l->naks_sent = 0; l->tx_seq = 0;
+    l->tx_len = 0; l->log_sent = 0; l->rows_rejected = 0; l->blocks_rejected = 0; l->naks_sent = 0; l->tx_seq = 0;
 }
 
 static void queue(fw_link *l, uint8_t type, const uint8_t *payload, uint8_t len)
@@ -35,13 +35,14 @@ static void reply(fw_link *l, uint8_t type, uint32_t next)
 static uint8_t take_row(fw_link *l, const fw_frame *f, fw_rows *rows, const fw_schedule *s,
                         uint32_t *row, uint8_t *motor)
 {
+    uint32_t expected = fw_rows_expected(rows);
     if (f->type != FW_FRAME_ROW || f->len != 44u) {
-        reply(l, FW_FRAME_NAK, rows->next);
+        reply(l, FW_FRAME_NAK, expected);
         return FW_EV_NONE;
     }
     uint32_t k = fw_get_u32(f->payload);
-    if (k < rows->next) {                       /* a repeat: our ACK was lost */
-        reply(l, FW_FRAME_ACK, rows->next);
+    if (k < expected) {                         /* a repeat: our ACK was lost */
+        reply(l, FW_FRAME_ACK, expected);
         return FW_EV_NONE;
     }
     fw_row r;
@@ -49,17 +50,26 @@ static uint8_t take_row(fw_link *l, const fw_frame *f, fw_rows *rows, const fw_s
     for (unsigned m = 0; m < FW_MOTORS; m++) {
         r.c[m] = (int32_t)fw_get_u32(f->payload + 8 + 4 * m);
     }
-    fw_row prev;
-    int have_prev = k > 0u && fw_rows_get(rows, k - 1u, &prev);
+    fw_row prev;                                /* the row before, verified or still staged */
+    int have_prev = k > 0u && fw_rows_last(rows, &prev);
     int32_t bad_motor = -1;
-    if (k == rows->next && fw_row_check(s, have_prev ? prev.t_ms : 0u, have_prev ? prev.c : 0, r.t_ms, r.c,
-                                        &bad_motor) != 0) {
+    if (k == expected && fw_row_check(s, have_prev ? prev.t_ms : 0u, have_prev ? prev.c : 0, r.t_ms, r.c,
+                                      &bad_motor) != 0) {
         l->rows_rejected++;
         *row = k;
         *motor = (uint8_t)(bad_motor < 0 ? 255 : bad_motor);
         return FW_EV_ROW_INVALID;
     }
-    reply(l, fw_rows_push(rows, k, &r) ? FW_FRAME_ACK : FW_FRAME_NAK, rows->next);
+    uint32_t block_first = rows->next;
+    int pushed = fw_rows_push(rows, k, &r, f->payload);
+    if (pushed == FW_PUSH_BLOCK_BAD) {
+        l->blocks_rejected++;
+        reply(l, FW_FRAME_NAK, fw_rows_expected(rows));
+        *row = block_first;
+        *motor = 255;
+        return FW_EV_BLOCK_INVALID;
+    }
+    reply(l, pushed == FW_PUSH_REFUSED ? FW_FRAME_NAK : FW_FRAME_ACK, fw_rows_expected(rows));
     return FW_EV_NONE;
 }
 
@@ -72,10 +82,12 @@ uint8_t fw_link_receive(fw_link *l, const fw_hal *hal, fw_rows *rows, const fw_s
     for (size_t i = 0; i < n; i++) {
         int r = fw_decoder_push(&l->dec, buf[i]);
         if (r == FW_DECODE_BAD) {
-            reply(l, FW_FRAME_NAK, rows->next);
+            reply(l, FW_FRAME_NAK, fw_rows_expected(rows));
         } else if (r == FW_DECODE_FRAME && rows->flash == 0) {
             uint8_t e = take_row(l, &l->dec.frame, rows, s, row, motor);
-            ev = (ev == FW_EV_NONE) ? e : ev;
+            if (ev == FW_EV_NONE) {
+                ev = e;
+            }
         }
     }
     return ev;

@@ -22,7 +22,7 @@ void tendril_setup(void)
         cfg.tension_min_n[m] = 0.1f;
         cfg.tension_max_n[m] = 40.0f;
     }
-    cfg.stream = 0;   /* rows from the header; 1: stream them over serial (tendril_due streams none here) */
+    cfg.stream = fw_flash_schedule()->streamed;   /* a streamed header: rows come over serial, block-checked */
     fw_controller_init(&ctl, &hal, fw_flash_schedule(), &cfg);
     next_us = hal.clock_us(hal.ctx);
 }

@@ -185,7 +185,20 @@ static uint32_t first_row_after(const fw_schedule *s, double t_s)
 
 int sim_run(const sim_config *cfg, sim_result *r)
 {
-    const fw_schedule *s = fw_flash_schedule();
+    /* s: the rows as the host holds them (the flash header's, or for a streamed header the
+     * caller's arrays); the controller gets the compiled-in header, streamed or not */
+    static fw_schedule host_rows;
+    host_rows = *fw_flash_schedule();
+    if (cfg->rows_t_ms != 0 && cfg->rows_counts != 0) {
+        host_rows.t_ms = cfg->rows_t_ms;
+        host_rows.counts = (const int32_t (*)[FW_MOTORS])cfg->rows_counts;
+    }
+    const fw_schedule *s = &host_rows;
+    if (s->t_ms == 0) {
+        r->header_error = FW_HEADER_BLOCKS;              /* a streamed header and no rows to stream */
+        r->final_state = FW_REFUSED;
+        return 1;
+    }
     init_world(cfg, s);
     init_result(r);
     sim_hal_bind(&hal, &world);
@@ -199,7 +212,7 @@ int sim_run(const sim_config *cfg, sim_result *r)
     }
     for (uint32_t k = 0; k < s->steps; k++) { r->row_reached[k] = 0; }
     fc.stream = 1;
-    r->header_error = (uint32_t)fw_controller_init(&ctl, &hal, s, &fc);
+    r->header_error = (uint32_t)fw_controller_init(&ctl, &hal, fw_flash_schedule(), &fc);
     r->header_row = ctl.header_row; r->header_motor = ctl.header_motor;
     for (unsigned b = 0; b <= 1000u; b++) { tick_hist[b] = 0; }
     uint64_t limit = (uint64_t)(s->t_ms[s->steps - 1u] - s->t_ms[0]) + 30000u;
@@ -244,5 +257,6 @@ int sim_run(const sim_config *cfg, sim_result *r)
     r->log_count = ctl.fsm.count; r->log_dropped = ctl.fsm.dropped; r->log_frames_received = host.log_frames;
     for (uint32_t i = 0; i < ctl.fsm.count; i++) { r->log[i] = ctl.fsm.log[i]; }
     r->naks = ctl.link.naks_sent; r->crc_errors = ctl.link.dec.crc_errors; r->rows_rejected = ctl.link.rows_rejected;
+    r->blocks_rejected = ctl.link.blocks_rejected;
     return 0;
 }

@@ -26,6 +26,10 @@ typedef struct sim_config {
     double settle_s;             /* simulated time kept after the run ends (DONE or a stop) */
     uint32_t sample_every_ms;
     uint32_t substeps;           /* plant steps per control tick */
+    /* the rows the host streams when the compiled-in header is a streamed one (no rows in
+     * flash): [steps] ms and [steps][9] counts; NULL: the header's own rows */
+    const uint32_t *rows_t_ms;
+    const int32_t *rows_counts;
 } sim_config;
 
 typedef struct sim_result {
@@ -47,9 +51,11 @@ typedef struct sim_result {
     double fault_at_s;                    /* simulated time the fault was injected (-1: never) */
     uint32_t final_state, header_error, naks, crc_errors, rows_rejected;
     int32_t header_row, header_motor;
+    uint32_t blocks_rejected;             /* streamed blocks that did not match the block table */
 } sim_result;
 
-/* Runs the whole simulation; returns 0 (the outcome is in res). */
+/* Runs the whole simulation; returns 0 (the outcome is in res), 1 when a streamed header
+ * comes without cfg->rows_t_ms/rows_counts (res: refused). */
 int sim_run(const sim_config *cfg, sim_result *res);
 /* The compiled-in schedule's number of rows and its row times (for the caller's arrays). */
 uint32_t sim_steps(void);

@@ -13,5 +13,6 @@ void test_pid_limits(void);
 void test_supervisor_faults(void);
 void test_controller(void);
 void test_stream(void);
+void test_streamed(void);
 void test_due_adapter(void);
 #endif

@@ -13,6 +13,7 @@ int main(void)
     test_supervisor_faults();
     test_controller();
     test_stream();
+    test_streamed();
     test_due_adapter();
     printf("%d passed, %d failed\n", fw_checks_passed, fw_checks_failed);
     return fw_checks_failed ? 1 : 0;

@@ -33,10 +33,10 @@ void test_player(void)
     CHECK(r == FW_PLAY_DONE && p.row == 3u);
     /* streamed: only rows 0 and 1 in -> WAIT at row 1's time, holding row 1 */
     fw_rows st;
-    fw_rows_init_stream(&st, 4);
+    fw_rows_init_stream(&st, 4, 0);
     fw_row row0 = {0, {0}}, row1 = {100, {10, 0, 0, 0, 0, 0, 0, 0, 0}};
-    CHECK(fw_rows_push(&st, 0, &row0) && fw_rows_push(&st, 1, &row1));
-    CHECK(!fw_rows_push(&st, 3, &row1));               /* out of order */
+    CHECK(fw_rows_push(&st, 0, &row0, 0) == FW_PUSH_ACCEPTED && fw_rows_push(&st, 1, &row1, 0) == FW_PUSH_ACCEPTED);
+    CHECK(fw_rows_push(&st, 3, &row1, 0) == FW_PUSH_REFUSED);               /* out of order */
     CHECK(fw_player_start(&p, &st));
     for (uint32_t t = 0; t < 100u; t++) {
         CHECK(fw_player_sample(&p, &st, sp, rate) == FW_PLAY_OK);

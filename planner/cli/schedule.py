@@ -78,7 +78,7 @@ def cmd_schedule_export(args: argparse.Namespace) -> int:
         return EXIT_REJECTED
     make_parents(out, "--out")
     # with the tension bands the controller's supervisor holds (firmware/README.md)
-    write_text_atomic(out, header_text(verdict, statics_tension(folder), name=name))
+    write_text_atomic(out, header_text(verdict, statics_tension(folder), name=name, streamed=args.streamed))
     against = "" if verdict.check.planned_scene else f"; checked against {verdict.check.checked_against}"
     print(f"wrote {out} ({len(verdict.schedule.t_s)} steps x 9 motors; verify: PASS{against})")
     return EXIT_OK
@@ -103,4 +103,7 @@ def register(sub) -> None:
     e.add_argument("--scene", default=None, help="scene to verify against (default: the plan's)")
     e.add_argument("--base-pose", default=None, metavar="X,Y,Z[,QX,QY,QZ,QW]",
                    help="robot base in m, quaternion x y z w, for the verification (default: the plan's)")
+    e.add_argument("--streamed", action="store_true",
+                   help="write the streamed header: no row arrays, a per-block CRC-32 table the controller checks "
+                   "each streamed block against (schedules longer than flash; firmware/README.md)")
     e.set_defaults(func=cmd_schedule_export)

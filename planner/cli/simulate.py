@@ -16,12 +16,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from planner.simulate.run import simulate_folder  # lazy: numpy, the model, the compiler
 
     fault = parse_fault(args.fault) if args.fault else None
-    sim = simulate_folder(Path(args.dir), fault=fault, seed=args.seed, plot=not args.no_plot)
+    sim = simulate_folder(Path(args.dir), fault=fault, seed=args.seed, plot=not args.no_plot,
+                          streamed=args.streamed, flash_budget_bytes=args.flash_budget)
     if not sim.verified:
         print(f"simulate: verify does not pass {args.dir}: {sim.verify_problems[0] if sim.verify_problems else ''}")
         return EXIT_REJECTED
     d = sim.doc
-    print(f"simulate {args.dir}: {d['final_state']} after {d['end_t_s']} s ({d['rows_reached']}/{d['rows']} rows)")
+    mode = " (streamed: rows over serial, block-checked)" if args.streamed else ""
+    print(f"simulate {args.dir}: {d['final_state']} after {d['end_t_s']} s ({d['rows_reached']}/{d['rows']} rows)"
+          + mode)
     print("  tracking error max (counts): " + " ".join(f"{x:g}" for x in d["tracking_error_counts_max"]))
     print("  tension min (N):             " + " ".join(f"{x:.3g}" for x in d["tension_n_min"]))
     print("  tension max (N):             " + " ".join(f"{x:.3g}" for x in d["tension_n_max"]))
@@ -51,4 +54,10 @@ def register(sub) -> None:
                    "one that moves most; default t: the start of its fastest row, s from row 0)")
     p.add_argument("--seed", type=int, default=0, help="load-cell noise seed (default 0)")
     p.add_argument("--no-plot", action="store_true", help="skip simulation.png")
+    p.add_argument("--streamed", action="store_true",
+                   help="build the firmware with the streamed header (no rows in flash, a per-block CRC-32 table) "
+                   "and stream the rows over the simulated serial link (firmware/README.md)")
+    p.add_argument("--flash-budget", type=int, default=None, metavar="BYTES",
+                   help="flash for a non-streamed header's row arrays (default: 458752, the Due's 512 KB less "
+                   "64 KB for code); a longer schedule is refused (exit 2) unless --streamed")
     p.set_defaults(func=cmd_simulate)

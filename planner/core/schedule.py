@@ -9,10 +9,13 @@ position limits, and the acceptance step (planner/core/acceptance.py) refuses su
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
 import re
+import struct
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -421,12 +424,49 @@ def _tension_band_lines(name: str, up: str, check: HeaderCheck) -> list[str]:
     return out
 
 
+#: rows per block of a streamed header's integrity table (firmware/README.md "Streamed mode")
+STREAM_BLOCK_ROWS = 16
+
+
+def stream_row_bytes(k: int, t_ms: int, counts: Sequence[int]) -> bytes:
+    """Row k as the firmware receives it (the ROW frame's 44-byte payload): u32 row index,
+    u32 t_ms, 9 x i32 counts, little-endian."""
+    return struct.pack("<II9i", k, t_ms, *(int(c) for c in counts))
+
+
+def block_table(sched: Schedule, block_rows: int = STREAM_BLOCK_ROWS) -> list[tuple[int, int, int]]:
+    """(first row, its t_ms, CRC-32/ISO-HDLC of the rows' ROW payloads) of each block of
+    ``block_rows`` rows (the last block may be shorter)."""
+    t_ms = [int(round(t * 1000)) for t in sched.t_s]
+    out = []
+    for first in range(0, len(t_ms), block_rows):
+        data = b"".join(stream_row_bytes(k, t_ms[k], sched.counts[k])
+                        for k in range(first, min(first + block_rows, len(t_ms))))
+        out.append((first, t_ms[first], zlib.crc32(data)))
+    return out
+
+
+def _block_table_lines(name: str, up: str, sched: Schedule, block_rows: int) -> list[str]:
+    """A streamed header's rows: none; the per-block table the controller checks each block against."""
+    if not 2 <= block_rows <= 32:
+        raise ValueError(f"streamed header: block_rows {block_rows}: expected 2..32 "
+                         "(the controller's ring holds 4 blocks of 32)")
+    table = block_table(sched, block_rows)
+    return [f"#define {up}_STREAMED 1", f"#define {up}_BLOCK_ROWS {block_rows}", f"#define {up}_BLOCKS {len(table)}",
+            f"static const uint32_t {name}_block_t0_ms[{up}_BLOCKS] = {{",
+            "  " + ", ".join(str(t) for _, t, _ in table), "};",
+            f"static const uint32_t {name}_block_crc32[{up}_BLOCKS] = {{",
+            "  " + ", ".join(f"0x{c:08x}u" for _, _, c in table), "};"]
+
+
 def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril_schedule",
-                  check: HeaderCheck | None = None) -> str:
+                  check: HeaderCheck | None = None, streamed_block_rows: int | None = None) -> str:
     """A C header for the motor-controller sketch (format 2, docs/interfaces-additions.md):
     steps x 9 int32 counts plus times in ms, and what the schedule was checked against
     (``check``: the hashes, the verdict, the motors' limits; required). ``name`` is made a C
-    identifier first (:func:`c_identifier`)."""
+    identifier first (:func:`c_identifier`). ``streamed_block_rows``: a streamed header
+    (``UP_STREAMED 1``): no row arrays (nor per-row tension bands), instead the per-block
+    table of :func:`block_table`; the rows come over serial (firmware/README.md)."""
     if check is None:
         raise ValueError("a format-2 schedule.h needs the check the schedule passed (HeaderCheck)")
     name = c_identifier(name)
@@ -462,6 +502,12 @@ def c_header_text(sched: Schedule, robot: RobotDescription, name: str = "tendril
         f"static const int32_t {name}_count_min[{up}_MOTORS] = {{{', '.join(str(int(v)) for v in check.count_min)}}};",
         f"static const int32_t {name}_count_max[{up}_MOTORS] = {{{', '.join(str(int(v)) for v in check.count_max)}}};",
     ]
+    if streamed_block_rows is not None:
+        lines += _tension_band_lines(name, up, dataclasses.replace(check, row_tension_min_n=None,
+                                                                   row_tension_max_n=None))
+        lines += _block_table_lines(name, up, sched, streamed_block_rows)
+        lines.append(f"#endif /* {up}_H */")
+        return "\n".join(lines) + "\n"
     lines += _tension_band_lines(name, up, check)
     lines.append(f"static const uint32_t {name}_t_ms[{up}_STEPS] = {{")
     lines.append("  " + ", ".join(str(int(round(t * 1000))) for t in sched.t_s))

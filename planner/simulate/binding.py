@@ -17,7 +17,7 @@ SAMPLE_COLS = 2 + 4 * M
 FAULTS = ("none", "stall", "encoder-loss", "snap", "jam", "serial-loss", "late-row")
 STATES = ("ok", "hold", "controlled-stop", "e-stop", "done", "refused")
 EVENTS = ("none", "row-late", "row-arrived", "hold-timeout", "slack", "no-motion", "row-invalid", "over-tension",
-          "encoder-error", "position-limit", "end", "header-refused", "tracking")
+          "encoder-error", "position-limit", "end", "header-refused", "tracking", "block-invalid")
 
 
 class MotorParams(C.Structure):
@@ -37,7 +37,8 @@ class Config(C.Structure):
                 ("fault_motor", C.c_int), ("fault_t_s", C.c_double), ("jam_rate_n_per_s", C.c_double),
                 ("late_row_delay_s", C.c_double), ("corrupt_every", C.c_uint32), ("bytes_per_ms", C.c_uint32),
                 ("lead_rows", C.c_uint32), ("seed", C.c_uint32), ("settle_s", C.c_double),
-                ("sample_every_ms", C.c_uint32), ("substeps", C.c_uint32)]
+                ("sample_every_ms", C.c_uint32), ("substeps", C.c_uint32),
+                ("rows_t_ms", C.POINTER(C.c_uint32)), ("rows_counts", C.POINTER(C.c_int32))]
 
 
 class LogEntry(C.Structure):
@@ -59,7 +60,7 @@ class Result(C.Structure):
                 ("tick_us_p999", C.c_double), ("end_t_s", C.c_double), ("fault_at_s", C.c_double),
                 ("final_state", C.c_uint32), ("header_error", C.c_uint32),
                 ("naks", C.c_uint32), ("crc_errors", C.c_uint32), ("rows_rejected", C.c_uint32),
-                ("header_row", C.c_int32), ("header_motor", C.c_int32)]
+                ("header_row", C.c_int32), ("header_motor", C.c_int32), ("blocks_rejected", C.c_uint32)]
 
 
 @dataclass

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.core.schedule import c_header_text
+from planner.core.schedule import STREAM_BLOCK_ROWS, c_header_text
 from planner.core.verify import Verdict
 from planner.simulate import assumed
 from tendril_model import RobotDescription
@@ -37,13 +37,16 @@ def statics_tension(folder: Path) -> np.ndarray | None:
     return np.asarray(meta["tension_n"], dtype=float) if meta.get("tension_model") == "statics" else None
 
 
-def header_text(verdict: Verdict, statics_tension_n: np.ndarray | None, name: str = "tendril_schedule") -> str:
+def header_text(verdict: Verdict, statics_tension_n: np.ndarray | None, name: str = "tendril_schedule",
+                streamed: bool = False) -> str:
     """schedule.h (format 2) of a verified plan folder: ``verdict`` is verify's (PASS), its
-    hashes and limits of the bytes it checked; plus the tension bands."""
+    hashes and limits of the bytes it checked; plus the tension bands. ``streamed``: the
+    streamed header (no row arrays; the per-block table, STREAM_BLOCK_ROWS rows a block)."""
     if not verdict.ok or verdict.check is None or verdict.schedule is None or verdict.robot is None:
         raise ValueError("a schedule.h is written only for a schedule that verify passed")
     check = dataclasses.replace(verdict.check, **bands(verdict.robot, statics_tension_n))
-    return c_header_text(verdict.schedule, verdict.robot, name, check=check)
+    return c_header_text(verdict.schedule, verdict.robot, name, check=check,
+                         streamed_block_rows=STREAM_BLOCK_ROWS if streamed else None)
 
 
 def read_json(path: Path) -> dict:

@@ -55,7 +55,8 @@ def tracking_problems(inp: Inputs, res: binding.Result) -> list[str]:
     return out
 
 
-def fault_check(fault: FaultSpec | None, run: binding.RunOutput, row_dt: float) -> dict | None:
+def fault_check(fault: FaultSpec | None, run: binding.RunOutput, row_dt: float,
+                lead_rows: int = assumed.LEAD_ROWS) -> dict | None:
     """Whether an injected fault ended as documented (state, cause, time bound)."""
     if fault is None:
         return None
@@ -64,7 +65,7 @@ def fault_check(fault: FaultSpec | None, run: binding.RunOutput, row_dt: float) 
     stops = [e for e in run.log if e["to"] in ("controlled-stop", "e-stop")]
     reached = [e for e in run.log if e["to"] == exp.state]
     causes = sorted({e["event"] for e in run.log} - {"end"})
-    within = expected_within_s(fault.kind, row_dt, assumed.LEAD_ROWS)
+    within = expected_within_s(fault.kind, row_dt, lead_rows)
     if exp.state == "done":
         late = [e["t_s"] for e in run.log if e["event"] == "row-late"]
         back = [e["t_s"] for e in run.log if e["event"] == "row-arrived"]
@@ -92,7 +93,7 @@ def tip_deviation_mm(inp: Inputs, run: binding.RunOutput) -> np.ndarray:
 
 def _bands(inp: Inputs) -> dict:
     top = float(inp.robot.statics.tension_max_n)
-    if inp.statics_tension_n is not None:
+    if inp.statics_tension_n is not None and not inp.streamed:
         return {"kind": f"per-row (statics prediction +- max({assumed.BAND_ABS_N:g} N, {assumed.BAND_REL:g} x T))",
                 "tension_max_n": top}
     return {"kind": "fixed", "tension_min_n": assumed.SLACK_THRESHOLD_N, "tension_max_n": top}
@@ -141,10 +142,12 @@ def document(inp: Inputs, run: binding.RunOutput, fault: FaultSpec | None, fault
         "faults": faults, "log": run.log, "log_dropped": int(res.log_dropped),
         "log_frames_received_by_host": int(res.log_frames_received),
         "final_state": state, "limits_exceeded": limits,
-        "serial": {"naks": int(res.naks), "crc_errors": int(res.crc_errors), "rows_rejected": int(res.rows_rejected)},
+        "serial": {"naks": int(res.naks), "crc_errors": int(res.crc_errors), "rows_rejected": int(res.rows_rejected),
+                   "blocks_rejected": int(res.blocks_rejected)},
         "injected_fault": None if fault is None else {"kind": fault.kind, "motor": fault_motor, "t_s": _r(fault_t),
                                                       "injected_at_s": _r(res.fault_at_s)},
-        "fault_outcome": fault_check(fault, run, row_dt),
+        "fault_outcome": fault_check(fault, run, row_dt, inp.lead_rows),
+        "streamed": inp.streamed,
         "control_tick_us_max": _r(res.tick_us_max, 1),
         "timing": {"control_tick_us_max": _r(res.tick_us_max, 1), "control_tick_us_p999": _r(res.tick_us_p999, 1),
                    "control_tick_us_mean": _r(res.tick_us_mean, 3),

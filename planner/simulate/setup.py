@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.core.plan_types import robot_model
-from planner.core.schedule import Schedule
+from planner.core.schedule import STREAM_BLOCK_ROWS, Schedule
 from planner.core.verify import Verdict
 from planner.simulate import assumed, binding
 from planner.simulate.faults import FaultSpec, default_motor_and_time
@@ -34,19 +34,31 @@ class Inputs:
     t0_n: np.ndarray            # (K, 9) planned tension, N
     stiffness: np.ndarray       # (9,) N/m
     header: str
+    #: streamed mode: the header has no rows (a block table); the host streams these
+    streamed: bool = False
+    lead_rows: int = assumed.LEAD_ROWS
+    rows_t_ms: np.ndarray | None = None      # (K,) uint32
+    rows_counts: np.ndarray | None = None    # (K, 9) int32
 
 
-def load_inputs(folder: Path, verdict: Verdict) -> Inputs:
+def load_inputs(folder: Path, verdict: Verdict, streamed: bool = False) -> Inputs:
     """The inputs of a simulation of ``folder``, whose ``verdict`` (verify's, PASS) holds the
-    schedule and robot it checked: the firmware runs exactly those bytes' header."""
+    schedule and robot it checked: the firmware runs exactly those bytes' header (``streamed``:
+    the streamed header, and the host streams those bytes' rows)."""
     plan = read_json(folder / "plan.json")
     sched, robot = verdict.schedule, verdict.robot
     model = robot_model(robot)
     act = Actuation(model)
     tension = statics_tension(folder)
     t0 = np.ascontiguousarray(planned_tension_n(robot, act, sched.counts, tension))
-    return Inputs(folder, plan, sched, robot, model, act, tension, t0,
-                  stiffness_n_per_m(robot, act, sched.counts), header_text(verdict, tension))
+    inp = Inputs(folder, plan, sched, robot, model, act, tension, t0,
+                 stiffness_n_per_m(robot, act, sched.counts), header_text(verdict, tension, streamed=streamed))
+    if streamed:
+        inp.streamed = True
+        inp.lead_rows = 2 * STREAM_BLOCK_ROWS + assumed.LEAD_ROWS   # a whole block ahead, and the next staging
+        inp.rows_t_ms = np.ascontiguousarray(np.round(np.asarray(sched.t_s) * 1000.0), dtype=np.uint32)
+        inp.rows_counts = np.ascontiguousarray(sched.counts, dtype=np.int32)
+    return inp
 
 
 def spool_radius_m(counts_per_mm: float) -> float:
@@ -88,7 +100,10 @@ def config(inp: Inputs, fault: FaultSpec | None, seed: int) -> tuple[binding.Con
     cfg.late_row_delay_s = assumed.LATE_ROW_DELAY_S
     cfg.corrupt_every = 0
     cfg.bytes_per_ms = assumed.SERIAL_BYTES_PER_MS
-    cfg.lead_rows = assumed.LEAD_ROWS
+    cfg.lead_rows = inp.lead_rows
+    if inp.rows_t_ms is not None and inp.rows_counts is not None:
+        cfg.rows_t_ms = inp.rows_t_ms.ctypes.data_as(C.POINTER(C.c_uint32))
+        cfg.rows_counts = inp.rows_counts.ctypes.data_as(C.POINTER(C.c_int32))
     cfg.seed = seed
     cfg.settle_s = assumed.SETTLE_S
     cfg.sample_every_ms = assumed.SAMPLE_EVERY_MS
