@@ -251,3 +251,51 @@ def test_a_streamed_block_unlike_the_table_is_never_played(streamed_inputs) -> N
     assert len(bad) == 1 and bad[0]["row"] == first and bad[0]["to"] == "controlled-stop"
     assert out.row_reached[0] and not out.row_reached[first:].any()
     assert bad[0]["t_s"] < float(inp.sched.t_s[first])
+
+
+def _long_schedule(sched, repeats: int):
+    """The demo's rows there and back ``repeats`` times (continuous; times increasing)."""
+    from planner.core.schedule import Schedule
+
+    t, c = np.asarray(sched.t_s), np.asarray(sched.counts)
+    period = float(t[-1] - t[0]) + float(t[1] - t[0])
+    ts = [t + i * period for i in range(repeats)]
+    cs = [c if i % 2 == 0 else c[::-1] for i in range(repeats)]
+    return Schedule(np.concatenate(ts), np.concatenate(cs))
+
+
+def _arm_flash_bytes(header: str, tmp: Path) -> int:
+    import re
+    import subprocess
+
+    (tmp / "schedule.h").write_text(header)
+    firmware = Path(__file__).resolve().parents[1] / "firmware"
+    run = subprocess.run(["make", "-C", str(firmware), "arm", f"SCHEDULE={tmp / 'schedule.h'}", f"B={tmp / 'b'}"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return int(re.search(r"flash: (\d+) bytes", run.stdout).group(1))
+
+
+def test_the_streamed_image_grows_by_the_block_table_only(demo, streamed_inputs, tmp_path) -> None:
+    """Cortex-M3 images of the streamed demo header (201 rows) and of a 40-times longer schedule
+    (8040 rows, whose flash header would need 321600 bytes of rows): the flash differs by the
+    block table's 8 bytes per 16 rows and nothing else."""
+    import dataclasses
+    import shutil
+
+    from planner.core.schedule import c_header_text
+    from planner.simulate import flash
+
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("no arm-none-eabi-gcc (installed by .ci/run)")
+    verdict = verify_folder(demo)
+    long = _long_schedule(verdict.schedule, 40)
+    check = dataclasses.replace(verdict.check, tension_min_n=(0.1,) * 9, tension_max_n=(40.0,) * 9)
+    long_header = c_header_text(long, verdict.robot, check=check, streamed_block_rows=16)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    short = _arm_flash_bytes(streamed_inputs.header, tmp_path / "a")
+    longer = _arm_flash_bytes(long_header, tmp_path / "b")
+    assert len(long.t_s) == 8040 and flash.row_table_bytes(8040, False) == 321600
+    grow = flash.block_table_bytes(8040) - flash.block_table_bytes(201)
+    assert grow == 8 * (503 - 13) and abs((longer - short) - grow) <= 8, (short, longer)

@@ -2,7 +2,8 @@
  * its check value; a good stream plays to DONE; a block whose bytes differ from the table
  * (every frame's CRC-16 good) is refused and never played; frames out of order are NAK'd and
  * a block sent under another block's row numbers is refused; a missing block ends in HOLD and
- * then a controlled stop; the rate limit is checked across a block boundary. The block CRCs
+ * then a controlled stop; the rate limit is checked across a block boundary and between rows
+ * of a block still being received. The block CRCs
  * below were computed independently with Python's zlib.crc32 over struct.pack("<II9i", k,
  * t_ms, *counts) of each row of tests/schedule.h (blocks of 2 rows). The host keeps re-sending
  * after a refusal (go-back-N); the stop is latched and logged once. Units: ms, counts. */
@@ -22,6 +23,7 @@ static float sp0_max;
 static const uint32_t t0[2] = {0u, 200u};
 static const uint32_t crc_good[2] = {0x77518665u, 0x106c0076u};
 static const uint32_t crc_fast[2] = {0xd71a3f72u, 0x592d4a0au};   /* of fast_rows below */
+static const uint32_t crc_jump[2] = {0x05bcd8dcu, 0x592d4a0au};   /* of jump_rows below */
 
 static fw_schedule streamed(const uint32_t *crc)
 {
@@ -79,6 +81,8 @@ static int last_entry(fw_log_entry *e)
 
 static const int32_t fast_rows[4][FW_MOTORS] = {
     {0, 0, 0, 0, 0, 0, 0, 0, 0}, {10, 0, 0, 0, 0, 0, 0, 0, 0}, {90, 0, 0, 0, 0, 0, 0, 0, 0}, {90, 0, 0, 0, 0, 0, 0, 0, 0}};
+static const int32_t jump_rows[4][FW_MOTORS] = {   /* too fast inside block 0 (both rows still staged) */
+    {0, 0, 0, 0, 0, 0, 0, 0, 0}, {90, 0, 0, 0, 0, 0, 0, 0, 0}, {90, 0, 0, 0, 0, 0, 0, 0, 0}, {90, 0, 0, 0, 0, 0, 0, 0, 0}};
 
 static void test_table(void)
 {
@@ -167,6 +171,15 @@ static void test_missing_and_rate(void)
     CHECK(c.fsm.state == FW_CSTOP && c.link.rows_rejected >= 1u && c.link.blocks_rejected == 0u && c.fsm.count == 1u &&
           last_entry(&e0) && e0.event == FW_EV_ROW_INVALID && e0.row == 2u && e0.motor == 0u);
     CHECK(sp0_max <= 10.0f + 0.01f);
+
+    fw_schedule jump = streamed(crc_jump);             /* the table matches; row 1 is too fast after row 0 */
+    start(&jump, 1);
+    host_rows.counts = jump_rows;
+    sim_streamer_init(&h, &host_rows, 4, 0);
+    run(400, 1);
+    CHECK(c.fsm.state == FW_CSTOP && c.link.rows_rejected >= 1u && c.rows.next == 0u && c.playing == 0 &&
+          last_entry(&e0) && e0.event == FW_EV_ROW_INVALID && e0.row == 1u && e0.motor == 0u);
+    CHECK(sp0_max <= 0.01f);
 }
 
 void test_streamed(void)
