@@ -183,17 +183,22 @@ static uint32_t first_row_after(const fw_schedule *s, double t_s)
     return s->steps - 1u;
 }
 
-int sim_run(const sim_config *cfg, sim_result *r)
+/* The rows as the host holds them: the flash header's, or for a streamed header the caller's
+ * arrays. The controller gets the compiled-in header, streamed or not. */
+static const fw_schedule *host_view(const sim_config *cfg)
 {
-    /* s: the rows as the host holds them (the flash header's, or for a streamed header the
-     * caller's arrays); the controller gets the compiled-in header, streamed or not */
     static fw_schedule host_rows;
     host_rows = *fw_flash_schedule();
     if (cfg->rows_t_ms != 0 && cfg->rows_counts != 0) {
         host_rows.t_ms = cfg->rows_t_ms;
         host_rows.counts = (const int32_t (*)[FW_MOTORS])cfg->rows_counts;
     }
-    const fw_schedule *s = &host_rows;
+    return &host_rows;
+}
+
+int sim_run(const sim_config *cfg, sim_result *r)
+{
+    const fw_schedule *s = host_view(cfg);
     if (s->t_ms == 0) {
         r->header_error = FW_HEADER_BLOCKS;              /* a streamed header and no rows to stream */
         r->final_state = FW_REFUSED;
