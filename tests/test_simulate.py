@@ -159,3 +159,143 @@ def test_the_exported_header_builds_the_firmware(inputs, demo, tmp_path) -> None
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert (tmp_path / "build" / "host" / "libtendril_fw.so").stat().st_size > 10_000
+
+
+# --- streamed mode: schedules longer than flash (firmware/README.md "Streamed mode") ---
+
+@pytest.fixture(scope="module")
+def streamed_inputs(demo) -> setup.Inputs:
+    return setup.load_inputs(demo, verify_folder(demo), streamed=True)
+
+
+def _independent_block_crcs(sched, block_rows: int) -> list[int]:
+    """The block CRCs from a numpy structured array and binascii (not the writer's struct/zlib path)."""
+    import binascii
+
+    rows = np.zeros(len(sched.t_s), dtype=[("k", "<u4"), ("t", "<u4"), ("c", "<i4", (9,))])
+    rows["k"] = np.arange(len(sched.t_s))
+    rows["t"] = np.round(np.asarray(sched.t_s) * 1000.0).astype(np.uint32)
+    rows["c"] = np.asarray(sched.counts)
+    return [binascii.crc32(rows[i:i + block_rows].tobytes()) for i in range(0, len(rows), block_rows)]
+
+
+def test_the_streamed_header_has_no_rows_and_the_block_table(inputs, streamed_inputs) -> None:
+    from planner.core.schedule import STREAM_BLOCK_ROWS
+
+    flash, streamed = inputs.header, streamed_inputs.header
+    assert "_STREAMED" not in flash and "tendril_schedule_counts[" in flash
+    assert "#define TENDRIL_SCHEDULE_STREAMED 1" in streamed
+    assert "tendril_schedule_counts[" not in streamed and "tendril_schedule_t_ms[" not in streamed
+    # every other format-2 constant is the flash header's, line for line
+    keep = [ln for ln in flash.splitlines() if "_t_ms[" not in ln and "_counts[" not in ln]
+    head = keep[:keep.index("#define TENDRIL_SCHEDULE_HAS_TENSION_BANDS 1") + 3]
+    assert streamed.splitlines()[:len(head)] == head
+    crcs = [int(x.strip().rstrip("u"), 16) for x in streamed.split("block_crc32[TENDRIL_SCHEDULE_BLOCKS] = {")[1]
+            .split("}")[0].split(",")]
+    assert crcs == _independent_block_crcs(inputs.sched, STREAM_BLOCK_ROWS)
+    assert f"#define TENDRIL_SCHEDULE_BLOCKS {-(-len(inputs.sched.t_s) // STREAM_BLOCK_ROWS)}" in streamed
+
+
+def test_export_streamed_on_the_command_line(demo, tmp_path, streamed_inputs) -> None:
+    out = tmp_path / "streamed.h"
+    assert tendril(["schedule", "export", str(demo), "--streamed", "--out", str(out)]) == 0
+    assert out.read_text() == streamed_inputs.header
+
+
+def test_a_schedule_longer_than_the_flash_budget_runs_streamed(demo, capsys) -> None:
+    """The demo's 201 rows need 8040 bytes of row arrays; with a 4000-byte flash budget the flash
+    header is refused (exit 2, one line), the streamed one plays every row to done."""
+    from planner.simulate import flash
+
+    assert flash.row_table_bytes(201, False) == 8040 > 4000
+    assert tendril(["simulate", str(demo), "--no-plot", "--flash-budget", "4000"]) == 2
+    assert "more than the budget of 4000 bytes" in capsys.readouterr().err
+    assert tendril(["simulate", str(demo), "--no-plot", "--flash-budget", "4000", "--streamed"]) == 0
+    assert "streamed" in capsys.readouterr().out
+    doc = json.loads((demo / "simulation.json").read_text())
+    assert doc["streamed"] and doc["final_state"] == "done" and doc["rows_reached"] == doc["rows"] == 201
+    assert doc["serial"]["blocks_rejected"] == 0 and doc["problems"] == []
+    assert max(doc["position_counts_max"]) > 1000
+
+
+def test_streamed_serial_loss_and_corrupted_frames(demo, streamed_inputs) -> None:
+    sim = simulate_folder(demo, fault=parse_fault("serial-loss"), plot=False, streamed=True)
+    f = sim.doc["fault_outcome"]
+    assert f["final_state"] == "controlled-stop" and f["as_documented"] and "hold-timeout" in f["causes"]
+    out = _run(streamed_inputs, corrupt_every=4)
+    r = out.result
+    assert binding.STATES[r.final_state] == "done" and r.crc_errors > 10 and r.blocks_rejected == 0
+    assert out.row_reached.all()
+
+
+def test_a_streamed_block_unlike_the_table_is_never_played(streamed_inputs) -> None:
+    """The host streams row 40 with one count changed by 1 (inside every limit; each frame's
+    CRC-16 good): block 2 (rows 32..47) fails its CRC-32 as soon as it is in (the host streams
+    ahead, so while the robot is still in block 0), and the robot stops; no row of it is played."""
+    import ctypes as C
+
+    from planner.core.schedule import STREAM_BLOCK_ROWS
+
+    inp = streamed_inputs
+    still = [m for m in range(9) if np.ptp(inp.rows_counts[:, m]) == 0]
+    assert still, "a motor that does not move"
+    rows = inp.rows_counts.copy()
+    rows[40, still[0]] += 1
+    lib = build.build_host_library(inp.header)
+    cfg, _, _ = setup.config(inp, None, 0)
+    cfg.rows_counts = rows.ctypes.data_as(C.POINTER(C.c_int32))
+    out = binding.run(lib, cfg, len(inp.sched.t_s), float(inp.sched.t_s[-1]))
+    first = 40 // STREAM_BLOCK_ROWS * STREAM_BLOCK_ROWS
+    assert binding.STATES[out.result.final_state] == "controlled-stop" and out.result.blocks_rejected >= 1
+    bad = [e for e in out.log if e["event"] == "block-invalid"]
+    assert len(bad) == 1 and bad[0]["row"] == first and bad[0]["to"] == "controlled-stop"
+    assert out.row_reached[0] and not out.row_reached[first:].any()
+    assert bad[0]["t_s"] < float(inp.sched.t_s[first])
+
+
+def _long_schedule(sched, repeats: int):
+    """The demo's rows there and back ``repeats`` times (continuous; times increasing)."""
+    from planner.core.schedule import Schedule
+
+    t, c = np.asarray(sched.t_s), np.asarray(sched.counts)
+    period = float(t[-1] - t[0]) + float(t[1] - t[0])
+    ts = [t + i * period for i in range(repeats)]
+    cs = [c if i % 2 == 0 else c[::-1] for i in range(repeats)]
+    return Schedule(np.concatenate(ts), np.concatenate(cs))
+
+
+def _arm_flash_bytes(header: str, tmp: Path) -> int:
+    import re
+    import subprocess
+
+    (tmp / "schedule.h").write_text(header)
+    firmware = Path(__file__).resolve().parents[1] / "firmware"
+    run = subprocess.run(["make", "-C", str(firmware), "arm", f"SCHEDULE={tmp / 'schedule.h'}", f"B={tmp / 'b'}"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return int(re.search(r"flash: (\d+) bytes", run.stdout).group(1))
+
+
+def test_the_streamed_image_grows_by_the_block_table_only(demo, streamed_inputs, tmp_path) -> None:
+    """Cortex-M3 images of the streamed demo header (201 rows) and of a 40-times longer schedule
+    (8040 rows, whose flash header would need 321600 bytes of rows): the flash differs by the
+    block table's 8 bytes per 16 rows and nothing else."""
+    import dataclasses
+    import shutil
+
+    from planner.core.schedule import c_header_text
+    from planner.simulate import flash
+
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("no arm-none-eabi-gcc (installed by .ci/run)")
+    verdict = verify_folder(demo)
+    long = _long_schedule(verdict.schedule, 40)
+    check = dataclasses.replace(verdict.check, tension_min_n=(0.1,) * 9, tension_max_n=(40.0,) * 9)
+    long_header = c_header_text(long, verdict.robot, check=check, streamed_block_rows=16)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    short = _arm_flash_bytes(streamed_inputs.header, tmp_path / "a")
+    longer = _arm_flash_bytes(long_header, tmp_path / "b")
+    assert len(long.t_s) == 8040 and flash.row_table_bytes(8040, False) == 321600
+    grow = flash.block_table_bytes(8040) - flash.block_table_bytes(201)
+    assert grow == 8 * (503 - 13) and abs((longer - short) - grow) <= 8, (short, longer)
