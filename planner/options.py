@@ -300,6 +300,11 @@ OPTIONS: tuple[Option, ...] = (
     Option("d_safe_attachable_mm", _number("mm"), 2.0, "safety distance to attachable features "
            "(bars, pipes, handrails: the prickles are meant to touch them; below the capture distance, 5 mm, so a "
            "contact is possible); the attach target's too", unit="mm"),
+    Option("uncertainty_k", _number(positive=False), 2.0, "clearance in prediction errors: every object that is "
+           "not attachable is also kept K x the robot file's calibrated prediction error ([calibration] "
+           "prediction_rms_mm, largest axis, in proportion to arc length from the base) at each capsule, by the "
+           "plan and the acceptance check; 0 switches it off; no effect without a prediction error "
+           "(docs/margins.md)", metavar="K"),
     Option("max_scp_iterations", _integer(1), 12, "collision (SCP) iterations", group="optimal", methods=_OPTIMAL,
            metavar="N"),
     # compare and batch: how the two methods are sized against each other (docs/metrics.md)
@@ -571,7 +576,8 @@ def safety_distances(values: Mapping[str, Any]) -> Any:
     from planner.core.evaluation import SafetyDistances  # lazy: see the comment above
 
     return SafetyDistances(d_safe_m=values["d_safe_mm"] * 1e-3,
-                           d_safe_attachable_m=values["d_safe_attachable_mm"] * 1e-3)
+                           d_safe_attachable_m=values["d_safe_attachable_mm"] * 1e-3,
+                           uncertainty_k=values["uncertainty_k"])
 
 
 def check_time_steps(req: PlanRequest) -> None:

@@ -22,6 +22,7 @@ import numpy as np
 from planner.core.attachment import attachment_shortfall
 from planner.core.contacts import ContactEvent, first_contact, hook_feature_distances
 from planner.core.evaluation import (
+    SIGMA_REPORT_REACH,
     AllowedContacts,
     Clearance,
     ClearanceRule,
@@ -146,6 +147,7 @@ class Acceptance:
             m = float(np.min(self.rule_margin.margin))
             # the smallest clearance beyond each object's safety distance (inf: nothing that close)
             out["min_safety_margin_mm"] = round(m * 1e3, 3) if np.isfinite(m) else None
+        out.update(sigma_facts(self.rule, self.rule_margin))
         if self.limit_margin:
             # + 0.0 turns a rounded -0.0 into 0.0
             out["min_length_margin_mm"] = round(self.limit_margin["length_m"] * 1e3, 4) + 0.0
@@ -154,6 +156,51 @@ class Acceptance:
             out["shape_model"] = "statics"
             out.update(self.tension)
         return out
+
+
+def capsule_words(model, capsule: int) -> str:
+    """A capsule index in words: "the middle section's 4th capsule"."""
+    lay = model.layout
+    if not 0 <= capsule < len(lay.section):
+        return f"capsule {capsule}"
+    j = int(lay.section[capsule])
+    i = int(capsule - np.nonzero(lay.section == j)[0][0]) + 1
+    nth = {1: "st", 2: "nd", 3: "rd"}.get(i if i < 20 else i % 10, "th")
+    return f"the {model.robot.sections[j].name} section's {i}{nth} capsule"
+
+
+def sigma_facts(rule: ClearanceRule | None, margins: RuleMargins | None) -> dict:
+    """The clearance in units of the prediction error (docs/margins.md) for plan.json and
+    verify: the rule's k and tip error, and the smallest d / sigma to an object that is not
+    attachable with where it is; ``margin_of`` says "model only" without a prediction error."""
+    if rule is None:
+        return {}
+    out: dict = {"uncertainty_k": rule.uncertainty_k, "prediction_rms_mm": round(rule.prediction_rms_m * 1e3, 6),
+                 "margin_of": "prediction error" if rule.prediction_rms_m > 0.0 else "model only"}
+    sm = margins.sigma if margins is not None else None
+    if sm is not None:
+        finite = bool(np.isfinite(sm.ratio))
+        out["min_clearance_sigma"] = round(sm.ratio, 3) if finite else None
+        if finite:
+            out["min_sigma_clearance_mm"] = round(sm.distance_m * 1e3, 3)
+            out["min_sigma_object"] = sm.object_id
+            out["min_sigma_capsule"] = sm.capsule
+            out["min_sigma_configuration"] = sm.config
+    return out
+
+
+def sigma_words(facts: dict, model) -> str:
+    """The margin in units of the prediction error in words, from :func:`sigma_facts`'s
+    figures: "9.1 mm = 2.3 sigma at the middle section's 4th capsule (to panel_3; rule k = 2,
+    sigma 5.24 mm at the tip)", or that the margin is of the model only."""
+    if facts.get("margin_of") != "prediction error":
+        return "of the model only (the robot file states no prediction error)"
+    ratio = facts.get("min_clearance_sigma")
+    rule = f"rule k = {facts.get('uncertainty_k', 0):g}, sigma {facts.get('prediction_rms_mm', 0):g} mm at the tip"
+    if ratio is None:
+        return f"beyond {SIGMA_REPORT_REACH:g} sigma from every object that is not attachable ({rule})"
+    return (f"{facts['min_sigma_clearance_mm']:.1f} mm = {ratio:.1f} sigma at "
+            f"{capsule_words(model, int(facts['min_sigma_capsule']))} (to {facts['min_sigma_object']}; {rule})")
 
 
 def rule_problems(tf: np.ndarray, rule: ClearanceRule, margins: RuleMargins) -> list[str]:
@@ -171,8 +218,11 @@ def rule_problems(tf: np.ndarray, rule: ClearanceRule, margins: RuleMargins) -> 
         return []
     n = int(np.sum(margins.margin < 0.0))
     kind = "attachable feature" if o in rule.attachable_ids else "object"
+    need = d - m
+    why = "" if abs(need - rule.required_m(o)) < 1e-12 else \
+        f" ({rule.uncertainty_k:g} x the prediction error there)"
     return [Failure("clearance", f"clearance at t = {tf[k]:.3f} s: capsule {int(margins.capsule[k])} is "
-                    f"{d * 1e3:.2f} mm from {kind} {o}, closer than the {rule.required_m(o) * 1e3:g} mm the "
+                    f"{d * 1e3:.2f} mm from {kind} {o}, closer than the {need * 1e3:.4g} mm{why} the "
                     f"acceptance requires ({n} checked configurations)")]
 
 
@@ -305,6 +355,8 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
     # the figures of the acceptance check, so messages, metrics and verify agree
     metrics["time_to_touch_s"] = time_to_touch(ctx, t, Q)
     metrics["min_clearance_m"] = verdict.min_clearance_m
+    # the smallest clearance in prediction errors (None: no prediction error, or nothing near)
+    metrics["min_clearance_sigma"] = extra["acceptance"].get("min_clearance_sigma")
     metrics["collision_free"] = verdict.collision_free
     if verdict.limit_margin:
         metrics["min_length_margin_m"] = verdict.limit_margin["length_m"]

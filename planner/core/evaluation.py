@@ -31,6 +31,9 @@ from planner.core.robot_world import RobotInWorld
 #: collision whatever the rule.
 RULE_FRACTION = 0.5
 
+#: The default k of the k-sigma clearance (docs/margins.md: the measured cost).
+DEFAULT_UNCERTAINTY_K = 2.0
+
 
 @dataclass(frozen=True)
 class SafetyDistances:
@@ -40,6 +43,9 @@ class SafetyDistances:
 
     d_safe_m: float = 0.008
     d_safe_attachable_m: float = 0.002
+    # the k of the k-sigma part (docs/margins.md): objects that are not attachable are also
+    # kept k x the robot file's prediction error at each capsule; 0 switches it off
+    uncertainty_k: float = DEFAULT_UNCERTAINTY_K
 
     def __post_init__(self) -> None:
         # a zero safety distance turns acceptance into penetration-only (issue 21): refused
@@ -47,9 +53,22 @@ class SafetyDistances:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name}: expected a positive finite distance in m, got {v!r}")
+        k = self.uncertainty_k
+        if isinstance(k, bool) or not (isinstance(k, (int, float)) and math.isfinite(k) and k >= 0.0):
+            raise ValueError(f"uncertainty_k: expected a finite number >= 0, got {k!r}")
 
     def to_json(self) -> dict[str, float]:
-        return {"d_safe_m": self.d_safe_m, "d_safe_attachable_m": self.d_safe_attachable_m}
+        return {"d_safe_m": self.d_safe_m, "d_safe_attachable_m": self.d_safe_attachable_m,
+                "uncertainty_k": self.uncertainty_k}
+
+
+def prediction_sigma_m(robot) -> float:
+    """The tip's prediction error (m) the k-sigma rule uses: the largest axis of the robot
+    file's ``[calibration] prediction_rms_mm`` (the error of the distance to an object, the
+    tip error projected on the direction to it, has an RMS of at most the largest axis); 0
+    when the file states none (the margin is of the model only)."""
+    pe = getattr(robot, "prediction_error", None)
+    return 0.0 if pe is None else float(max(pe.rms_m))
 
 
 @dataclass(frozen=True)
@@ -61,6 +80,37 @@ class ClearanceRule:
     default_m: float = 0.0
     attachable_m: float = 0.0
     attachable_ids: tuple[str, ...] = ()
+    # the k-sigma part (docs/margins.md): every object that is not attachable is also kept
+    # ``uncertainty_k`` x the prediction error at the capsule, :func:`capsule_sigma_m` of the
+    # tip's ``prediction_rms_m`` (m, the largest axis of the robot file's RMS; 0: no figure,
+    # the margin is of the model only)
+    uncertainty_k: float = 0.0
+    prediction_rms_m: float = 0.0
+
+    @property
+    def sigma_active(self) -> bool:
+        """Whether the k-sigma part requires anything (k > 0 and a prediction error)."""
+        return self.uncertainty_k > 0.0 and self.prediction_rms_m > 0.0
+
+    def with_uncertainty(self, k: float, prediction_rms_m: float) -> ClearanceRule:
+        """This rule with the k-sigma part ``k`` x ``prediction_rms_m`` (m) at the tip."""
+        return ClearanceRule(self.default_m, self.attachable_m, self.attachable_ids, float(k),
+                             float(prediction_rms_m))
+
+    def required_at(self, object_id: str | None, sigma_m: np.ndarray | float) -> np.ndarray:
+        """The safety distance (m) from ``object_id`` of capsules whose prediction error is
+        ``sigma_m`` (m): the larger of :meth:`required_m` and k x sigma for an object that is
+        not attachable. NaN sigma gives a NaN requirement (never a pass)."""
+        base = self.required_m(object_id)
+        sig = np.asarray(sigma_m, float)
+        if object_id in self.attachable_ids or not self.sigma_active:
+            return np.where(np.isnan(sig), np.nan, base)
+        # np.maximum keeps NaN
+        return np.maximum(base, self.uncertainty_k * sig)
+
+    def largest_required_m(self) -> float:
+        """The largest distance (m) the rule can require from anything (the query margin)."""
+        return max(self.default_m, self.attachable_m, self.uncertainty_k * self.prediction_rms_m)
 
     @classmethod
     def for_features(cls, distances: SafetyDistances, features) -> ClearanceRule:
@@ -69,12 +119,15 @@ class ClearanceRule:
         return cls(distances.d_safe_m, distances.d_safe_attachable_m, tuple(sorted(f.id for f in features)))
 
     @classmethod
-    def for_acceptance(cls, distances: SafetyDistances, features) -> ClearanceRule:
+    def for_acceptance(cls, distances: SafetyDistances, features, robot=None) -> ClearanceRule:
         """The acceptance check's rule: ``RULE_FRACTION`` x ``d_safe_m`` to every object that
         is not attachable, and no penetration of an attachable feature (the prickles are meant
         to touch it: a plan that brushes a bar between knots, closer than the planner's
-        ``d_safe_attachable_m``, is the contact the task is after)."""
-        return cls(RULE_FRACTION * distances.d_safe_m, 0.0, tuple(sorted(f.id for f in features)))
+        ``d_safe_attachable_m``, is the contact the task is after); with ``robot`` (a
+        RobotDescription) also ``distances.uncertainty_k`` x its prediction error
+        (:func:`prediction_sigma_m`) at each capsule from the objects that are not attachable."""
+        return cls(RULE_FRACTION * distances.d_safe_m, 0.0, tuple(sorted(f.id for f in features)),
+                   distances.uncertainty_k, prediction_sigma_m(robot))
 
     def required_m(self, object_id: str | None) -> float:
         """The safety distance (m) the robot must keep from ``object_id``."""
@@ -86,7 +139,9 @@ class ClearanceRule:
 
     def to_json(self) -> dict:
         return {"d_safe_m": self.default_m, "d_safe_attachable_m": self.attachable_m,
-                "attachable_ids": list(self.attachable_ids)}
+                "attachable_ids": list(self.attachable_ids), "uncertainty_k": self.uncertainty_k,
+                "prediction_rms_mm": round(self.prediction_rms_m * 1e3, 6),
+                "sigma_along_backbone": SIGMA_SPREAD}
 
     @classmethod
     def from_json(cls, doc: dict | None) -> ClearanceRule:
@@ -102,7 +157,15 @@ class ClearanceRule:
         ids = doc.get("attachable_ids", [])
         if not isinstance(ids, list) or not all(isinstance(i, str) for i in ids):
             raise ValueError("attachable_ids: expected a list of object ids")
-        return cls(default, attach, tuple(ids))
+        # a plan recorded before the k-sigma rule has neither key: k = 0, no prediction error
+        k, rms = doc.get("uncertainty_k", 0.0), doc.get("prediction_rms_mm", 0.0)
+        for name, v in (("uncertainty_k", k), ("prediction_rms_mm", rms)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
+        spread = doc.get("sigma_along_backbone", SIGMA_SPREAD)
+        if spread != SIGMA_SPREAD:
+            raise ValueError(f"sigma_along_backbone: expected {SIGMA_SPREAD!r}, got {spread!r}")
+        return cls(default, attach, tuple(ids), float(k), float(rms) * 1e-3)
 
     def words(self) -> str:
         """The rule in words (verify's verdict and the C header's comment)."""
@@ -110,56 +173,150 @@ class ClearanceRule:
         if self.attachable_ids:
             near = "no penetration of" if self.attachable_m == 0.0 else f"{self.attachable_m * 1e3:g} mm from"
             text += f", except {near} the attachable features {', '.join(self.attachable_ids)}"
+        if self.sigma_active:
+            text += (f"; and {self.uncertainty_k:g} x the prediction error ({self.prediction_rms_m * 1e3:g} mm at "
+                     f"the tip, in proportion to arc length from the base) from every object that is not attachable")
+        elif self.uncertainty_k > 0.0:
+            text += "; no prediction error in the robot file: the margin is of the model only"
         return text
+
+
+#: How the tip's prediction error is spread along the backbone (plan.json records it):
+#: in proportion to the arc length from the base (the rigid mount: error 0) to the capsule's
+#: distal end, over the robot's arc length in that configuration (docs/margins.md).
+SIGMA_SPREAD = "arc-length-from-base"
+
+
+def sigma_fractions(model, Q: np.ndarray) -> np.ndarray:
+    """(K, C) per capsule the arc length from the base to its distal end over the total arc
+    length, for shapes Q (K, 9) (section lengths in Q[:, 0::3], m; capsule layout of the
+    model: equal arc pieces per section, section-major)."""
+    Q = np.atleast_2d(Q)
+    lay = model.layout
+    s = Q[:, 0::3]                                         # (K, 3) section lengths
+    before = np.concatenate([np.zeros((len(Q), 1)), np.cumsum(s, axis=1)[:, :-1]], axis=1)
+    arc = before[:, lay.section] + lay.frac_end[None, :] * s[:, lay.section]
+    total = s.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return arc / total
+
+
+def capsule_sigma_m(model, Q: np.ndarray, rule: ClearanceRule) -> np.ndarray:
+    """(K, C) the prediction error (m) at each capsule of shapes Q: ``rule.prediction_rms_m``
+    x :func:`sigma_fractions` (NaN where a shape is NaN)."""
+    return rule.prediction_rms_m * sigma_fractions(model, Q)
 
 
 @dataclass
 class RuleMargins:
     """Per configuration (K,), the smallest clearance minus required clearance (m) over the
     objects, and the object, its clearance (m) and the capsule realising it (None / nan / -1
-    where no object is within the largest required distance)."""
+    where no object is within the largest required distance). ``sigma``: the smallest
+    clearance in units of the prediction error to an object that is not attachable
+    (:class:`SigmaMargin`), None without a prediction error."""
 
     margin: np.ndarray
     object_id: list[str | None]
     distance: np.ndarray
     capsule: np.ndarray
+    sigma: SigmaMargin | None = None
 
     def worst(self) -> int:
         return int(np.argmin(self.margin))
+
+
+@dataclass(frozen=True)
+class SigmaMargin:
+    """The smallest clearance over prediction error, d / sigma(capsule), of any checked
+    configuration to an object that is not attachable (allowed contacts excluded): the ratio,
+    the clearance (m), the prediction error there (m), the configuration, capsule and object
+    (ratio inf and index -1 when nothing is within reach of the query)."""
+
+    ratio: float
+    distance_m: float
+    sigma_m: float
+    config: int
+    capsule: int
+    object_id: str | None
+
+
+def _query_rows(rw: RobotInWorld, world, Q: np.ndarray, close: np.ndarray, margin: float,
+                allowed: AllowedContacts):
+    """Yield (configuration, capsule, object id, distance m) of every pair within ``margin``
+    (m) at configurations ``close`` of shapes Q, allowed contacts excluded from their start."""
+    if not len(close):
+        return
+    A, B, r = rw.capsules(Q[close])
+    for active in (False, True):
+        sel = np.array([allowed.active(int(k)) == active for k in close], bool)
+        if not sel.any():
+            continue
+        batch = world.query(A[sel], B[sel], r[sel], margin=margin, exclude=allowed.pairs if active else ())
+        knots = close[sel]
+        for row in range(len(batch)):
+            yield (int(knots[int(batch.knot[row])]), int(batch.capsule[row]),
+                   batch.object_ids[batch.object_index[row]], float(batch.distance[row]))
 
 
 def rule_margins(rw: RobotInWorld, world, Q: np.ndarray, rule: ClearanceRule, clear: Clearance,
                  allowed: AllowedContacts | None = None) -> RuleMargins:
     """The clearance rule's margins of shapes Q (K, 9): only configurations whose clearance
     ``clear`` (from :func:`clearance`, same Q and allowed contacts) is below the largest
-    required distance are queried per object; allowed contacts are excluded from their start on."""
+    required distance are queried per object; allowed contacts are excluded from their start
+    on. Each pair's requirement is :meth:`ClearanceRule.required_at` its capsule's prediction
+    error (:func:`capsule_sigma_m`)."""
     K = len(Q)
-    need = max(rule.default_m, rule.attachable_m)
+    need = rule.largest_required_m()
+    allowed = allowed or AllowedContacts()
+    sig = capsule_sigma_m(rw.model, Q, rule)
     margin = np.full(K, np.inf)
     obj: list[str | None] = [None] * K
     dist = np.full(K, np.nan)
     cap = np.full(K, -1)
     close = np.nonzero(clear.distance < need)[0] if need > 0 else np.zeros(0, int)
-    if len(close):
-        A, B, r = rw.capsules(Q[close])
-        allowed = allowed or AllowedContacts()
-        for active in (False, True):
-            sel = np.array([allowed.active(int(k)) == active for k in close], bool)
-            if not sel.any():
-                continue
-            batch = world.query(A[sel], B[sel], r[sel], margin=need,
-                                exclude=allowed.pairs if active else ())
-            knots = close[sel]
-            for row in range(len(batch)):
-                k = int(knots[int(batch.knot[row])])
-                o = batch.object_ids[batch.object_index[row]]
-                m = float(batch.distance[row]) - rule.required_m(o)
-                # NaN is the worst margin and stays (never replaced by a number)
-                if not np.isnan(margin[k]) and (np.isnan(m) or m < margin[k]):
-                    margin[k], obj[k], dist[k], cap[k] = m, o, float(batch.distance[row]), int(batch.capsule[row])
+    for k, c, o, d in _query_rows(rw, world, Q, close, need, allowed):
+        m = d - float(rule.required_at(o, sig[k, c]))
+        # NaN is the worst margin and stays (never replaced by a number)
+        if not np.isnan(margin[k]) and (np.isnan(m) or m < margin[k]):
+            margin[k], obj[k], dist[k], cap[k] = m, o, d, c
     # a configuration without a numeric clearance has no margin either (never a pass)
     margin[np.isnan(clear.distance)] = np.nan
-    return RuleMargins(margin, obj, dist, cap)
+    sigma = sigma_margin(rw, world, Q, rule, clear, allowed, sig) if rule.prediction_rms_m > 0.0 else None
+    return RuleMargins(margin, obj, dist, cap, sigma)
+
+
+def sigma_margin(rw: RobotInWorld, world, Q: np.ndarray, rule: ClearanceRule, clear: Clearance,
+                 allowed: AllowedContacts, sig: np.ndarray) -> SigmaMargin:
+    """The smallest d / sigma(capsule) to an object that is not attachable. Exact: the ratio
+    at each configuration's closest pair, R, bounds it above, and a pair can only do better
+    when d < R x sigma_tip (sigma(capsule) <= sigma_tip), so those configurations are queried
+    with that margin. A NaN clearance or prediction error gives a NaN ratio."""
+    K = len(Q)
+    best = SigmaMargin(np.inf, np.inf, np.nan, -1, -1, None)
+    if not K:
+        return best
+    if np.isnan(clear.distance).any() or np.isnan(sig).any():
+        k = int(np.nonzero(np.isnan(clear.distance) | np.isnan(sig).any(axis=1))[0][0])
+        return SigmaMargin(np.nan, float(clear.distance[k]), np.nan, k, -1, clear.object_id[k])
+    caps = np.clip(clear.capsule, 0, sig.shape[1] - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r0 = clear.distance / sig[np.arange(K), caps]
+    r0 = np.where([o is None or o in rule.attachable_ids for o in clear.object_id], np.inf, r0)
+    bound = float(np.min(r0))
+    reach = rule.prediction_rms_m * (bound if np.isfinite(bound) else SIGMA_REPORT_REACH)
+    close = np.nonzero(clear.distance < reach)[0]
+    for k, c, o, d in _query_rows(rw, world, Q, close, reach, allowed):
+        if o in rule.attachable_ids or not sig[k, c] > 0.0:
+            continue
+        ratio = d / sig[k, c]
+        if ratio < best.ratio:
+            best = SigmaMargin(float(ratio), d, float(sig[k, c]), k, c, o)
+    return best
+
+
+#: Without a closest pair to an object that is not attachable, pairs within this many tip
+#: prediction errors are searched for the sigma figure (farther: reported as beyond it).
+SIGMA_REPORT_REACH = 10.0
 
 
 # Knots whose nearest pair is an allowed contact are re-queried with this margin (m);

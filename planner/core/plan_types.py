@@ -108,7 +108,7 @@ class Context:
         self.world = CollisionWorld(request.scene)
         self.features = request.scene.attachable_features()
         # the clearance each scene object gets in the acceptance check (attachable features apart)
-        self.clearance_rule = ClearanceRule.for_acceptance(request.safety, self.features)
+        self.clearance_rule = ClearanceRule.for_acceptance(request.safety, self.features, request.robot)
 
 
 def validate_request(req: PlanRequest) -> None:

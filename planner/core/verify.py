@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.core.acceptance import accept_schedule
+from planner.core.acceptance import accept_schedule, sigma_words
 from planner.core.errors import PlanInputError
-from planner.core.evaluation import AllowedContacts, ClearanceRule, prickle_capsules
+from planner.core.evaluation import AllowedContacts, ClearanceRule, prediction_sigma_m, prickle_capsules
 from planner.core.plan_identity import plan_identity
 from planner.core.plan_types import Context, PlanRequest
 from planner.core.schedule import (
@@ -205,6 +205,7 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
     ctx = Context(PlanRequest(scene=got.scene, robot=robot, task=plan.get("task", "circumnutate"),
                               method=plan.get("method", "optimal")))
     problems += allowed_problems(ctx, allowed)
+    problems += sigma_record_problems(robot, rule)
     if got.planned:
         problems += rule_record_problems(ctx, rule)
     verdict = accept_schedule(ctx, sched, allowed, factor=factor, rule=rule, start=start)
@@ -213,7 +214,8 @@ def verify_folder(folder: Path, scene_spec: str | None = None, base_pose=None, f
     facts = {"rows": len(sched.t_s), "duration_s": float(sched.t_s[-1] - sched.t_s[0]), **verdict.facts(),
              "schedule_as_planned": as_planned, "checked_against": got.words,
              "start_state": f"{start.words()}: t = {start.t_s:g} s, counts {list(start.counts)}",
-             "clearance_rule": rule.words(), "robot_sha256": robot.sha256(),
+             "clearance_rule": rule.words(), "margin": sigma_words(verdict.facts(), ctx.model),
+             "robot_sha256": robot.sha256(),
              "base_pose": ",".join(f"{v:g}" for v in (*got.scene.base_pose.position_m,
                                                       *got.scene.base_pose.quaternion_xyzw))}
     files = (("plan.json", str(plan_path), _sha(plan_data)), ("schedule.csv", str(csv_path), _sha(csv_data)),
@@ -239,6 +241,17 @@ def allowed_problems(ctx: Context, allowed: AllowedContacts) -> list[str]:
     c, o = bad[0]
     return [f"allowed_contacts: pair [{c}, {o!r}] is not a prickle capsule ({sorted(caps)}) on an attachable "
             f"feature ({', '.join(sorted(feats)) or 'none'}): it would excuse a collision ({len(bad)} such pairs)"]
+
+
+def sigma_record_problems(robot: RobotDescription, rule: ClearanceRule) -> list[str]:
+    """The recorded prediction error must be the robot file's (docs/margins.md): a figure
+    edited down would hold the plan to a smaller k-sigma margin than the robot's error. The
+    recorded k is the plan's claim, enforced as recorded and shown in the verdict."""
+    own = prediction_sigma_m(robot)
+    if abs(own - rule.prediction_rms_m) <= 1e-9:
+        return []
+    return [f"clearance_rule.prediction_rms_mm {rule.prediction_rms_m * 1e3:g} mm is not the robot file's prediction "
+            f"error ({own * 1e3:g} mm, the largest axis of [calibration] prediction_rms_mm)"]
 
 
 def rule_record_problems(ctx: Context, rule: ClearanceRule) -> list[str]:

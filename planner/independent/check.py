@@ -63,6 +63,24 @@ def _world_capsules(robot: RobotSpec, Q: np.ndarray, ends: np.ndarray | None, sc
     return A @ R.T + p, B @ R.T + p, r
 
 
+def sigma_requirement(robot: RobotSpec, Q: np.ndarray, rule, entries) -> tuple[np.ndarray, np.ndarray]:
+    """(F, C) k x the prediction error (m) at each capsule's distal end, the tip's sigma
+    scaled by the arc length from the base over the robot's arc length (this check's own sum
+    of the section lengths Q[:, 3j] over equal arc pieces), and (N,) which entries it holds
+    to it (every object that is not attachable)."""
+    pieces = [(j, (i + 1) / sec.capsules) for j, sec in enumerate(robot.sections) for i in range(sec.capsules)]
+    k = rule.uncertainty_k if rule else 0.0
+    sigma = rule.tip_sigma_m if rule else 0.0
+    extra = np.zeros((len(Q), len(pieces)))
+    if k > 0.0 and sigma > 0.0:
+        total = Q[:, 0] + Q[:, 3] + Q[:, 6]
+        for c, (j, frac) in enumerate(pieces):
+            arc = sum(Q[:, 3 * i] for i in range(j)) + frac * Q[:, 3 * j]
+            extra[:, c] = k * sigma * arc / total
+    uncertain = np.array([rule is not None and e.object_id not in rule.attachable_ids for e in entries], bool)
+    return extra, uncertain
+
+
 def _clearance_problems(res: ClearanceResult, tf: np.ndarray) -> list[str]:
     worst: dict[str, tuple] = {}
     for f, c, o, d, need in res.too_close:
@@ -151,7 +169,9 @@ def check_folder(folder: str | Path, step_fraction: float = STEP_FRACTION) -> In
     index = {e.object_id: [i for i, x in enumerate(entries) if x.object_id == e.object_id] for e in entries}
     excused = Excused(frozenset((c, i) for c, o in pairs for i in index.get(o, [])),
                       int(np.searchsorted(tf, rows.t_s[first_row])) if pairs else 0)
-    res = clearances(*_world_capsules(robot, Q, ends, scene), entries, required, excused, CLEARANCE_TOL_M)
+    extra, uncertain = sigma_requirement(robot, Q, rule, entries)
+    res = clearances(*_world_capsules(robot, Q, ends, scene), entries, required, excused, CLEARANCE_TOL_M,
+                     extra, uncertain)
     problems += _clearance_problems(res, tf)
     overall = res.overall()
     problems += _agreement(plan, overall.distance * 1e3)

@@ -63,9 +63,16 @@ def _gaps2(A: np.ndarray, B: np.ndarray, r: np.ndarray, lo: np.ndarray, hi: np.n
 
 
 class _Search:
-    def __init__(self, A, B, r, entries: list[Entry], required: np.ndarray, excused: Excused, tol: float):
+    def __init__(self, A, B, r, entries: list[Entry], required: np.ndarray, excused: Excused, tol: float,
+                 extra: np.ndarray | None = None, uncertain: np.ndarray | None = None):
         self.A, self.B, self.r, self.entries, self.required, self.excused, self.tol = A, B, r, entries, required, \
             excused, tol
+        # per (configuration, capsule) the k-sigma requirement (m), for the entries ``uncertain``
+        self.extra = np.zeros(A.shape[:2]) if extra is None else extra
+        self.uncertain = np.zeros(len(entries), bool) if uncertain is None else uncertain
+        # the largest requirement of each entry anywhere: the gap threshold
+        self.reach = np.where(self.uncertain, np.maximum(required, np.nanmax(self.extra, initial=0.0)), required) \
+            if len(entries) else required
         self.lo = np.array([e.lower for e in entries])
         self.hi = np.array([e.upper for e in entries])
         self.kinds = sorted({e.kind for e in entries})
@@ -97,13 +104,16 @@ class _Search:
         best = self.best[self.kind_of[e]]
         if d < best.distance:
             best.distance, best.config, best.capsule, best.object_id = d, f, c, self.entries[e].object_id
-        if not d >= self.required[e] - self.tol:
-            self.result.too_close.append((f, c, self.entries[e].object_id, d, float(self.required[e])))
+        x = self.extra[f, c]
+        # a NaN requirement stays NaN (max() would drop it), which no distance meets
+        need = x if self.uncertain[e] and not x <= self.required[e] else self.required[e]
+        if not d >= need - self.tol:
+            self.result.too_close.append((f, c, self.entries[e].object_id, d, float(need)))
 
     def threshold2(self) -> np.ndarray:
         """(N,) squared gap below which a pair can still matter."""
         best = np.array([b.distance for b in self.best])[self.kind_of]
-        return np.maximum(self.required, best) ** 2
+        return np.maximum(self.reach, best) ** 2
 
     def run_chunk(self, a: int) -> None:
         g = self.chunk_gaps(a)
@@ -122,16 +132,18 @@ class _Search:
         gap = g[f, c, e]
         for i in np.argsort(gap, kind="stable"):
             ei = int(e[i])
-            if gap[i] < max(self.required[ei], self.best[self.kind_of[ei]].distance) ** 2:
+            if gap[i] < max(self.reach[ei], self.best[self.kind_of[ei]].distance) ** 2:
                 self.evaluate(a + int(f[i]), int(c[i]), ei)
 
 
 def clearances(A: np.ndarray, B: np.ndarray, r: np.ndarray, entries: list[Entry], required: np.ndarray,
-               excused: Excused = Excused(), tol: float = 0.0) -> ClearanceResult:
+               excused: Excused = Excused(), tol: float = 0.0, extra: np.ndarray | None = None,
+               uncertain: np.ndarray | None = None) -> ClearanceResult:
     """Capsule chains A, B (F, C, 3), radii r (F, C), world m, against ``entries``, each of
-    which must be kept ``required`` (N,) m away (less ``tol`` m)."""
+    which must be kept ``required`` (N,) m away (less ``tol`` m); the entries ``uncertain``
+    (N,) bool at least ``extra`` (F, C) m from each capsule (the k-sigma part)."""
     s = _Search(np.asarray(A, float), np.asarray(B, float), np.asarray(r, float), entries,
-                np.asarray(required, float), excused, tol)
+                np.asarray(required, float), excused, tol, extra, uncertain)
     for a in range(0, len(A) if entries else 0, CHUNK):
         s.run_chunk(a)
     return s.result

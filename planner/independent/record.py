@@ -25,9 +25,41 @@ class Rule:
     default_m: float
     attachable_m: float
     attachable_ids: frozenset[str]
+    uncertainty_k: float = 0.0          # objects not attachable: also k x sigma at the capsule
+    tip_sigma_m: float = 0.0            # the prediction error at the tip (m)
 
     def required(self, object_id: str) -> float:
         return self.attachable_m if object_id in self.attachable_ids else self.default_m
+
+
+def _nonneg(doc: dict, key: str) -> tuple[float, list[str]]:
+    v = doc.get(key, 0.0)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0.0):
+        return 0.0, [f"plan.json clearance_rule.{key}: {v!r}, expected a finite number >= 0"]
+    return float(v), []
+
+
+def read_sigma(doc: dict, robot_doc: dict | None) -> tuple[float, float, list[str]]:
+    """(k, tip sigma m) of the record's k-sigma part, and why it cannot be the robot's: the
+    recorded prediction error must be the largest axis of the robot file's
+    ``[calibration] prediction_rms_mm`` (0 without one), spread by arc length from the base."""
+    k, p1 = _nonneg(doc, "uncertainty_k")
+    rms, p2 = _nonneg(doc, "prediction_rms_mm")
+    problems = p1 + p2
+    spread = doc.get("sigma_along_backbone", "arc-length-from-base")
+    if spread != "arc-length-from-base":
+        problems.append(f"plan.json clearance_rule.sigma_along_backbone: {spread!r}, expected "
+                        "\"arc-length-from-base\"")
+    cal = (robot_doc or {}).get("calibration") or {}
+    own = cal.get("prediction_rms_mm") if isinstance(cal, dict) else None
+    try:
+        mine = max(float(v) for v in own) if own is not None else 0.0
+    except (TypeError, ValueError):
+        mine = math.nan
+    if not abs(mine - rms) <= 1e-6:
+        problems.append(f"plan.json clearance_rule.prediction_rms_mm: {rms:g} mm, but the robot file's largest "
+                        f"prediction_rms_mm is {mine:g} mm")
+    return k, rms * 1e-3, problems
 
 
 def attachable_ids(plan: dict, scene: Scene) -> set[str]:
@@ -55,9 +87,11 @@ def read_rule(plan: dict, scene: Scene) -> tuple[Rule | None, list[str]]:
     extra = sorted(ids - attachable_ids(plan, scene))
     if extra:
         problems.append(f"plan.json clearance_rule.attachable_ids: {', '.join(extra)} not attachable in the scene")
+    k, sigma, more = read_sigma(doc, plan.get("robot"))
+    problems += more
     if problems:
         return None, problems
-    return Rule(float(d), float(da), frozenset(ids)), []
+    return Rule(float(d), float(da), frozenset(ids), k, sigma), []
 
 
 def prickle_capsules(robot: RobotSpec) -> set[int]:

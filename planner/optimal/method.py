@@ -184,7 +184,8 @@ def _solve_grid(ctx: Context, req: PlanRequest, opt: OptimalOptions, goal: Goal,
     # the same rule the acceptance check applies
     rule = ClearanceRule.for_features(SafetyDistances(opt.solver.d_safe_m, opt.solver.d_safe_attachable_m),
                                       ctx.features)
-    lin = CollisionLinearizer(problem, ctx.rw, ctx.world, opt.solver, rule.overrides())
+    # and the acceptance rule's k-sigma part (docs/margins.md) at each contact's capsule
+    lin = CollisionLinearizer(problem, ctx.rw, ctx.world, opt.solver, rule.overrides(), ctx.clearance_rule)
     res = solve_scp(problem, lin, params, z0, opt.solver, progress=say)
     return Grid(t, dt, tip_ref, problem, res, t_build)
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.core.evaluation import RULE_FRACTION, ClearanceRule, capsule_sigma_m
 from planner.core.robot_world import RobotInWorld
 from planner.optimal.params import SCPResult, SCPStatus, SolverSettings
 from planner.optimal.problem import SLOT_WIDTH, OCProblem, Parameters
@@ -38,14 +39,20 @@ class CollisionLinearizer:
     """Turns collision-world contacts along a trajectory into OCP slot parameters."""
 
     def __init__(self, problem: OCProblem, rw: RobotInWorld, world, settings: SolverSettings,
-                 d_safe_overrides: dict[str, float] | None = None) -> None:
+                 d_safe_overrides: dict[str, float] | None = None, sigma_rule: ClearanceRule | None = None) -> None:
         """``d_safe_overrides``: {object id: safety distance (m)} of the objects kept at other
-        than ``settings.d_safe_m`` (the attachable features, ClearanceRule.overrides)."""
+        than ``settings.d_safe_m`` (the attachable features, ClearanceRule.overrides).
+        ``sigma_rule``: the acceptance rule whose k-sigma part the plan keeps (docs/margins.md):
+        each contact with an object that is not attachable targets at least k x its capsule's
+        prediction error plus the headroom the acceptance leaves below ``d_safe_m``
+        (1 - RULE_FRACTION of it, for the approach between knots)."""
         self.problem = problem
         self.rw = rw
         self.world = world
         self.settings = settings
         self.d_safe_of = dict(d_safe_overrides or {})
+        self.sigma_rule = sigma_rule if sigma_rule is not None and sigma_rule.sigma_active else None
+        self.headroom_m = (1.0 - RULE_FRACTION) * settings.d_safe_m
         lay = problem.model.layout
         self.cap_section = lay.section
         self.cap_f0 = lay.frac_start
@@ -57,7 +64,9 @@ class CollisionLinearizer:
         prm = self.settings
         M, N1 = self.problem.lay.M, self.problem.lay.N + 1
         A, B, r = self.rw.capsules(X.T)
-        margin = max([prm.d_safe_m, *self.d_safe_of.values()]) + self.problem.settings.clearance_buffer_m
+        sig_need = 0.0 if self.sigma_rule is None else \
+            self.sigma_rule.uncertainty_k * self.sigma_rule.prediction_rms_m + self.headroom_m
+        margin = max([prm.d_safe_m, sig_need, *self.d_safe_of.values()]) + self.problem.settings.clearance_buffer_m
         batch = self.world.query(A, B, r, margin=margin)
         dist = np.full((M, N1), np.inf)
         dsafe = np.full((M, N1), prm.d_safe_m)
@@ -108,6 +117,11 @@ class CollisionLinearizer:
         sigma = self.cap_f0[caps] + tau * (self.cap_f1[caps] - self.cap_f0[caps])
         obj = [batch.object_ids[i] for i in batch.object_index[rows]]
         ds = np.array([self.d_safe_of.get(o, prm.d_safe_m) for o in obj])
+        if self.sigma_rule is not None and len(rows):
+            rule = self.sigma_rule
+            sig = capsule_sigma_m(self.problem.model, X.T, rule)[knots, caps]
+            plain = np.array([o not in rule.attachable_ids for o in obj], bool)
+            ds = np.where(plain, np.maximum(ds, rule.uncertainty_k * sig + self.headroom_m), ds)
         Rt = self.rw.rotation.T
         n_r = n @ Rt.T
         w_r = (batch.witness_scene[rows] - self.rw.position) @ Rt.T

@@ -80,7 +80,7 @@ def plan_json(res: PlanResult) -> dict:
         "attachment": res.attachment,
         "allowed_contacts": {"pairs": [[int(c), o] for c, o in res.allowed.pairs], "start_knot": res.allowed.start},
         # the safety distance of each object the acceptance check held the plan to (verify reuses it)
-        "clearance_rule": ClearanceRule.for_acceptance(req.safety, scene.attachable_features()).to_json(),
+        "clearance_rule": ClearanceRule.for_acceptance(req.safety, scene.attachable_features(), req.robot).to_json(),
         "contact_events": [e.to_json() for e in res.contacts[:200]],
         "options": res.extra.get("options", {}),
         "details": {k: v for k, v in res.extra.items() if k not in ("options", "rows_mm", "timing", "start_state")},
