@@ -178,6 +178,9 @@ class ClearanceRule:
                      f"the tip, in proportion to arc length from the base) from every object that is not attachable")
         elif self.uncertainty_k > 0.0:
             text += "; no prediction error in the robot file: the margin is of the model only"
+        elif self.prediction_rms_m > 0.0:
+            text += (f"; the k-sigma part is off (k = 0; prediction error {self.prediction_rms_m * 1e3:g} mm at the "
+                     f"tip)")
         return text
 
 
@@ -302,8 +305,13 @@ def sigma_margin(rw: RobotInWorld, world, Q: np.ndarray, rule: ClearanceRule, cl
     with np.errstate(divide="ignore", invalid="ignore"):
         r0 = clear.distance / sig[np.arange(K), caps]
     r0 = np.where([o is None or o in rule.attachable_ids for o in clear.object_id], np.inf, r0)
-    bound = float(np.min(r0))
-    reach = rule.prediction_rms_m * (bound if np.isfinite(bound) else SIGMA_REPORT_REACH)
+    k0 = int(np.argmin(r0))
+    bound = float(r0[k0])
+    if np.isfinite(bound):    # the closest pair's ratio: found again below, kept if not beaten
+        c0 = int(caps[k0])
+        best = SigmaMargin(bound, float(clear.distance[k0]), float(sig[k0, c0]), k0, c0, clear.object_id[k0])
+    # the query's margin is strict: a little above the bound so the bound's own pair is in
+    reach = rule.prediction_rms_m * (bound if np.isfinite(bound) else SIGMA_REPORT_REACH) * (1 + 1e-9) + 1e-12
     close = np.nonzero(clear.distance < reach)[0]
     for k, c, o, d in _query_rows(rw, world, Q, close, reach, allowed):
         if o in rule.attachable_ids or not sig[k, c] > 0.0:
