@@ -163,9 +163,9 @@ def summary(res, out: Path, report: bool = True, plots: str = "wait") -> None:
     stream.write(f"  knots {len(res.t)}, duration {res.t[-1]:.1f} s, "
                  f"min clearance {m['min_clearance_m'] * 1e3:.1f} mm, "
                  f"tip path {m['tip_path_length_m']:.3f} m, attached {m['attached']}\n")
-    from planner.core.acceptance import sigma_words  # lazy: the CLI starts without the planner core
-
-    stream.write(f"  margin {sigma_words(res.extra.get('acceptance', {}), res.rw.model)}\n")
+    margin = res.extra.get("acceptance", {}).get("margin")
+    if margin:
+        stream.write(f"  margin {margin}\n")
     plots = plots if report else "none"
     written = "plan.json" + (", report.html" if report else "") + (", plots" if plots == "wait" else "")
     written += ", schedule.csv/json" if res.ok else f" (no schedule: {_why_no_schedule(res)})"

@@ -18,6 +18,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.special import erfc
 
 from planner.core.attachment import attachment_shortfall
 from planner.core.contacts import ContactEvent, first_contact, hook_feature_distances
@@ -130,6 +131,7 @@ class Acceptance:
     rule: ClearanceRule | None = None
     rule_margin: RuleMargins | None = None
     dense: bool = True
+    touch: dict = field(default_factory=dict)
 
     @property
     def collision_free(self) -> bool:
@@ -148,6 +150,7 @@ class Acceptance:
             # the smallest clearance beyond each object's safety distance (inf: nothing that close)
             out["min_safety_margin_mm"] = round(m * 1e3, 3) if np.isfinite(m) else None
         out.update(sigma_facts(self.rule, self.rule_margin))
+        out.update({k: (None if v is None else float(f"{v:.3g}")) for k, v in self.touch.items()})
         if self.limit_margin:
             # + 0.0 turns a rounded -0.0 into 0.0
             out["min_length_margin_mm"] = round(self.limit_margin["length_m"] * 1e3, 4) + 0.0
@@ -189,6 +192,29 @@ def sigma_facts(rule: ClearanceRule | None, margins: RuleMargins | None) -> dict
     return out
 
 
+def touch_probability(t_rows: np.ndarray, tf: np.ndarray, margins: RuleMargins | None) -> dict:
+    """The probability that the robot touches an object that is not attachable, from the
+    prediction error and the clearance profile (docs/margins.md): the clearance error at a
+    capsule is taken as Gaussian with the capsule's sigma (zero mean). ``p_touch_correlated``:
+    one error for the whole motion (a calibration error is systematic), so the plan touches
+    iff it touches at its least ratio r: Phi(-r). ``p_touch_independent_rows``: the errors of
+    different schedule row intervals independent (fully correlated within one), 1 - prod
+    (1 - Phi(-r_i)) over the intervals' least ratios: the pessimistic figure. Ratios beyond
+    the sigma search's reach count as their upper bound (over-estimating the probability)."""
+    sm = margins.sigma if margins is not None else None
+    if sm is None or sm.per_config is None or not len(tf):
+        return {}
+    if not np.isfinite(sm.ratio):
+        return {"p_touch_correlated": None if np.isnan(sm.ratio) else 0.0,
+                "p_touch_independent_rows": None if np.isnan(sm.ratio) else 0.0}
+    row = np.clip(np.searchsorted(t_rows, tf, side="right") - 1, 0, max(len(t_rows) - 1, 0))
+    least = np.full(max(len(t_rows), 1), np.inf)
+    np.minimum.at(least, row, sm.per_config)
+    p = 0.5 * erfc(least[np.isfinite(least)] / np.sqrt(2.0))
+    return {"p_touch_correlated": float(0.5 * erfc(sm.ratio / np.sqrt(2.0))),
+            "p_touch_independent_rows": float(-np.expm1(np.sum(np.log1p(-np.minimum(p, 1.0 - 1e-300)))))}
+
+
 def sigma_words(facts: dict, model) -> str:
     """The margin in units of the prediction error in words, from :func:`sigma_facts`'s
     figures: "9.1 mm = 2.3 sigma at the middle section's 4th capsule (to panel_3; rule k = 2,
@@ -199,8 +225,12 @@ def sigma_words(facts: dict, model) -> str:
     rule = f"rule k = {facts.get('uncertainty_k', 0):g}, sigma {facts.get('prediction_rms_mm', 0):g} mm at the tip"
     if ratio is None:
         return f"beyond {SIGMA_REPORT_REACH:g} sigma from every object that is not attachable ({rule})"
+    p = facts.get("p_touch_correlated")
+    touch = "" if p is None else f"; P(touch) {p:.2g} one error for the motion, " \
+        f"{facts.get('p_touch_independent_rows', float('nan')):.2g} independent between rows"
     return (f"{facts['min_sigma_clearance_mm']:.1f} mm = {ratio:.1f} sigma at "
-            f"{capsule_words(model, int(facts['min_sigma_capsule']))} (to {facts['min_sigma_object']}; {rule})")
+            f"{capsule_words(model, int(facts['min_sigma_capsule']))} (to {facts['min_sigma_object']}; {rule}"
+            f"{touch})")
 
 
 def rule_problems(tf: np.ndarray, rule: ClearanceRule, margins: RuleMargins) -> list[str]:
@@ -283,7 +313,7 @@ def accept_schedule(ctx: Context, sched: Schedule, allowed: AllowedContacts, fac
     # the zero reference (the first row) sits on the length limits by definition
     moving = Qf[tf > tf[0]] if len(tf) > 1 else Qf
     return Acceptance(not problems, problems, len(tf), dmin, limit_margins(ctx.model, moving), tf, clear,
-                      tension, rows.tension_n, rule, margins)
+                      tension, rows.tension_n, rule, margins, touch=touch_probability(sched.t_s, tf, margins))
 
 
 def planned_start(ctx: Context, sched: Schedule) -> StartState:
@@ -341,6 +371,7 @@ def finish(ctx: Context, req: PlanRequest, t: np.ndarray, Q: np.ndarray, lengths
         extra["start_state"] = start.to_json()
     verdict = accept_schedule(ctx, sched, allowed, start=start)
     extra["acceptance"] = verdict.facts()
+    extra["acceptance"]["margin"] = sigma_words(extra["acceptance"], ctx.model)
     extra.setdefault("timing", {})["acceptance_s"] = time.perf_counter() - t_accept
     if verdict.problems:
         # the acceptance problems first when they are what refuses the plan

@@ -15,6 +15,7 @@ an attachable feature.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -241,6 +242,7 @@ class SigmaMargin:
     config: int
     capsule: int
     object_id: str | None
+    per_config: np.ndarray | None = field(default=None, compare=False, repr=False)  # (K,) least ratio each
 
 
 def _query_rows(rw: RobotInWorld, world, Q: np.ndarray, close: np.ndarray, margin: float,
@@ -313,13 +315,15 @@ def sigma_margin(rw: RobotInWorld, world, Q: np.ndarray, rule: ClearanceRule, cl
     # the query's margin is strict: a little above the bound so the bound's own pair is in
     reach = rule.prediction_rms_m * (bound if np.isfinite(bound) else SIGMA_REPORT_REACH) * (1 + 1e-9) + 1e-12
     close = np.nonzero(clear.distance < reach)[0]
+    per = np.array(r0, float)          # each configuration's least ratio (an upper bound beyond reach)
     for k, c, o, d in _query_rows(rw, world, Q, close, reach, allowed):
         if o in rule.attachable_ids or not sig[k, c] > 0.0:
             continue
         ratio = d / sig[k, c]
+        per[k] = min(per[k], ratio)
         if ratio < best.ratio:
             best = SigmaMargin(float(ratio), d, float(sig[k, c]), k, c, o)
-    return best
+    return dataclasses.replace(best, per_config=per)
 
 
 #: Without a closest pair to an object that is not attachable, pairs within this many tip

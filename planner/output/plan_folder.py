@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.core.errors import PlanInputError
-from planner.core.evaluation import ClearanceRule
+from planner.core.evaluation import ClearanceRule, capsule_sigma_m
 from planner.core.plan_identity import json_safe, plan_bytes, plan_identity  # noqa: F401 (re-exported)
 from planner.core.plan_types import PlanResult
 from planner.core.schedule import (
@@ -88,11 +88,24 @@ def plan_json(res: PlanResult) -> dict:
         # report); left out of plan_sha256 like every wall-clock figure
         "timing": dict(res.extra.get("timing", {})),
     }
+    rule = ClearanceRule.for_acceptance(req.safety, scene.attachable_features(), req.robot)
+    if rule.prediction_rms_m > 0.0:  # the k-sigma rule as acceptance applies it at each knot's nearest pair
+        plan["clearance_required_m"] = _round(knot_requirement(res, rule), 6)
     if "start_state" in res.extra:  # declared (statics robots): where the schedule starts
         plan["start_state"] = res.extra["start_state"]
     if res.tension_n is not None:   # absent for a kinematic robot: its plan.json is as before
         plan["tension_n"] = _round(res.tension_n, 6)
     return plan
+
+
+def knot_requirement(res: PlanResult, rule: ClearanceRule) -> np.ndarray:
+    """(K,) the clearance (m) the acceptance rule requires of each knot's nearest pair (its
+    object and capsule, ``res.clearance``): the k-sigma part at that capsule included."""
+    sig = capsule_sigma_m(res.rw.model, res.Q, rule)
+    cap = np.clip(res.clearance.capsule, 0, sig.shape[1] - 1)
+    sig_k = sig[np.arange(len(cap)), cap]
+    return np.array([float(rule.required_at(o, s)) if o is not None else np.nan
+                     for o, s in zip(res.clearance.object_id, sig_k, strict=True)])
 
 
 def plan_header_check(res: PlanResult, plan: dict, plan_data: bytes, csv: bytes, out: Path) -> HeaderCheck:

@@ -353,13 +353,24 @@ def _clearance_lines(ax: Any, plan: Mapping[str, Any]) -> None:
     if rule.get("d_safe_m") is not None:
         ax.axhline(float(rule["d_safe_m"]) * 1e3, color="tab:red", ls="--", lw=1.2,
                    label=f"acceptance: {float(rule['d_safe_m']) * 1e3:.1f} mm from every other object")
+    t = plan_array(plan, "t_s", ()).ravel()
+    need = plan_array(plan, "clearance_required_m", ()).ravel() * 1e3
+    k, rms = float(rule.get("uncertainty_k") or 0.0), float(rule.get("prediction_rms_mm") or 0.0)
+    if k > 0.0 and rms > 0.0 and len(need) == len(t) and len(t):
+        # the rule at each knot's nearest pair, as acceptance applies it (planner/core/evaluation.py)
+        ax.step(t, need, where="mid", color="tab:red", lw=1.2,
+                label=f"acceptance at the nearest pair: also {k:g} x the prediction error there "
+                      f"({rms:g} mm at the tip, by arc length from the base)")
     d_safe = safety_distance_m(plan)
     if d_safe is not None:
         solver = (plan.get("options") or {}).get("solver") or {}
         att = solver.get("d_safe_attachable_m")
         ax.axhline(float(d_safe) * 1e3, color="tab:orange", ls=":", lw=1.4,
                    label=f"optimiser's target: {float(d_safe) * 1e3:.1f} mm"
-                   + (f" ({float(att) * 1e3:.1f} mm to attachable features)" if att is not None else ""))
+                   + (f" ({float(att) * 1e3:.1f} mm to attachable features)" if att is not None else "")
+                   + (f"; k sigma + {float(d_safe) * 1e3 - float(rule['d_safe_m']) * 1e3:.1f} mm where larger"
+                      if float(rule.get("uncertainty_k") or 0) > 0 and float(rule.get("prediction_rms_mm") or 0) > 0
+                      and rule.get("d_safe_m") is not None else ""))
 
 
 def accepted_min_clearance_mm(plan: Mapping[str, Any]) -> float | None:
@@ -394,7 +405,16 @@ def plot_clearance(plan: Mapping[str, Any]) -> Figure:
         k = int(np.argmin(c))
         low = accepted_min_clearance_mm(plan)
         low = c[k] if low is None else low
-        ax.plot(t[k], low, "v", color="tab:red", ms=8, label=f"min {low:.3f} mm (as tendril verify), near {t[k]:.2f} s")
+        acc = (plan.get("details") or {}).get("acceptance") or {}
+        sig = acc.get("min_clearance_sigma")
+        in_sigma = f" = {sig:.1f} sigma" if sig is not None and acc.get("min_sigma_clearance_mm") == low else ""
+        ax.plot(t[k], low, "v", color="tab:red", ms=8,
+                label=f"min {low:.3f} mm{in_sigma} (as tendril verify), near {t[k]:.2f} s")
+        if sig is not None and not in_sigma:
+            ax.plot([], [], " ", label=f"least in prediction errors: {acc.get('min_sigma_clearance_mm'):.1f} mm = "
+                                       f"{sig:.1f} sigma (to {acc.get('min_sigma_object')})")
+        elif acc.get("margin_of") == "model only":
+            ax.plot([], [], " ", label="margin of the model only (no prediction error in the robot file)")
     else:
         _no_data(ax)
     for i, ev in enumerate(plan.get("contact_events") or []):

@@ -460,6 +460,9 @@ def _summary_rows(plan: Mapping[str, Any]) -> list[tuple[str, Any]]:
     ]
     if scene:
         rows.append(("scene", f"{scene.get('source')} (sha256 {str(scene.get('sha256', ''))[:12]}…)"))
+    margin = ((plan.get("details") or {}).get("acceptance") or {}).get("margin")
+    if margin:   # the smallest clearance in mm and in prediction errors (docs/margins.md)
+        rows.append(("clearance margin", margin))
     return rows
 
 
