@@ -93,11 +93,6 @@ class ClearanceRule:
         """Whether the k-sigma part requires anything (k > 0 and a prediction error)."""
         return self.uncertainty_k > 0.0 and self.prediction_rms_m > 0.0
 
-    def with_uncertainty(self, k: float, prediction_rms_m: float) -> ClearanceRule:
-        """This rule with the k-sigma part ``k`` x ``prediction_rms_m`` (m) at the tip."""
-        return ClearanceRule(self.default_m, self.attachable_m, self.attachable_ids, float(k),
-                             float(prediction_rms_m))
-
     def required_at(self, object_id: str | None, sigma_m: np.ndarray | float) -> np.ndarray:
         """The safety distance (m) from ``object_id`` of capsules whose prediction error is
         ``sigma_m`` (m): the larger of :meth:`required_m` and k x sigma for an object that is
