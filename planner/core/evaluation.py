@@ -10,7 +10,9 @@ handrail: the robot is meant to touch it with its prickles) only ``d_safe_attach
 The optimal planner keeps these distances at its knots; the acceptance check
 (planner/core/acceptance.py) holds every checked configuration to ``RULE_FRACTION`` x
 ``d_safe_m`` from every object that is not attachable, and refuses only a penetration of
-an attachable feature.
+an attachable feature. With a prediction error in the robot file the rule also keeps every
+object that is not attachable ``uncertainty_k`` x the prediction error at the capsule away
+(m; spread by arc length from the base: docs/margins.md).
 """
 
 from __future__ import annotations
