@@ -130,3 +130,44 @@ def test_validate_file_scores_what_holdout_rows_score(tmp_path, capsys):
     np.testing.assert_allclose(a["validation"]["rms_xyz_mm"], b["rms_holdout_mm"], rtol=1e-3, atol=1e-3)
     e = np.array(a["validation"]["rms_xyz_mm"])
     assert a["validation"]["euclidean_rmse_mm"] == pytest.approx(float(np.sqrt(np.sum(e ** 2))), rel=1e-3)
+
+
+def test_auto_fixes_the_zero_length_the_frame_offset_cannot_be_told_from(auto):
+    """The tip's zero length and the frame z offset move the tip alike along z (correlation
+    about -1): the chosen model has the zero length fixed at the robot file's value (98 mm, a
+    tie on blocked CV goes to the smaller parameterisation), and with it the z offset gets a
+    finite, millimetre-scale standard error instead of tens of mm."""
+    _code, out, r = auto
+    chosen = r["comparison"][r["chosen_model"]]
+    fixed = {t["parameter"]: t for t in r["regularised"]}
+    assert fixed["tip.zero_length_mm"]["how"] == "fixed" and fixed["tip.zero_length_mm"]["mean"] == 98.0
+    assert "frame.z_mm" in {p["parameter"] for p in fixed["tip.zero_length_mm"]["trades_off_with"]}
+    assert r["status"]["tip.zero_length_mm"] == "fixed (trade-off)"
+    assert r["parameters"]["tip.zero_length_mm"] == 98.0 and load_robot(out).sections[2].calibration.zero_length_m \
+        == pytest.approx(0.098)
+    assert r["standard_errors"]["frame.z_mm"] < 10.0
+    steps = {s["parameter"]: s for s in chosen["trade_offs"]["steps"]}
+    assert set(steps) >= {"tip.zero_length_mm", "tip.extension_gain"}
+    for s in steps.values():     # the rule as stated: smallest total, ties (0.01 mm) to fixed, then prior
+        tot = {k: float(np.sqrt(np.sum(np.square(v)))) for k, v in s["cv_rms_mm"].items()}
+        tied = [k for k in ("fixed", "prior", "plain") if tot[k] <= min(tot.values()) + 0.01]
+        assert s["chosen"] == tied[0], s
+    # the design-value prior on the tip's extension gain predicts worse than the data alone: not kept
+    assert steps["tip.extension_gain"]["chosen"] == "plain"
+    ext = steps["tip.extension_gain"]["cv_rms_mm"]
+    assert np.sum(np.square(ext["prior"])) > np.sum(np.square(ext["plain"]))
+    # the chosen model's CV is the last step's kept variant's
+    last = list(steps.values())[-1]
+    np.testing.assert_allclose(chosen["cross_validation"]["rms_xyz_mm"], last["cv_rms_mm"][last["chosen"]],
+                               atol=1e-3)
+
+
+def test_auto_reports_the_paired_fold_spread_of_the_axis_a_model_loses(auto):
+    """statics loses to kinematic on z; the reason gives the paired per-fold difference and its
+    standard error, recomputed here from the per-fold RMS in the report."""
+    _code, _out, r = auto
+    folds = {k: np.array([f["rms_xyz_mm"] for f in m["cv_folds"]]) for k, m in r["comparison"].items()}
+    assert all(len(f) == 4 for f in folds.values())
+    d = folds["statics"][:, 2] - folds["kinematic"][:, 2]
+    se = d.std(ddof=1) / 2.0
+    assert f"per-fold difference {d.mean():+.2f} +- {se:.2f} mm s.e. over 4 folds" in r["why"]

@@ -40,7 +40,7 @@ from tendril_model.calibration import (
     report_dict,
     validate_fitted,
 )
-from tendril_model.calibration.fit import forward_chain
+from tendril_model.calibration.fit import calibrate_judged, forward_chain
 from tendril_model.calibration.select import choose, scores
 
 if TYPE_CHECKING:
@@ -92,7 +92,7 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
         params, notes = default_parameters(robot, data, kind)
         params = apply_options(params, args.free, args.fix, args.start)
         problem = CalibrationProblem(robot, data, params, args.handedness, notes, model_kind=kind)
-        result = calibrate(problem, holdout, n_starts=args.starts, seed=args.seed)
+        result = calibrate_judged(problem, holdout, n_starts=args.starts, seed=args.seed)
         comparison, selection = {kind: result}, None
         if kind == "statics":
             comparison = {"kinematic": _kinematic_fit(args, robot, data, holdout), "statics": result}
@@ -103,6 +103,7 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
     report["plot"] = None if plot_path is None else str(plot_path)
     report["comparison"] = {k: _model_summary(r) for k, r in comparison.items()}
     report["chosen_model"] = result.problem.model_kind
+    report["regularised"] = result.regularised
     report["why"] = selection or f"{kind}: given by --model"
     report["validation"] = _validation(args, robot, result) if args.validate else None
     report["mapping"] = {"source": "the robot file's sections.*.motors (motor_k columns)",
@@ -144,11 +145,13 @@ def _auto(args: argparse.Namespace, robot: RobotDescription, data: Any,
             params = [replace(p, value=frame[p.name]) if p.name in frame and p.free else p for p in params]
             hand, starts = kin.handedness, 1
         problem = CalibrationProblem(robot, data, params, hand, notes, model_kind=kind)
-        results[kind] = calibrate(problem, cv, n_starts=starts, seed=args.seed)
-        results[kind].forward_mm = forward_chain(problem, len(cv.folds) if cv.kind == "kfold" else args.folds or 4,
-                                                 starts, args.seed)
+        results[kind] = calibrate_judged(problem, cv, n_starts=starts, seed=args.seed)
+        k_fwd = len(cv.folds) if cv.kind == "kfold" else args.folds or 4
+        results[kind].forward_mm = forward_chain(results[kind].problem, k_fwd, starts, args.seed)
     judged = "blocked cross-validation" if cv.kind == "kfold" else "held-out"
-    chosen, why = choose({k: [float(x) for x in r.rms_holdout_mm] for k, r in results.items()}, "kinematic", judged)
+    folds = {k: np.array([f.rms_mm for f in r.folds]) for k, r in results.items()} if cv.kind == "kfold" else None
+    chosen, why = choose({k: [float(x) for x in r.rms_holdout_mm] for k, r in results.items()}, "kinematic", judged,
+                         folds)
     return results[chosen], results, why
 
 
@@ -172,6 +175,9 @@ def _model_summary(r: CalibrationResult) -> dict[str, Any]:
               **scores(r.holdout_predicted_mm, data.tip_mm)}
     fwd = getattr(r, "forward_mm", None)
     return {"rms_fit_mm": [float(x) for x in r.rms_fit_mm],
+            "regularised": r.regularised, "trade_offs": r.trade_offs,
+            "cv_folds": [{"rows": list(f.rows), "rms_xyz_mm": [round(float(x), 4) for x in f.rms_mm]}
+                         for f in r.folds] if r.holdout.kind == "kfold" else None,
             "rms_holdout_mm": None if r.rms_holdout_mm is None else [float(x) for x in r.rms_holdout_mm],
             "holdout_kind": {"kfold": "cross-validation", "rows": "held-out", "none": None}[r.holdout.kind],
             "fit": scores(r.predicted_mm, data.tip_mm), "cross_validation": cv,
@@ -268,6 +274,7 @@ def print_summary(result: CalibrationResult, fitted: RobotDescription, out: Path
             ok = np.all(np.isfinite(res.forward_mm), axis=1)
             w(_rms_line(f"{tag}forward chaining ({int(ok.sum())} rows)",
                         np.sqrt(np.mean((res.forward_mm[ok] - data.tip_mm[ok]) ** 2, axis=0))))
+    _print_trade_offs(w, comparison)
     if extra:
         w(f"\n  chosen: {extra['why']}\n")
         val = extra.get("validation")
@@ -282,6 +289,22 @@ def print_summary(result: CalibrationResult, fitted: RobotDescription, out: Path
                 w(f"  - {item}\n")
     written = [str(out)] + [str(p) for p in (report_path, plot_path) if p is not None]
     w(f"\n  wrote {', '.join(written)} (robot sha256 {fitted.sha256()[:12]}) in {seconds:.1f} s\n")
+
+
+def _print_trade_offs(w: Any, comparison: dict[str, CalibrationResult]) -> None:
+    """Per model: the parameters given a physical prior or fixed because they trade off, and the
+    blocked CV of each variant tried (mm, root sum of squares per axis)."""
+    for kind, res in comparison.items():
+        steps = (res.trade_offs or {}).get("steps", [])
+        if steps:
+            w(f"\n  {kind}: trade-offs (blocked CV x, y, z in mm of each variant):\n")
+        for step in steps:
+            tried = ", ".join(f"{k} ({', '.join(f'{x:.2f}' for x in v)})" for k, v in step["cv_rms_mm"].items())
+            w(f"    {step['parameter']}: {tried}; kept {step['chosen']}\n")
+        for t in res.regularised:
+            partners = ", ".join(f"{p['parameter']} {p['correlation']:+.3f}" for p in t["trades_off_with"])
+            prior = f"prior {t['mean']:g} +- {t['sd']:g}" if t["how"] == "prior" else f"fixed at {t['mean']:g}"
+            w(f"    {t['parameter']}: {prior} ({t['source']}); trades off with {partners}\n")
 
 
 def _rms_line(label: str, v: np.ndarray) -> str:

@@ -207,6 +207,8 @@ class CalibrationResult:
     other_handedness_cost: float | None
     comparison: dict[str, CalibrationResult] = field(default_factory=dict)   # by model, set by the CLI
     forward_mm: np.ndarray | None = None   # (n, 3) forward-chaining predictions (NaN where none), set by auto
+    regularised: list[dict] = field(default_factory=list)   # parameters given a prior or fixed (regularise.py)
+    trade_offs: dict[str, object] = field(default_factory=dict)  # the variants tried and their CV, mm
 
     def value(self, name: str) -> float:
         return float(self.values[self.problem.names.index(name)])
@@ -328,3 +330,57 @@ def forward_chain(problem: CalibrationProblem, k: int, n_starts: int, seed: int)
         best, _ = best_start(multi_start(problem, train, n_starts, seed))
         pred[blocks[b]] = problem.predict(best.values, best.handedness)[blocks[b]]
     return pred
+
+
+TIE_MM = 0.01   # blocked-CV totals within this (mm) are a tie; the smaller parameterisation wins it
+SIMPLER = {"fixed": 0, "prior": 1, "plain": 2}
+
+
+def calibrate_judged(problem: CalibrationProblem, holdout: Holdout, n_starts: int = 8,
+                     seed: int = 0) -> CalibrationResult:
+    """:func:`calibrate`, then each parameter that trades off (|correlation| above
+    CORRELATION_WARN) and has a physical prior tried, one after the other in parameter order,
+    as fitted, with its prior, and fixed at the prior's mean; for each the variant with the
+    smallest blocked-CV error (root sum of squares of the per-axis RMS) is kept, a tie within
+    :data:`TIE_MM` going to the smaller parameterisation (fixed, then prior)
+    (:mod:`tendril_model.calibration.regularise`). Without blocked CV (``holdout.kind !=
+    "kfold"``) the plain fit is kept, with a note."""
+    from tendril_model.calibration.regularise import cv_total, traded_pairs, treatments, variant
+
+    plain = calibrate(problem, holdout, n_starts=n_starts, seed=seed)
+    pairs = traded_pairs(plain.uncertainty.free_names, plain.uncertainty.correlation)
+    items, untreated = treatments(problem, pairs)
+    record: dict[str, object] = {"pairs": [{"a": a, "b": b, "correlation": round(c, 4)} for a, b, c in pairs],
+                                 "untreated": untreated, "steps": []}
+    plain.trade_offs = record
+    if not items:
+        return plain
+    if holdout.kind != "kfold":
+        plain.notes.append(f"{', '.join(t.parameter for t in items)} trade off against other parameters; the "
+                           f"priors that would handle it are judged by blocked CV only (give --holdout kfold:K or "
+                           f"use --model auto): plain fit kept")
+        return plain
+    best, kept, done, lines = plain, {}, [], []
+    for item in items:
+        tried = {"plain": best}
+        for how in ("prior", "fixed"):
+            trial = problem
+            for t, h in [*kept.items(), (item, how)]:
+                trial = variant(trial, [t], h)
+            tried[how] = calibrate(trial, holdout, n_starts=n_starts, seed=seed)
+        totals = {k: cv_total(r.rms_holdout_mm) for k, r in tried.items()}
+        low = min(totals.values())
+        how = min((k for k in tried if totals[k] <= low + TIE_MM), key=SIMPLER.__getitem__)
+        done.append({"parameter": item.parameter, "chosen": how,
+                     "cv_rms_mm": {k: [round(float(x), 4) for x in r.rms_holdout_mm] for k, r in tried.items()}})
+        best = tried[how]
+        if how != "plain":
+            kept[item] = how
+        lines.append(f"trade-off: {item.parameter} " + {"plain": "kept as fitted", "prior": "given its prior",
+                          "fixed": "fixed at its prior's mean"}[how] + " (blocked CV, root sum of squares per axis: "
+                          + ", ".join(f"{k} {v:.3f} mm" for k, v in totals.items()) + ")")
+    record["steps"] = done
+    best.trade_offs = record
+    best.regularised = [t.as_dict(h) for t, h in kept.items()]
+    best.notes += lines
+    return best
