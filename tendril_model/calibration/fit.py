@@ -356,7 +356,8 @@ def calibrate_judged(problem: CalibrationProblem, holdout: Holdout, n_starts: in
     if not items:
         return plain
     if holdout.kind != "kfold":
-        plain.notes.append(f"{', '.join(t.parameter for t in items)} trade off against other parameters; the "
+        verb = "trades" if len(items) == 1 else "trade"
+        plain.notes.append(f"{', '.join(t.parameter for t in items)} {verb} off against other parameters; the "
                            f"priors that would handle it are judged by blocked CV only (give --holdout kfold:K or "
                            f"use --model auto): plain fit kept")
         return plain
