@@ -19,6 +19,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,8 +73,11 @@ def _record_s(key: str, seconds: float) -> None:
         times = json.loads(path.read_text()) if path.exists() else {}
         times[key] = round(_spent[key], 2)
         publish(path, lambda staged: staged.write_text(json.dumps(times, sort_keys=True)))
-    except (OSError, ValueError):
-        pass  # only an estimate for the next machine-first compile
+    except (OSError, ValueError) as exc:
+        # the build itself is cached elsewhere (or stays interpreted); what is lost is only the
+        # next first-time compile's "about N s", which then falls back to COMPILE_ESTIMATE_S
+        warnings.warn(f"{path}: could not keep the measured compile time ({exc}); the next first compile "
+                      f"on this machine quotes the built-in estimate", RuntimeWarning, stacklevel=2)
 
 
 def _say_compiling(prefix: str) -> None:

@@ -17,8 +17,9 @@ from tendril_model.compiled import compiler
 CLI = [sys.executable, "-c", "from planner.cli import main; raise SystemExit(main())"]
 
 
-@pytest.mark.skipif(compiler() is None, reason="no C compiler: nothing is compiled")
 def test_compile_is_announced_and_timed_apart(tmp_path):
+    # the README's C compiler is a requirement of `make test` (as for the compiled-group tests)
+    assert compiler() is not None, "no C compiler (gcc): the README requires one"
     env = {**os.environ, "TENDRIL_CACHE": str(tmp_path / "cache"), "COLUMNS": "60"}
     args = ["plan", "--scene", "builtin:iss-rack", "--task", "attach", "--plots", "none"]
     first = subprocess.run([*CLI, *args, "--out", str(tmp_path / "a")], capture_output=True, text=True, env=env)
@@ -40,3 +41,18 @@ def test_compile_is_announced_and_timed_apart(tmp_path):
     assert second.returncode == 0, second.stderr
     assert "compiling" not in second.stderr
     assert "compile_s" not in json.loads((tmp_path / "b" / "plan.json").read_text())["timing"]
+
+
+def test_an_unkept_compile_time_is_said(tmp_path, monkeypatch):
+    """A cache the measured compile time cannot be written to (here a file where the cache
+    folder should be) gives a warning naming the file, not silence; the time still counts
+    towards this run's compile_s."""
+    from tendril_model import compiled
+
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("")
+    monkeypatch.setenv("TENDRIL_CACHE", str(blocker))
+    before = compiled.TOTAL_COMPILE_S[0]
+    with pytest.warns(RuntimeWarning, match="could not keep the measured compile time"):
+        compiled._record_s("model", 1.5)
+    assert compiled.TOTAL_COMPILE_S[0] == pytest.approx(before + 1.5)

@@ -5,6 +5,7 @@ protocol's recovery, determinism. Counts, N, mm, s as simulation.json."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -287,7 +288,11 @@ def test_the_streamed_image_grows_by_the_block_table_only(demo, streamed_inputs,
     from planner.simulate import flash
 
     if shutil.which("arm-none-eabi-gcc") is None:
-        pytest.skip("no arm-none-eabi-gcc (installed by .ci/run)")
+        # as the browser test: CI (.ci/run installs the toolchain) must run it; a developer
+        # machine without the Cortex-M3 toolchain says so instead of failing `make test`
+        if os.environ.get("TENDRIL_REQUIRE_ARM") == "1":
+            pytest.fail("arm-none-eabi-gcc is not installed but TENDRIL_REQUIRE_ARM=1")
+        pytest.skip("no arm-none-eabi-gcc (Debian's gcc-arm-none-eabi; .ci/run installs it)")
     verdict = verify_folder(demo)
     long = _long_schedule(verdict.schedule, 40)
     check = dataclasses.replace(verdict.check, tension_min_n=(0.1,) * 9, tension_max_n=(40.0,) * 9)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -51,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         if other is not None and other.servo_ids != data.servo_ids:
             raise CalibrationDataError(f"{other.source}: header: servo columns {', '.join(other.servo_ids)}; expected "
                                        f"those of {data.source} ({', '.join(data.servo_ids)}) in the same order")
-    nominal = [a * 57.29577951308232 for s in robot.sections for a in s.tendon_angles_rad]
+    nominal = [math.degrees(a) for s in robot.sections for a in s.tendon_angles_rad]
     mapping = order_sections(geometry(robot), pull, nominal, data)
     model = "auto" if args.model is None else args.model
     cal = calibrate_recordings(robot, data, mapping, model=model, validate=val, folds=args.folds or 5)
