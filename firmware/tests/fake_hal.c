@@ -43,3 +43,14 @@ void fake_step(fake_world *w)
     w->us += 1000u;
     sim_line_new_ms(&w->line);
 }
+
+void fake_controller_config(fw_controller_config *cfg, int stream)
+{
+    for (unsigned m = 0; m < FW_MOTORS; m++) {
+        fw_pid_gains g = {40.0f, 400.0f, 0.0f, 2.0f, (float)FW_PWM_MAX, 0.0f};
+        cfg->gains[m] = g;
+        cfg->tension_min_n[m] = 0.1f;
+        cfg->tension_max_n[m] = 40.0f;
+    }
+    cfg->stream = stream;
+}

@@ -15,11 +15,7 @@ static void start(fw_controller_config *cfg)
 {
     fake_world_init(&w);
     fake_bind(&hal, &w);
-    for (unsigned m = 0; m < FW_MOTORS; m++) {
-        fw_pid_gains g = {40.0f, 400.0f, 0.0f, 2.0f, (float)FW_PWM_MAX, 0.0f};
-        cfg->gains[m] = g; cfg->tension_min_n[m] = 0.1f; cfg->tension_max_n[m] = 40.0f;
-    }
-    cfg->stream = 0;
+    fake_controller_config(cfg, 0);
 }
 
 static void run(unsigned ms)

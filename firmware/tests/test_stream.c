@@ -18,11 +18,7 @@ static void start(const fw_schedule *s, uint32_t corrupt_every)
     fake_world_init(&w);
     fake_bind(&hal, &w);
     fw_controller_config cfg;
-    for (unsigned m = 0; m < FW_MOTORS; m++) {
-        fw_pid_gains g = {40.0f, 400.0f, 0.0f, 2.0f, (float)FW_PWM_MAX, 0.0f};
-        cfg.gains[m] = g; cfg.tension_min_n[m] = 0.1f; cfg.tension_max_n[m] = 40.0f;
-    }
-    cfg.stream = 1;
+    fake_controller_config(&cfg, 1);
     fw_controller_init(&c, &hal, s, &cfg);
     sim_streamer_init(&h, s, 2, corrupt_every);
 }

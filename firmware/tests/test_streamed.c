@@ -38,11 +38,7 @@ static int start(const fw_schedule *s, int stream)
     fake_world_init(&w);
     fake_bind(&hal, &w);
     fw_controller_config cfg;
-    for (unsigned m = 0; m < FW_MOTORS; m++) {
-        fw_pid_gains g = {40.0f, 400.0f, 0.0f, 2.0f, (float)FW_PWM_MAX, 0.0f};
-        cfg.gains[m] = g; cfg.tension_min_n[m] = 0.1f; cfg.tension_max_n[m] = 40.0f;
-    }
-    cfg.stream = stream;
+    fake_controller_config(&cfg, stream);
     sp0_max = -1e9f;
     return fw_controller_init(&c, &hal, s, &cfg);
 }
