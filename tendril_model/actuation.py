@@ -177,13 +177,12 @@ class Actuation:
         lo_len = np.zeros(9)
         hi_len = np.zeros(9)
         secs = self.robot.sections
+        geometric_range = _geometric_length_ranges(secs)
         for j in range(3):
             for k in range(j + 1):
                 sk = secs[k]
                 cal = sk.calibration
-                z, g_e = cal.zero_length_m, cal.extension_gain
-                s_lo = z + (sk.length_min_m - z) / g_e
-                s_hi = z + (sk.length_max_m - z) / g_e
+                s_lo, s_hi = geometric_range[k]
                 # g_b is affine in s, so its smallest value over the length range is at an end
                 bend = sk.bend_max_rad / min(cal.bending_gain_at(sk.length_min_m),
                                              cal.bending_gain_at(sk.length_max_m))
@@ -196,3 +195,21 @@ class Actuation:
         hi = np.maximum(c_lo, c_hi)
         # rounding is monotone, so the rounded limits contain every rounded feasible count
         return round_counts(lo), round_counts(hi)
+
+
+def _geometric_length_ranges(sections: tuple) -> list[tuple[float, float]]:
+    """Per section, the geometric length range (m) the tendons see over its shown length
+    limits: ``s_g = z + (s - z - c dS)/g_e`` (docs/model.md §9), with ``dS`` the next distal
+    section's geometric extension over its own range (the tip first)."""
+    out: list[tuple[float, float]] = [(0.0, 0.0)] * len(sections)
+    distal: tuple[float, float] = (0.0, 0.0)
+    for j in reversed(range(len(sections))):
+        sec = sections[j]
+        cal = sec.calibration
+        z, g_e, c = cal.zero_length_m, cal.extension_gain, cal.distal_coupling
+        lows = [sec.length_min_m - z - c * d for d in distal]
+        highs = [sec.length_max_m - z - c * d for d in distal]
+        ends = [z + v / g_e for v in (*lows, *highs)]
+        out[j] = (min(ends), max(ends))
+        distal = (out[j][0] - z, out[j][1] - z)
+    return out

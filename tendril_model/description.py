@@ -29,6 +29,10 @@ MM = 1e-3
 DEG = math.pi / 180.0
 
 
+CALIBRATION_KEYS = ("bending_gain", "extension_gain", "zero_length_mm", "bending_gain_per_mm", "compression_mm_per_mm")
+"""The keys of a ``[sections.calibration]`` table (mm where the name says so)."""
+
+
 @dataclass(frozen=True)
 class Calibration:
     """Per-section calibration (docs/model.md §9). Dimensionless gains; lengths in m.
@@ -36,13 +40,18 @@ class Calibration:
     With s the (effective) section length, the bend the section shows is
     ``b = g_b(s) * b_geometric`` with ``g_b(s) = bending_gain + bending_gain_slope_per_m *
     (s - zero_length_m)``, and its extension from the zero reference is ``extension_gain``
-    times the geometric one.
+    times the geometric one, plus ``distal_coupling`` times the next distal section's
+    geometric extension.
     """
 
     bending_gain: float
     extension_gain: float
     zero_length_m: float
     bending_gain_slope_per_m: float = 0.0
+    # m of this section's length per m of the next distal section's geometric extension (the
+    # robot file's ``compression_mm_per_mm``): the distal tendons' tension, which falls as that
+    # section extends, loads this section's springs. 0 for the tip (no distal section).
+    distal_coupling: float = 0.0
 
     def bending_gain_at(self, length_m: float) -> float:
         """g_b at section length ``length_m`` (m)."""
@@ -118,13 +127,17 @@ class PredictionError:
     ``rms_m``: RMS per axis (x, y, z) of the tip, in the frame the calibration measured in;
     ``kind``: how it was measured, ``"blocked-cv"`` (blocked cross-validation in time, the
     default), ``"held-out"`` or ``"fit"`` (on the fitted rows: optimistic); ``model``: the model
-    it belongs to; ``euclidean_rmse_m``: the 3-D RMSE when given.
+    it belongs to; ``euclidean_rmse_m``: the 3-D RMSE when given; ``robot_model_reproduces_fit``:
+    whether this robot file's own model predicts what the calibration fitted (``False`` for a
+    recordings calibration, whose slack mechanics the file's kinematics leave out; ``None`` when
+    the file does not say).
     """
 
     rms_m: tuple[float, float, float]
     kind: str
     model: str
     euclidean_rmse_m: float | None = None
+    robot_model_reproduces_fit: bool | None = None
 
 
 PREDICTION_ERROR_KINDS = ("blocked-cv", "held-out", "fit")
@@ -342,6 +355,17 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
         if not lmin <= z_len <= lmax:
             raise f.fail(f"{cw}zero_length_mm", f"within [{lmin}, {lmax}] mm", z_len)
         g_b_slope = f.number(cal, "bending_gain_per_mm", cw, default=0.0)
+        unknown = sorted(set(cal) - set(CALIBRATION_KEYS))
+        if unknown:
+            raise f.fail(f"{cw}{unknown[0]}", f"one of {', '.join(CALIBRATION_KEYS)}", cal[unknown[0]])
+        coupling = f.number(cal, "compression_mm_per_mm", cw, default=0.0)
+        distal_extends = j + 1 < N_SECTIONS and sections_doc[j + 1].get("extensible", True) is True
+        if coupling and not (extensible and distal_extends):
+            raise f.fail(f"{cw}compression_mm_per_mm", "0 here: only an extensible section with an extensible "
+                         "distal section has it", coupling)
+        if not -1.0 <= coupling <= 1.0:
+            raise f.fail(f"{cw}compression_mm_per_mm", "within [-1, 1] (mm of length per mm of the distal "
+                         "section's extension)", coupling)
         g_b_lowest = min(g_b + g_b_slope * (lmin - z_len), g_b + g_b_slope * (lmax - z_len))
         if g_b_lowest <= 0:
             raise f.fail(f"{cw}bending_gain_per_mm", f"a slope that keeps the bending gain positive over "
@@ -364,7 +388,7 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
             tendon_angles_rad=tuple(a * DEG for a in angles),  # type: ignore[arg-type]
             motors=tuple(motors),  # type: ignore[arg-type]
             bend_max_rad=bend_max * DEG, capsules=capsules,
-            calibration=Calibration(g_b, g_e, z_len * MM, g_b_slope / MM),
+            calibration=Calibration(g_b, g_e, z_len * MM, g_b_slope / MM, coupling),
         ))
         # geometric validity: every tendon length stays positive (R kappa < 1) at max bend,
         # for the geometric shape the tendons see (after the inverse calibration gains)
@@ -451,7 +475,10 @@ def parse_prediction_error(doc: dict[str, Any], f: _Fields) -> PredictionError |
     eu = cal.get("prediction_euclidean_rmse_mm")
     if eu is not None:
         eu = f.number(cal, "prediction_euclidean_rmse_mm", "calibration.", nonneg=True) * MM
-    return PredictionError(tuple(v * MM for v in rms), kind, model, eu)  # type: ignore[arg-type]
+    same = cal.get("robot_model_reproduces_fit")
+    if same is not None and not isinstance(same, bool):
+        raise f.fail("calibration.robot_model_reproduces_fit", "true or false", same)
+    return PredictionError(tuple(v * MM for v in rms), kind, model, eu, same)  # type: ignore[arg-type]
 
 
 # Defaults of the [statics] table, file units (mm, N). All ASSUMED (docs/statics.md): the paper

@@ -47,6 +47,11 @@ _MODEL_FUNCTIONS = ("tendon_lengths", "q_from_lengths", "tip_pose", "section_fra
 
 CALIBRATION_FIELDS = ("extension_gain", "bending_gain", "bending_gain_slope_per_m", "zero_length_m")
 """Order of the per-section calibration vector (dimensionless, dimensionless, 1/m, m)."""
+COUPLING_OFFSET = len(CALIBRATION_FIELDS) * N_SECTIONS
+N_CALIBRATION = COUPLING_OFFSET + N_SECTIONS
+"""The calibration vector: :data:`CALIBRATION_FIELDS` per section (12), then per section its
+``distal_coupling`` (3, dimensionless: m of its length per m of the next distal section's
+geometric extension; the tip's is unused)."""
 
 
 def _section_calibration(cal: ca.SX | ca.DM, j: int) -> tuple:
@@ -54,28 +59,51 @@ def _section_calibration(cal: ca.SX | ca.DM, j: int) -> tuple:
     return g_e, g_b, slope, z
 
 
+def _coupling(cal: ca.SX | ca.DM, j: int) -> ca.SX | ca.DM | None:
+    """Section j's coupling to its distal neighbour's geometric extension, or ``None`` where
+    there is none: the tip, or a numeric calibration whose coupling is exactly 0 (so a robot
+    without the term evaluates exactly the expressions it did before the term existed)."""
+    if j + 1 >= N_SECTIONS or cal.numel() <= COUPLING_OFFSET:
+        return None
+    c = cal[COUPLING_OFFSET + j]
+    if isinstance(c, ca.DM) and float(c) == 0.0:
+        return None
+    return c
+
+
 def geometric_from_calibrated(q: ca.SX, cal: ca.SX | ca.DM) -> ca.SX:
     """The shape the tendons see (geometric) from the shape the robot shows (calibrated).
 
-    ``cal`` stacks per section the :data:`CALIBRATION_FIELDS` (12 values). Per section,
-    ``s_g = z + (s - z)/g_e`` and ``b_g = b / (g_b + k (s - z))``. The one formula both the
+    ``cal`` is the calibration vector (:data:`N_CALIBRATION` values; a 12-vector without the
+    couplings is read as couplings 0). Per section, ``s_g = z + (s - z - c dS)/g_e`` with
+    ``dS = s_g' - z'`` the next distal section's geometric extension (so the sections are
+    solved from the tip down) and ``b_g = b / (g_b + k (s - z))``. The one formula both the
     model (constant ``cal``) and the calibration fit (symbolic ``cal``) use.
     """
-    out = []
-    for j in range(N_SECTIONS):
+    out: list = [None] * N_SECTIONS
+    distal_extension = None
+    for j in reversed(range(N_SECTIONS)):
         g_e, g_b, slope, z = _section_calibration(cal, j)
         s = q[3 * j]
         gain = g_b + slope * (s - z)
-        out += [z + (s - z) / g_e, q[3 * j + 1] / gain, q[3 * j + 2] / gain]
-    return ca.vertcat(*out)
+        c = _coupling(cal, j)
+        shown_extension = s - z if c is None else s - z - c * distal_extension
+        s_g = z + shown_extension / g_e
+        out[j] = [s_g, q[3 * j + 1] / gain, q[3 * j + 2] / gain]
+        distal_extension = s_g - z
+    return ca.vertcat(*[v for block in out for v in block])
 
 
 def calibrated_from_geometric(q_g: ca.SX, cal: ca.SX | ca.DM) -> ca.SX:
-    """Inverse of :func:`geometric_from_calibrated`: ``s = z + g_e (s_g - z)``, ``b = g_b(s) b_g``."""
+    """Inverse of :func:`geometric_from_calibrated`: ``s = z + g_e (s_g - z) + c (s_g' - z')``,
+    ``b = g_b(s) b_g``."""
     out = []
     for j in range(N_SECTIONS):
         g_e, g_b, slope, z = _section_calibration(cal, j)
         s = z + g_e * (q_g[3 * j] - z)
+        c = _coupling(cal, j)
+        if c is not None:
+            s = s + c * (q_g[3 * (j + 1)] - cal[4 * (j + 1) + 3])
         gain = g_b + slope * (s - z)
         out += [s, gain * q_g[3 * j + 1], gain * q_g[3 * j + 2]]
     return ca.vertcat(*out)
@@ -142,7 +170,8 @@ class TendrilModel:
             for k in range(j + 1):
                 M[3 * j:3 * j + 3, 3 * k:3 * k + 3] = self.section_A[j]
         self.M = M
-        self.calibration = np.array([v for s in secs for v in s.calibration.vector()])
+        self.calibration = np.array([*(v for s in secs for v in s.calibration.vector()),
+                                     *(s.calibration.distal_coupling for s in secs)])
         self.zero_length = np.array([s.calibration.zero_length_m for s in secs])
         self.q_zero = np.array([v for s in secs for v in (s.calibration.zero_length_m, 0.0, 0.0)])
         self.q_lower = np.array([v for s in secs for v in (s.length_min_m, -s.bend_max_rad, -s.bend_max_rad)])
@@ -220,13 +249,14 @@ class TendrilModel:
 
         ``payout`` (9, tendon order, m) is relative to the zero reference of ``cal`` (every
         section at its zero-reference length z, straight), so the tendon lengths are
-        ``M q_g0(z) + payout`` and ``q_g = q_g0(z) + M^-1 payout``. ``cal`` is the 12-vector of
-        :data:`CALIBRATION_FIELDS` per section. ``p`` (3) is the tip in the robot base frame
-        and ``q`` (9) the calibrated shape. The same expressions as the model's own functions,
-        for fitting calibration parameters.
+        ``M q_g0(z) + payout`` and ``q_g = q_g0(z) + M^-1 payout``. ``cal`` is the calibration
+        vector (:data:`N_CALIBRATION`: :data:`CALIBRATION_FIELDS` per section, then the
+        couplings). ``p`` (3) is the tip in the robot base frame and ``q`` (9) the calibrated
+        shape. The same expressions as the model's own functions, for fitting calibration
+        parameters.
         """
         payout = ca.SX.sym("payout", NQ)
-        cal = ca.SX.sym("cal", 4 * N_SECTIONS)
+        cal = ca.SX.sym("cal", N_CALIBRATION)
         q_g0 = ca.vertcat(*[v for j in range(N_SECTIONS) for v in (cal[4 * j + 3], 0.0, 0.0)])
         q = calibrated_from_geometric(q_g0 + self.geometric_from_lengths(payout), cal)
         p_tip = self._chain(q)[-1][1]

@@ -43,6 +43,7 @@ EA, TAU, K_SOLID, EI0, RATE0, PRELOAD0 = 0, 1, 2, 3, 6, 9
 NX = NQ - 1                  # unknowns: the base length is fixed
 NEWTON_STEPS = 30            # damped Newton iterations (converged long before, see docs/statics.md)
 LINE_SEARCH = 10             # backtracking halvings tried per iteration
+DEEPEST_HALVING = 50         # the NumPy solve tries further halvings, down to 0.5^49, where none of those meets Armijo
 ARMIJO = 1e-4
 ROUNDING = 1e-13             # relative decrease of V below which the line search is skipped
 S_FLOOR_M = 1e-3             # trial points with a section shorter than this are rejected
@@ -259,10 +260,15 @@ class StaticsModel:
             x[todo] += self._line_search(x[todo], d, g[todo], L[todo], P)[:, None] * d
         return np.column_stack([np.full(len(L), self.s_base), x]), res
 
-    def _line_search(self, x: np.ndarray, d: np.ndarray, g: np.ndarray, L: np.ndarray, P: np.ndarray) -> np.ndarray:
-        """Per knot the largest 0.5^i (i < LINE_SEARCH) meeting Armijo on V (else 0)."""
+    def _line_search(self, x: np.ndarray, d: np.ndarray, g: np.ndarray, L: np.ndarray, P: np.ndarray,
+                     first_halving: int = 0) -> np.ndarray:
+        """Per knot the largest 0.5^i (``first_halving`` <= i < ``first_halving`` + LINE_SEARCH)
+        meeting Armijo on V. A knot where none does (a stiff, kinked energy: a very stiff section
+        next to a tendon at its slack hinge makes the Newton step far too long) tries the next
+        halvings, down to 0.5^(DEEPEST_HALVING - 1), so the iteration cannot stall on a
+        descent direction; 0 only then."""
         K = len(x)
-        a = 0.5 ** np.arange(LINE_SEARCH)
+        a = 0.5 ** np.arange(first_halving, first_halving + LINE_SEARCH)
         trial = (x[None] + a[:, None, None] * d[None]).reshape(-1, NX)
         V0 = self.model.evaluate(self.energy, x, L, P)[0][:, 0]
         Vt = self.model.evaluate(self.energy, trial, np.tile(L, (LINE_SEARCH, 1)), P)[0][:, 0].reshape(LINE_SEARCH, K)
@@ -270,7 +276,12 @@ class StaticsModel:
             & (np.minimum(trial[:, 2], trial[:, 5]).reshape(LINE_SEARCH, K) > S_FLOOR_M)
         first = np.argmax(ok, axis=0)
         tiny = -np.einsum("ki,ki->k", g, d) < ROUNDING * (1 + np.abs(V0))
-        return np.where(tiny, 1.0, np.where(ok.any(axis=0), a[first], 0.0))
+        alpha = np.where(tiny, 1.0, np.where(ok.any(axis=0), a[first], 0.0))
+        stuck = ~tiny & ~ok.any(axis=0)
+        deeper = first_halving + LINE_SEARCH
+        if stuck.any() and deeper < DEEPEST_HALVING:
+            alpha[stuck] = self._line_search(x[stuck], d[stuck], g[stuck], L[stuck], P, deeper)
+        return alpha
 
     def equilibrium_numeric(self, l_cmd: np.ndarray, x0: np.ndarray | None = None
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -203,6 +203,8 @@ def test_fitted_robot_carries_the_mapping_and_its_prediction_error(lab_run):
     fitted = load_robot(out)
     pe = fitted.prediction_error
     assert pe is not None and pe.kind == "blocked-cv" and pe.model == "slack"
+    # the slack mechanics are not in the file's kinematics: the file says so, and plans repeat it
+    assert pe.robot_model_reproduces_fit is False
     np.testing.assert_allclose(np.array(pe.rms_m) * 1e3, r["models"]["slack"]["cross_validation"]["rms_xyz_mm"],
                                atol=1e-3)
     cols = [t["column"] for t in r["mapping"]["tendons"]]

@@ -8,6 +8,7 @@ and their derivatives against finite differences. Units: mm, N, N mm^2 in parame
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -73,14 +74,29 @@ def test_statics_on_the_real_rows_reports_both_models_and_writes_a_statics_robot
     assert fitted.sections == load_default_robot().sections
 
 
-def test_statics_frees_the_middle_the_tip_tendons_load():
+def test_statics_frees_the_sections_the_tip_tendons_load():
     """Only the tip's motors move in the real rows, but the tip tendons run through the middle
-    and load its spring: its statics parameters are free, its kinematic ones fixed."""
+    and the base and load them: their statics parameters are free (the middle's spring too),
+    their kinematic ones fixed."""
     data = load_measurements(REAL)
     params, _ = default_parameters(load_default_robot(), data, "statics")
     status = {p.name: p.free for p in params}
     assert status["statics.middle.spring_preload_n"] and status["statics.middle.bending_stiffness_n_mm2"]
-    assert not status["middle.bending_gain"] and not status["statics.base.bending_stiffness_n_mm2"]
+    assert status["statics.base.bending_stiffness_n_mm2"]
+    assert not status["middle.bending_gain"] and not status["base.bending_gain"]
+
+
+def test_statics_springs_must_still_push_at_the_sections_maximum_length():
+    """The springs extend a section (docs/model.md §1) up to its rated maximum, so a fitted
+    preload is at least rate x (length_max - length_min): middle 0.175/12 N/mm x 212 mm, tip
+    0.403/7 N/mm x 110 mm (Table 1 and 2, the robot file's counts). On the real rows the fit
+    would go below it (the data alone prefer a tip spring that runs out 10 mm past them)."""
+    data = load_measurements(REAL)
+    params, _ = default_parameters(load_default_robot(), data, "statics")
+    lower = {p.name: p.lower for p in params}
+    assert lower["statics.middle.spring_preload_n"] == pytest.approx(0.175 / 12 * 212, rel=1e-9)
+    assert lower["statics.tip.spring_preload_n"] == pytest.approx(0.403 / 7 * 110, rel=1e-9)
+    assert all(p.lower <= p.value <= p.upper for p in params)
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +111,8 @@ def test_auto_on_the_real_rows_is_no_worse_than_kinematic_on_any_axis(auto):
     code, _out, r = auto
     assert code == 0
     models = r["comparison"]
-    assert set(models) == {"kinematic", "compression", "statics"}
+    assert set(models) == {"kinematic", "compression", "statics",
+                           "kinematic+timing", "compression+timing", "statics+timing"}
     kin = np.array(models["kinematic"]["cross_validation"]["rms_xyz_mm"])
     chosen = np.array(models[r["chosen_model"]]["cross_validation"]["rms_xyz_mm"])
     assert np.all(chosen <= kin + 1e-9), (r["chosen_model"], chosen, kin)
@@ -108,7 +125,7 @@ def test_auto_on_the_real_rows_is_no_worse_than_kinematic_on_any_axis(auto):
 def test_auto_writes_its_blocked_cv_error_into_the_robot(auto):
     _code, out, r = auto
     pe = load_robot(out).prediction_error
-    assert pe.kind == "blocked-cv" and pe.model == r["chosen_model"]
+    assert pe.kind == "blocked-cv" and pe.model == r["chosen_model"] and pe.robot_model_reproduces_fit is True
     np.testing.assert_allclose(np.array(pe.rms_m) * 1e3,
                                r["comparison"][r["chosen_model"]]["cross_validation"]["rms_xyz_mm"], atol=1e-3)
 
@@ -134,19 +151,14 @@ def test_validate_file_scores_what_holdout_rows_score(tmp_path, capsys):
 
 def test_auto_fixes_the_zero_length_the_frame_offset_cannot_be_told_from(auto):
     """The tip's zero length and the frame z offset move the tip alike along z (correlation
-    about -1): the chosen model has the zero length fixed at the robot file's value (98 mm, a
-    tie on blocked CV goes to the smaller parameterisation), and with it the z offset gets a
-    finite, millimetre-scale standard error instead of tens of mm."""
-    _code, out, r = auto
-    chosen = r["comparison"][r["chosen_model"]]
-    fixed = {t["parameter"]: t for t in r["regularised"]}
+    about -1): the compression model has the zero length fixed at the robot file's value (98 mm,
+    a tie on blocked CV goes to the smaller parameterisation)."""
+    _code, _out, r = auto
+    model = r["comparison"]["compression"]
+    fixed = {t["parameter"]: t for t in model["regularised"]}
     assert fixed["tip.zero_length_mm"]["how"] == "fixed" and fixed["tip.zero_length_mm"]["mean"] == 98.0
     assert "frame.z_mm" in {p["parameter"] for p in fixed["tip.zero_length_mm"]["trades_off_with"]}
-    assert r["status"]["tip.zero_length_mm"] == "fixed (trade-off)"
-    assert r["parameters"]["tip.zero_length_mm"] == 98.0 and load_robot(out).sections[2].calibration.zero_length_m \
-        == pytest.approx(0.098)
-    assert r["standard_errors"]["frame.z_mm"] < 10.0
-    steps = {s["parameter"]: s for s in chosen["trade_offs"]["steps"]}
+    steps = {s["parameter"]: s for s in model["trade_offs"]["steps"]}
     assert set(steps) >= {"tip.zero_length_mm", "tip.extension_gain"}
     for s in steps.values():     # the rule as stated: smallest total, ties (0.01 mm) to fixed, then prior
         tot = {k: float(np.sqrt(np.sum(np.square(v)))) for k, v in s["cv_rms_mm"].items()}
@@ -156,18 +168,67 @@ def test_auto_fixes_the_zero_length_the_frame_offset_cannot_be_told_from(auto):
     assert steps["tip.extension_gain"]["chosen"] == "plain"
     ext = steps["tip.extension_gain"]["cv_rms_mm"]
     assert np.sum(np.square(ext["prior"])) > np.sum(np.square(ext["plain"]))
-    # the chosen model's CV is the last step's kept variant's
+    # the model's CV is the last step's kept variant's
     last = list(steps.values())[-1]
-    np.testing.assert_allclose(chosen["cross_validation"]["rms_xyz_mm"], last["cv_rms_mm"][last["chosen"]],
+    np.testing.assert_allclose(model["cross_validation"]["rms_xyz_mm"], last["cv_rms_mm"][last["chosen"]],
                                atol=1e-3)
 
 
+def test_auto_writes_a_robot_that_reproduces_the_chosen_fit_with_its_timing(auto):
+    """The written robot, read back, predicts the chosen fit's tips (the run checks it and
+    reports the largest difference); a timing variant writes its fitted time offset."""
+    _code, out, r = auto
+    assert 0.0 <= r["robot_out_reproduces_fit_mm"] <= 1e-3
+    doc = tomllib.loads(out.read_text())
+    assert doc["calibration"]["model"] == r["chosen_model"]
+    if r["chosen_model"].endswith("+timing"):
+        assert r["status"]["time_offset_s"] == "free (timing variant)"
+        assert doc["calibration_fit"]["time_offset_s"] == pytest.approx(r["parameters"]["time_offset_s"], rel=1e-6)
+
+
+def test_timing_variants_are_left_out_when_the_user_sets_the_time_offset():
+    import argparse
+
+    from planner.cli.calibrate_run import _candidates
+
+    def labels(**kw):
+        args = argparse.Namespace(free=None, fix=None, start=None, **{})
+        for k, v in kw.items():
+            setattr(args, k, v)
+        return [c[0] for c in _candidates(args)]
+
+    assert labels() == ["kinematic", "compression", "statics", "kinematic+timing", "compression+timing",
+                        "statics+timing"]
+    for kw in ({"fix": ["time_offset_s=0.2"]}, {"free": ["tip.bending_gain_per_mm, time_offset_s"]},
+               {"start": ["time_offset_s=-0.5"]}):
+        assert labels(**kw) == ["kinematic", "compression", "statics"], kw
+
+
 def test_auto_reports_the_paired_fold_spread_of_the_axis_a_model_loses(auto):
-    """statics loses to kinematic on z; the reason gives the paired per-fold difference and its
-    standard error, recomputed here from the per-fold RMS in the report."""
+    """kinematic+timing loses to kinematic on z; the reason gives the paired per-fold difference
+    and its standard error, recomputed here from the per-fold RMS in the report."""
     _code, _out, r = auto
     folds = {k: np.array([f["rms_xyz_mm"] for f in m["cv_folds"]]) for k, m in r["comparison"].items()}
     assert all(len(f) == 4 for f in folds.values())
-    d = folds["statics"][:, 2] - folds["kinematic"][:, 2]
+    d = folds["kinematic+timing"][:, 2] - folds["kinematic"][:, 2]
+    assert d.mean() > 0
     se = d.std(ddof=1) / 2.0
     assert f"per-fold difference {d.mean():+.2f} +- {se:.2f} mm s.e. over 4 folds" in r["why"]
+
+
+def test_auto_does_not_choose_a_robot_that_cannot_hold_its_zero_reference(auto):
+    """On the real rows the statics fits predict x and y best, but their springs (tip 6.33 N,
+    middle 3.09 N at their reach bounds) leave the middle's tendons pushing at the zero reference
+    that every schedule starts from: not chosen, and the reason says which tendon and how hard.
+    The statics inverse itself is tests/test_statics_plan.py's; here its verdict on the robot the
+    candidate would write is recomputed from that robot's closed-form holding tensions."""
+    _code, _out, r = auto
+    assert r["chosen_model"] not in ("statics", "statics+timing")
+    for k in ("statics", "statics+timing"):
+        assert f"{k} (" in r["why"] and "cannot hold the zero reference" in r["why"]
+    assert "tendon 3 (middle, motor 3) would have to push" in r["why"]
+    # the axial balance of the straight robot at the zero reference: the tip tendons hold the tip
+    # stack's push F0_t and press it on the middle stack, whose push is F0_m; the middle's three
+    # tendons carry (F0_m - F0_t) / 3. Both preloads sit at their reach bounds on these rows.
+    f0_m, f0_t = 0.175 / 12 * 212, 0.403 / 7 * 110
+    assert f"would have to push at knot 0 ({(f0_m - f0_t) / 3:.3g} N" in r["why"]

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.output.atomic import check_output_path, write_files_atomic
+from tendril_model import TendrilModel
 from tendril_model.calibration import (
     CalibrationDataError,
     CalibrationProblem,
@@ -41,6 +42,7 @@ from tendril_model.calibration import (
     validate_fitted,
 )
 from tendril_model.calibration.fit import calibrate_judged, forward_chain
+from tendril_model.calibration.output import check_written_robot
 from tendril_model.calibration.select import choose, scores
 
 if TYPE_CHECKING:
@@ -87,7 +89,7 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
     holdout = parse_holdout(args.holdout, data.n)
     kind = args.model or "auto"
     if kind == "auto":
-        result, comparison, selection = _auto(args, robot, data, holdout)
+        result, comparison, selection = _auto(args, robot, data, holdout, base_text)
     else:
         params, notes = default_parameters(robot, data, kind)
         params = apply_options(params, args.free, args.fix, args.start)
@@ -98,11 +100,13 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
             comparison = {"kinematic": _kinematic_fit(args, robot, data, holdout), "statics": result}
     toml_text = with_prediction_error(fitted_robot_text(result, base_text, data_label=str(Path(args.data))), result)
     fitted = validate_fitted(toml_text, str(out))
+    reproduced_mm = check_written_robot(result, fitted)
     report = report_dict(result)
+    report["robot_out_reproduces_fit_mm"] = reproduced_mm
     report["robot_out"] = {"path": str(out), "sha256": fitted.sha256()}
     report["plot"] = None if plot_path is None else str(plot_path)
     report["comparison"] = {k: _model_summary(r) for k, r in comparison.items()}
-    report["chosen_model"] = result.problem.model_kind
+    report["chosen_model"] = result.name
     report["regularised"] = result.regularised
     report["why"] = selection or f"{kind}: given by --model"
     report["validation"] = _validation(args, robot, result) if args.validate else None
@@ -122,37 +126,80 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
 
 
 AUTO_MODELS = ("kinematic", "compression", "statics")
+TIMING = "+timing"   # a variant with the command timing fitted (time_offset_s free)
 
 
-def _auto(args: argparse.Namespace, robot: RobotDescription, data: Any,
-          holdout: Any) -> tuple[CalibrationResult, dict[str, CalibrationResult], str]:
-    """``--model auto``: every model fitted and judged on rows it was not fitted to: the
-    ``--holdout`` given (rows:A-B or kfold:K), else blocked cross-validation in ``--folds``
-    contiguous blocks (default 4); the best chosen by
-    :func:`~tendril_model.calibration.select.choose` against the kinematic model. Forward
-    chaining over the same number of blocks is reported beside it."""
+def _candidates(args: argparse.Namespace) -> list[tuple[str, str, bool]]:
+    """(label, model, timing fitted) for ``--model auto``: every model as recorded, then every
+    model with the time offset between the commands and the measurements fitted (the pay-out
+    columns of a measurement file can be off the tips' clock: ours are reconstructed from the
+    dwells, tests/data/shared/data/real/README.md). The timing variants are left out when the
+    user set the time offset (``--free``/``--fix``/``--start time_offset_s``)."""
+    out = [(k, k, False) for k in AUTO_MODELS]
+    named = [x.strip().partition("=")[0].strip() for item in (args.free or []) + (args.fix or []) + (args.start or [])
+             for x in item.split(",")]
+    if "time_offset_s" not in named:
+        out += [(k + TIMING, k, True) for k in AUTO_MODELS]
+    return out
+
+
+def _auto(args: argparse.Namespace, robot: RobotDescription, data: Any, holdout: Any,
+          base_text: str) -> tuple[CalibrationResult, dict[str, CalibrationResult], str]:
+    """``--model auto``: every model (and its timing variant, :func:`_candidates`) fitted and
+    judged on rows it was not fitted to: the ``--holdout`` given (rows:A-B or kfold:K), else
+    blocked cross-validation in ``--folds`` contiguous blocks (default 4); the best chosen by
+    :func:`~tendril_model.calibration.select.choose` against the kinematic model as recorded.
+    Forward chaining over the same number of blocks is reported beside it."""
     cv = holdout if holdout.kind != "none" else parse_holdout(f"kfold:{args.folds or 4}", data.n)
     results: dict[str, CalibrationResult] = {}
-    for kind in AUTO_MODELS:
+    for label, kind, timing in _candidates(args):
         params, notes = default_parameters(robot, data, kind)
         params = _apply_known(params, args)
+        if timing:
+            params = [replace(p, free=True, status="free (timing variant)") if p.name == "time_offset_s" else p
+                      for p in params]
         hand, starts = args.handedness, args.starts
-        if kind != "kinematic":
-            # the slower models start once, from the kinematic fit's frame and handedness
+        if label != "kinematic":
+            # the other models start once, from the kinematic fit's frame and handedness
             kin = results["kinematic"]
             frame = {p.name: v for p, v in zip(kin.problem.parameters, kin.values, strict=True)
                      if p.name.startswith("frame.") and p.free}
             params = [replace(p, value=frame[p.name]) if p.name in frame and p.free else p for p in params]
             hand, starts = kin.handedness, 1
         problem = CalibrationProblem(robot, data, params, hand, notes, model_kind=kind)
-        results[kind] = calibrate_judged(problem, cv, n_starts=starts, seed=args.seed)
+        results[label] = calibrate_judged(problem, cv, n_starts=starts, seed=args.seed)
+        results[label].label = label
         k_fwd = len(cv.folds) if cv.kind == "kfold" else args.folds or 4
-        results[kind].forward_mm = forward_chain(results[kind].problem, k_fwd, starts, args.seed)
+        results[label].forward_mm = forward_chain(results[label].problem, k_fwd, starts, args.seed)
     judged = "blocked cross-validation" if cv.kind == "kfold" else "held-out"
     folds = {k: np.array([f.rms_mm for f in r.folds]) for k, r in results.items()} if cv.kind == "kfold" else None
+    excluded = {k: why for k, r in results.items() if (why := zero_reference_problem(r, base_text)) is not None}
+    for k, why in excluded.items():
+        results[k].notes.append(f"not used by --model auto: {why}")
     chosen, why = choose({k: [float(x) for x in r.rms_holdout_mm] for k, r in results.items()}, "kinematic", judged,
-                         folds)
+                         folds, excluded)
     return results[chosen], results, why
+
+
+def zero_reference_problem(result: CalibrationResult, base_text: str) -> str | None:
+    """Why the robot file this candidate would write cannot be planned with, or ``None``: a
+    statics robot must hold its zero reference (row 0 of every schedule) with tendons that pull
+    and stay below ``tension_max_n`` (planner/core/shape_map.py ``reach_problems``); a
+    kinematic-family robot always can."""
+    if result.problem.model_kind != "statics":
+        return None
+    from planner.core.shape_map import reach_problems
+    from tendril_model.statics import StaticsModel
+
+    fitted = validate_fitted(fitted_robot_text(result, base_text), "the candidate robot")
+    model = TendrilModel(fitted)
+    sm = StaticsModel(model)
+    _lengths, T = sm.commanded_lengths(model.q_reference())
+    problems = reach_problems(model, sm, np.asarray(T, dtype=float).reshape(1, -1))
+    if not problems:
+        return None
+    text = problems[0].replace("not reachable by the statics model: ", "").replace(" at t = 0.000 s (knot 0)", "")
+    return f"its robot file cannot hold the zero reference every schedule starts from ({text})"
 
 
 def _apply_known(params: list, args: argparse.Namespace) -> list:
@@ -205,10 +252,11 @@ def with_prediction_error(text: str, result: CalibrationResult) -> str:
     t = tomlkit.table()
     t.add(tomlkit.comment("Written by tendril calibrate: the tip's expected prediction error (mm, per axis, the"))
     t.add(tomlkit.comment("measurement frame's axes) and how it was measured (docs/calibration.md)."))
-    t["model"] = result.problem.model_kind
+    t["model"] = result.name
     t["prediction_rms_mm"] = [round(float(x), 3) for x in rms]
     t["prediction_error_kind"] = kind
     t["prediction_euclidean_rmse_mm"] = round(float(np.sqrt(np.sum(np.square(rms)))), 3)
+    t["robot_model_reproduces_fit"] = True      # checked before writing (check_written_robot)
     if "calibration" in doc:
         del doc["calibration"]
     doc["calibration"] = t

@@ -223,6 +223,9 @@ def sigma_words(facts: dict, model) -> str:
         return "of the model only (the robot file states no prediction error)"
     ratio = facts.get("min_clearance_sigma")
     rule = f"rule k = {facts.get('uncertainty_k', 0):g}, sigma {facts.get('prediction_rms_mm', 0):g} mm at the tip"
+    pe = model.robot.prediction_error
+    if pe is not None and pe.robot_model_reproduces_fit is False:
+        rule += f"; sigma is the {pe.model} model's, which this robot file's kinematics do not reproduce"
     if ratio is None:
         return f"beyond {SIGMA_REPORT_REACH:g} sigma from every object that is not attachable ({rule})"
     p = facts.get("p_touch_correlated")

@@ -26,7 +26,8 @@ DEG = math.pi / 180.0
 @dataclass(frozen=True)
 class SectionSpec:
     """One section, SI: lengths m, angles rad. ``gain_*``: the calibration (docs/model.md §9):
-    shown length s = z + g_e (s_g - z), shown bend b = (g_b + k (s - z)) b_g."""
+    shown length s = z + g_e (s_g - z) + c (s_g' - z') (c = ``coupling``, primes the next distal
+    section), shown bend b = (g_b + k (s - z)) b_g."""
 
     name: str
     length_min: float
@@ -42,6 +43,7 @@ class SectionSpec:
     gain_extension: float
     gain_bend: float
     gain_bend_slope: float     # 1/m
+    coupling: float = 0.0      # m of length per m of the next distal section's geometric extension
 
     @property
     def extensible(self) -> bool:
@@ -85,7 +87,8 @@ def _section(sd: Any, j: int, source: str) -> SectionSpec:
         zero_length=_num(cal, "zero_length_mm", where + "calibration.", lmin / MM) * MM,
         gain_extension=_num(cal, "extension_gain", where + "calibration.", 1.0),
         gain_bend=_num(cal, "bending_gain", where + "calibration.", 1.0),
-        gain_bend_slope=_num(cal, "bending_gain_per_mm", where + "calibration.", 0.0) / MM)
+        gain_bend_slope=_num(cal, "bending_gain_per_mm", where + "calibration.", 0.0) / MM,
+        coupling=_num(cal, "compression_mm_per_mm", where + "calibration.", 0.0))
 
 
 def read_robot(doc: dict, source: str) -> RobotSpec:

@@ -69,8 +69,11 @@ def geometric_shape(robot: RobotSpec, L: np.ndarray) -> np.ndarray:
 def shown_shape(robot: RobotSpec, Qg: np.ndarray) -> np.ndarray:
     """Geometric shapes (K, 9) -> the shapes the robot shows (K, 9) through the calibration."""
     Q = np.empty_like(Qg)
-    for j, sec in enumerate(robot.sections):
+    secs = robot.sections
+    for j, sec in enumerate(secs):
         s = sec.zero_length + sec.gain_extension * (Qg[:, 3 * j] - sec.zero_length)
+        if j + 1 < len(secs) and sec.coupling:
+            s = s + sec.coupling * (Qg[:, 3 * (j + 1)] - secs[j + 1].zero_length)
         gain = sec.gain_bend + sec.gain_bend_slope * (s - sec.zero_length)
         Q[:, 3 * j] = s
         Q[:, 3 * j + 1:3 * j + 3] = gain[:, None] * Qg[:, 3 * j + 1:3 * j + 3]
@@ -87,11 +90,11 @@ def count_limits(robot: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
     can need: tendon (j, i) spans sum_{k<=j} [s_g,k range] -/+ R_j |b_g,k|max. Rounded outwards
     (the shape limits, checked densely, are the sharp test; these catch a wild count)."""
     lo, hi = np.zeros(9), np.zeros(9)
+    ranges = _geometric_ranges(robot)
     for j in range(3):
         for k in range(j + 1):
             sk = robot.sections[k]
-            s_lo = sk.zero_length + (sk.length_min - sk.zero_length) / sk.gain_extension
-            s_hi = sk.zero_length + (sk.length_max - sk.zero_length) / sk.gain_extension
+            s_lo, s_hi = ranges[k]
             g = min(sk.gain_bend + sk.gain_bend_slope * (x - sk.zero_length) for x in (sk.length_min, sk.length_max))
             reach = robot.sections[j].tendon_radius * sk.bend_max / g
             lo[3 * j:3 * j + 3] += s_lo - reach
@@ -103,3 +106,18 @@ def count_limits(robot: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
         a, b = (lo[i] - zero_lengths(robot)[i]) * per_motor[m], (hi[i] - zero_lengths(robot)[i]) * per_motor[m]
         c_lo[m], c_hi[m] = math.floor(min(a, b)), math.ceil(max(a, b))
     return c_lo, c_hi
+
+
+def _geometric_ranges(robot: RobotSpec) -> list[tuple[float, float]]:
+    """Per section the geometric length range (m) over its shown length limits: invert
+    s = z + g_e (s_g - z) + c dS' for every end of its own range and of the distal section's
+    geometric extension dS' (from the tip down)."""
+    out: list[tuple[float, float]] = []
+    distal = [0.0]
+    for sec in reversed(robot.sections):
+        z = sec.zero_length
+        ends = [z + (s - z - sec.coupling * d) / sec.gain_extension
+                for s in (sec.length_min, sec.length_max) for d in distal]
+        out.insert(0, (min(ends), max(ends)))
+        distal = [out[0][0] - z, out[0][1] - z]
+    return out

@@ -209,6 +209,12 @@ class CalibrationResult:
     forward_mm: np.ndarray | None = None   # (n, 3) forward-chaining predictions (NaN where none), set by auto
     regularised: list[dict] = field(default_factory=list)   # parameters given a prior or fixed (regularise.py)
     trade_offs: dict[str, object] = field(default_factory=dict)  # the variants tried and their CV, mm
+    label: str = ""          # the candidate's name in --model auto (e.g. "compression+timing"); "" = the model
+
+    @property
+    def name(self) -> str:
+        """The candidate's name: its ``label``, else the model kind."""
+        return self.label or self.problem.model_kind
 
     def value(self, name: str) -> float:
         return float(self.values[self.problem.names.index(name)])

@@ -7,6 +7,7 @@ gain slopes 1/mm); see docs/calibration.md.
 from __future__ import annotations
 
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,7 @@ import tomlkit
 
 from tendril_model.calibration.data import CalibrationDataError
 from tendril_model.calibration.fit import CalibrationResult
-from tendril_model.calibration.problem import CalibrationResultError
+from tendril_model.calibration.problem import CalibrationProblem, CalibrationResultError, default_parameters
 from tendril_model.description import RobotDescription, default_robot_text, load_robot, parse_robot
 
 
@@ -182,3 +183,38 @@ def validate_fitted(text: str, source: str) -> RobotDescription:
         return parse_robot(tomllib.loads(text), source=source)
     except (tomllib.TOMLDecodeError, CalibrationDataError, ValueError) as exc:
         raise CalibrationResultError(f"the fitted values do not make a valid robot description: {exc}") from None
+
+
+REPRODUCE_TOLERANCE_MM = 1e-3   # the written values are rounded to 7 significant digits
+
+
+def written_robot_prediction(result: CalibrationResult, fitted: RobotDescription) -> np.ndarray:
+    """The tips (n, 3, mm, measurement frame) that the *written* robot description predicts for
+    the calibration's own rows: its model (kinematic, or statics when its ``[statics] model``
+    says so) with every value read back from the file, placed with the fitted frame, handedness
+    and time offset. A second path to the fit's prediction, through the robot loader: a term the
+    fit used but the file cannot carry shows up here."""
+    pr = result.problem
+    kind = "statics" if fitted.statics.model == "statics" else "kinematic"
+    params, notes = default_parameters(fitted, pr.data, kind)
+    placed = {n: v for n, v in zip(pr.names, result.values, strict=True)
+              if n.startswith("frame.") or n == "time_offset_s"}
+    fixed = [replace(p, value=placed.get(p.name, p.value), free=False) for p in params]
+    problem = CalibrationProblem(fitted, pr.data, fixed, result.handedness, notes, model_kind=kind)
+    return problem.predict(problem.start_values(), result.handedness)
+
+
+def check_written_robot(result: CalibrationResult, fitted: RobotDescription) -> float:
+    """The largest difference (mm) between the fit's predicted tips and the written robot's
+    (:func:`written_robot_prediction`); above :data:`REPRODUCE_TOLERANCE_MM` raises
+    :class:`CalibrationResultError` (exit 1: a robot file that does not predict what was fitted
+    must not be written)."""
+    written = written_robot_prediction(result, fitted)
+    gap = float(np.max(np.abs(written - result.predicted_mm)))
+    if not gap <= REPRODUCE_TOLERANCE_MM:
+        rms = np.sqrt(np.mean((written - result.problem.data.tip_mm) ** 2, axis=0))
+        raise CalibrationResultError(
+            f"the fitted robot description does not reproduce the {result.problem.model_kind} fit: its tips differ "
+            f"by up to {gap:.3g} mm (its own RMS on the fit rows would be {', '.join(f'{x:.2f}' for x in rms)} mm); "
+            f"nothing written")
+    return gap

@@ -29,12 +29,12 @@ import numpy as np
 from tendril_model.actuation import Actuation
 from tendril_model.calibration.data import CalibrationDataError, Measurements
 from tendril_model.description import RobotDescription
-from tendril_model.kinematics import NQ, TendrilModel, calibrated_from_geometric
+from tendril_model.kinematics import COUPLING_OFFSET, N_CALIBRATION, NQ, TendrilModel, calibrated_from_geometric
 from tendril_model.statics import N_P, STATICS_FIELDS, StaticsModel, statics_vector
 
 DEG = math.pi / 180.0
-N_CAL = 12
-N_THETA = N_CAL + 6          # cal (12), yaw, tilt_x, tilt_y (rad), x, y, z (m)
+N_CAL = N_CALIBRATION
+N_THETA = N_CAL + 6          # cal (12 + 3 couplings), yaw, tilt_x, tilt_y (rad), x, y, z (m)
 YAW, TILT_X, TILT_Y, OFF_X, OFF_Y, OFF_Z = range(N_CAL, N_THETA)
 HANDEDNESS = {"right": 1.0, "left": -1.0}
 MODELS = ("kinematic", "statics", "compression")
@@ -121,13 +121,18 @@ def _frame_parameters(duration_s: float) -> list[Parameter]:
     ]
 
 
+EI_SPAN = 100.0   # ASSUMED: a section's EI at most this times the robot file's (the bare tube's, E = 100 GPa):
+#                   spacers, springs and tendons stiffen it; beyond it the equilibrium is too stiff to solve
+#                   reliably from the kinematic start, and the data cannot tell it from rigid
+
+
 def _statics_parameters(robot: RobotDescription, moving: dict[str, bool]) -> list[Parameter]:
-    """The statics layer's parameters (docs/statics.md). Free by default: the tendon EA, the
-    middle's and tip's bending stiffness and spring preload of every loaded section (one whose
-    own tendons, or tendons passing through it to a distal section, moved: a section is loaded
-    through the tip tendons even when its own motors rest). Fixed: the
-    base's bending stiffness and the spring rates, the scale the rest is measured against
-    (positions alone cannot tell all stiffnesses scaled together)."""
+    """The statics layer's parameters (docs/statics.md). Free by default: the tendon EA and, for
+    every loaded section (one whose own tendons, or tendons passing through it to a distal
+    section, moved: every section is loaded through the tip tendons even when its own motors
+    rest), its bending stiffness and, if it has springs, their preload. Fixed: the spring
+    rates, the scale the rest is measured against (positions alone cannot tell all stiffnesses
+    scaled together; the rates are the paper's Table 2)."""
     st = robot.statics
     idx = {name: N_THETA + i for i, name in enumerate(STATICS_FIELDS)}
     out = [Parameter("statics.tendon_stiffness_n", "N", 1.0, 10.0, 1e6, st.tendon_stiffness_n, True,
@@ -135,15 +140,15 @@ def _statics_parameters(robot: RobotDescription, moving: dict[str, bool]) -> lis
     for j, sec in enumerate(robot.sections):
         # loaded: its own tendons or those running through it to a distal section moved
         loaded = any(moving[s.name] for s in robot.sections[j:])
-        name, move = sec.name, loaded and sec.extensible
-        status = "free" if move else ("fixed (default)" if sec.extensible else "fixed (no tendon through it moved)")
-        out.append(Parameter(f"statics.{name}.bending_stiffness_n_mm2", "N mm^2", 1e-6, 1.0, 1e7,
-                             round(st.bending_stiffness_nm2[j] * 1e6, 9), move,
-                             idx[f"{name}_bending_stiffness_nm2"], f"{name}: backbone bending stiffness EI",
-                             status if sec.extensible else "fixed (default)"))
+        name = sec.name
+        status = "free" if loaded else "fixed (no tendon through it moved)"
+        ei = round(st.bending_stiffness_nm2[j] * 1e6, 9)
+        out.append(Parameter(f"statics.{name}.bending_stiffness_n_mm2", "N mm^2", 1e-6, 1.0, EI_SPAN * ei, ei, loaded,
+                             idx[f"{name}_bending_stiffness_nm2"], f"{name}: backbone bending stiffness EI (at most "
+                             f"{EI_SPAN:g} x the robot file's {ei:g} N mm^2)", status))
         if not sec.extensible:
             continue
-        out += _spring_parameters(robot, j, idx, move, status)
+        out += _spring_parameters(robot, j, idx, loaded, status)
     return out
 
 
@@ -166,9 +171,14 @@ def _spring_parameters(robot: RobotDescription, j: int, idx: dict[str, int], mov
     push = rate * stack
     push_sd = math.hypot(rate * count * FREE_LENGTH_SD_MM, SPRING_RATE_SD * push) if stack > 0 else None
     src = f"Table 2 springs ({doc.get('free_length_mm')} mm, {doc.get('rate_n_per_mm')} N/mm), {count:g} in series"
+    # the springs extend the section (docs/model.md §1) up to its rated maximum length, so the
+    # stack still pushes there: F0 >= c (length_max - length_min). Below it the fitted robot
+    # could not reach its own length range (shapes past the push's zero are unreachable).
+    reach = round(rate * (sec.length_max_m - sec.length_min_m) * 1e3, 9)
     return [
-        Parameter(f"statics.{name}.spring_preload_n", "N", 1.0, 0.0, 50.0, st.spring_preload_n[j], move,
-                  idx[f"{name}_spring_preload_n"], f"{name}: spring stack push at the minimum length", status,
+        Parameter(f"statics.{name}.spring_preload_n", "N", 1.0, reach, 50.0, max(st.spring_preload_n[j], reach), move,
+                  idx[f"{name}_spring_preload_n"], f"{name}: spring stack push at the minimum length (at least "
+                  f"the push that still extends it to its maximum length, {reach:.3g} N)", status,
                   prior=None if push_sd is None else (round(push, 6), round(push_sd, 6)), prior_source=src),
         Parameter(f"statics.{name}.spring_rate_n_per_mm", "N/mm", 1e3, 1e-4, 10.0, round(rate, 12), False,
                   idx[f"{name}_spring_rate_n_per_m"],
@@ -203,10 +213,12 @@ def default_parameters(robot: RobotDescription, data: Measurements,
         return sections + _frame_parameters(duration), notes
     if model == "compression":
         loaded = any(moving[s.name] for s in robot.sections[2:])
+        middle = robot.sections[1]
         return sections + _frame_parameters(duration) + [Parameter(
-            COMPRESSION, "", 1.0, -1.0, 1.0, 0.0, loaded, None,
-            "middle: length change along the base axis per mm of mean tip-tendon pay-out (the middle's springs "
-            "unloaded as the tip tendons slacken)", "free" if loaded else "fixed (no tip tendon moved)")], notes
+            COMPRESSION, "", 1.0, -1.0, 1.0, middle.calibration.distal_coupling, loaded, COUPLING_OFFSET + 1,
+            "middle: length change per mm of the tip's geometric extension, i.e. of the tip tendons' mean "
+            "pay-out beyond the middle's own (the middle's springs unloaded as the tip tendons slacken)",
+            "free" if loaded else "fixed (no tip tendon moved)")], notes
     sections = [replace(p, free=False, status="fixed (default)") if p.free else p for p in sections]
     return sections + _frame_parameters(duration) + _statics_parameters(robot, moving), notes
 
@@ -439,29 +451,11 @@ class CalibrationProblem:
             m, j_theta, j_payout = self.model.evaluate_fast(self.function, payout, theta, [HANDEDNESS[handedness]])
         J = np.zeros((len(m), 3, len(self.parameters)))
         for k, p in enumerate(self.parameters):
-            if p.name == COMPRESSION:
-                m, J[:, :, k] = self._compression(m, values, payout, k)
-            elif p.theta_index is not None:
+            if p.theta_index is not None:
                 J[:, :, k] = j_theta[:, :, p.theta_index] * p.si
             else:
                 J[:, :, k] = -np.einsum("nij,nj->ni", j_payout, slope)
         return m, J
-
-    def _compression(self, m: np.ndarray, values: np.ndarray, payout: np.ndarray,
-                     k: int) -> tuple[np.ndarray, np.ndarray]:
-        """The compression model's term: the middle's length change ``c * u`` (mm) along the
-        robot base axis, u the mean pay-out of the tip tendons (mm), c the parameter; added to
-        the tips m, and its derivative in c. The base axis in the measurement frame is R e3 (the
-        frame's tilts enter only here through R; their small effect on this term is not in the
-        tilt columns of the Jacobian, exact while the tilts are fixed, the default)."""
-        names = self.names
-        yaw, tx, ty = (values[names.index(n)] * DEG for n in ("frame.yaw_deg", "frame.tilt_x_deg", "frame.tilt_y_deg"))
-        axis = np.array([math.cos(yaw) * math.sin(ty) + math.sin(yaw) * math.sin(tx) * math.cos(ty),
-                         math.sin(yaw) * math.sin(ty) - math.cos(yaw) * math.sin(tx) * math.cos(ty),
-                         math.cos(tx) * math.cos(ty)])
-        u = payout[:, 6:9].mean(axis=1) * 1e3
-        d = u[:, None] * axis[None, :]
-        return m + values[k] * d, d
 
     def _equilibrium(self, payout: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """The statics equilibrium x (n, 8) for every row, warm-started from the last solve."""

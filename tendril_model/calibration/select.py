@@ -39,23 +39,30 @@ def fold_spread(fold_rms: np.ndarray, base_fold_rms: np.ndarray) -> tuple[np.nda
 
 def choose(cv_rms: dict[str, list[float]], baseline: str,
            judged: str = "blocked cross-validation",
-           folds: dict[str, np.ndarray] | None = None) -> tuple[str, str]:
+           folds: dict[str, np.ndarray] | None = None,
+           excluded: dict[str, str] | None = None) -> tuple[str, str]:
     """The model with the smallest blocked-CV error (sum of squared per-axis RMS) among those
-    no worse than ``baseline`` on any axis; the baseline when none is. (name, reason).
+    no worse than ``baseline`` on any axis and not ``excluded`` (name -> why its fitted robot
+    cannot be used); the baseline when none is. (name, reason).
 
     The rule stays strict (no tolerance): ``folds`` (per model, (K, 3) per-fold RMS, mm) only
     adds to the reason, for each model worse than the baseline on an axis, that axis's paired
     fold-to-fold difference and its standard error (:func:`fold_spread`)."""
+    excluded = {k: v for k, v in (excluded or {}).items() if k != baseline}
     base = np.asarray(cv_rms[baseline])
-    ok = {k: v for k, v in cv_rms.items() if np.all(np.asarray(v) <= base + 1e-9)}
+    ok = {k: v for k, v in cv_rms.items() if np.all(np.asarray(v) <= base + 1e-9) and k not in excluded}
     best = min(ok, key=lambda k: (float(np.sum(np.square(ok[k]))), k))
     total = {k: math.sqrt(float(np.sum(np.square(v)))) for k, v in cv_rms.items()}
-    worse = [k for k in cv_rms if k not in ok]
+    worse = [k for k in cv_rms if k not in ok and k not in excluded]
     why = (f"{best}: the smallest {judged} error ({total[best]:.2f} mm, root sum of squares of the "
            f"per-axis RMS) of the models no worse than {baseline} on any axis")
+    if excluded:
+        why += " whose robot file can be used"
     if worse:
         why += "; " + ", ".join(f"{k} ({total[k]:.2f} mm) is worse than {baseline} on at least one axis"
                                 + _spread_text(k, baseline, cv_rms, folds) for k in worse)
+    if excluded:
+        why += "; " + "; ".join(f"{k} ({total[k]:.2f} mm) is not used: {reason}" for k, reason in excluded.items())
     return best, why
 
 

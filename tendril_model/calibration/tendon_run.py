@@ -199,6 +199,9 @@ def fitted_text(cal: TendonCalibration, base_text: str, data_label: str, data_sh
     t["prediction_rms_mm"] = [round(float(x), 3) for x in run.cv_scores["rms_xyz_mm"]]
     t["prediction_error_kind"] = "blocked-cv"
     t["prediction_euclidean_rmse_mm"] = round(float(run.cv_scores["euclidean_rmse_mm"]), 3)
+    # the file's kinematics (constant curvature, these tendon angles) leave out the chosen
+    # model's mechanics (slack, stretch, stiffness ratios): plans with it are off by more
+    t["robot_model_reproduces_fit"] = False
     t["data"] = data_label
     t["data_sha256"] = data_sha256
     t["servo_columns"] = [f"servo_{cal.mapping.servo_ids[c]}_mm" for c in cal.mapping.columns]
