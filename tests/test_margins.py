@@ -200,3 +200,15 @@ def test_nan_never_passes():
     assert res.too_close, "a NaN requirement must not pass"
     fine = clearances(A, B, r, entries, np.array([0.004]), extra=np.array([[0.01]]), uncertain=np.array([True]))
     assert not fine.too_close
+
+
+def test_a_plan_without_a_checked_schedule_does_not_claim_a_margin():
+    """A failed plan has no acceptance facts: its margin is "not measured", not "of the model
+    only (the robot file states no prediction error)", which would be false for a robot file
+    that states one."""
+    from planner.core.acceptance import sigma_words
+    from tendril_model import TendrilModel, load_default_robot
+
+    model = TendrilModel(load_default_robot())
+    assert sigma_words({}, model) == "not measured (no schedule was checked)"
+    assert sigma_words({"margin_of": "model only"}, model).startswith("of the model only")

@@ -219,6 +219,8 @@ def sigma_words(facts: dict, model) -> str:
     """The margin in units of the prediction error in words, from :func:`sigma_facts`'s
     figures: "9.1 mm = 2.3 sigma at the middle section's 4th capsule (to panel_3; rule k = 2,
     sigma 5.24 mm at the tip)", or that the margin is of the model only."""
+    if "margin_of" not in facts:
+        return "not measured (no schedule was checked)"
     if facts.get("margin_of") != "prediction error":
         return "of the model only (the robot file states no prediction error)"
     ratio = facts.get("min_clearance_sigma")
