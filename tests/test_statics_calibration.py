@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -232,3 +233,30 @@ def test_auto_does_not_choose_a_robot_that_cannot_hold_its_zero_reference(auto):
     # tendons carry (F0_m - F0_t) / 3. Both preloads sit at their reach bounds on these rows.
     f0_m, f0_t = 0.175 / 12 * 212, 0.403 / 7 * 110
     assert f"would have to push at knot 0 ({(f0_m - f0_t) / 3:.3g} N" in r["why"]
+
+
+def test_validate_applies_the_fitted_timing_to_the_validation_files_own_samples(tmp_path):
+    """With the time offset fitted (what the timing variants do), ``--validate`` on the last 7
+    real rows as a separate file scores what the same fitted values predict for rows 22-28 of
+    the whole file (each validation row at its own file's interpolated pay-out; the last row
+    clamped in both). Without the offset the rows score differently: it is not a no-op."""
+    lines = REAL.read_text().splitlines()
+    fit, val = tmp_path / "fit.csv", tmp_path / "val.csv"
+    fit.write_text("\n".join(lines[:22]) + "\n")
+    val.write_text("\n".join([lines[0], *lines[22:]]) + "\n")
+    common = ["--model", "compression", "--handedness", "right", "--starts", "2", "--no-plot",
+              "--start", "frame.yaw_deg=77"]
+    out = {}
+    for name, extra in {"timed": ["--free", "time_offset_s"], "untimed": []}.items():
+        assert main(["calibrate", "--data", str(fit), "--validate", str(val), *extra, "--out",
+                     str(tmp_path / f"{name}.toml"), "--report", str(tmp_path / f"{name}.json"), *common]) == 0
+        out[name] = json.loads((tmp_path / f"{name}.json").read_text())
+    timed = out["timed"]
+    assert abs(timed["parameters"]["time_offset_s"]) > 0.1
+    data = load_measurements(REAL)
+    params, notes = default_parameters(load_default_robot(), data, "compression")
+    params = [replace(p, value=timed["parameters"][p.name], free=False) for p in params]
+    whole = CalibrationProblem(load_default_robot(), data, params, "right", notes, model_kind="compression")
+    e = whole.predict(whole.start_values(), "right")[21:] - data.tip_mm[21:]
+    np.testing.assert_allclose(timed["validation"]["rms_xyz_mm"], np.sqrt(np.mean(e ** 2, axis=0)), atol=1e-3)
+    assert not np.allclose(out["untimed"]["validation"]["rms_xyz_mm"], timed["validation"]["rms_xyz_mm"], atol=0.05)
