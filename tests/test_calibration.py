@@ -1,10 +1,14 @@
-"""``tendril calibrate``, the fit (tendril_model.calibration) on synthetic data.
+"""``tendril calibrate``, the fit (tendril_model.calibration) on synthetic data: tests of the
+*fitter* (parameter recovery, exact derivatives, options), not of the model. A model is judged
+on real rows it was not fitted to (tests/test_statics_calibration.py,
+tests/test_calibration_recordings.py).
 
-The data are made by the model itself, independently of the fitter's measurement function:
-a robot with a known calibration, a circumnutation-like trajectory of the calibrated shape
-q(t) (middle and tip loop with growth, the loop widening), tendon pay-outs from
-``tendon_lengths`` and the true zero reference, tips from ``q_from_lengths`` and
-``tip_pose``, then the measurement frame in numpy and N(0, 1 mm) noise (seeded).
+The data: a robot with a known calibration, a circumnutation-like trajectory of the calibrated
+shape q(t) (middle and tip loop with growth, the loop widening), commanded pay-outs from the
+model's ``tendon_lengths`` and the true zero reference (inputs), and the measured tips from a
+second implementation of the robot, not tendril_model's: planner/independent (the robot read
+from its TOML document, pay-outs -> shapes in NumPy, the backbone's frame ODE integrated by
+scipy), then the measurement frame in numpy and N(0, 1 mm) noise (seeded).
 Units: mm, deg, s in files and parameters; SI inside the model.
 """
 
@@ -15,6 +19,9 @@ import tomllib
 import numpy as np
 import pytest
 
+from planner.independent.frames import chain_points
+from planner.independent.robot_file import read_robot
+from planner.independent.tendons import geometric_shape, motor_of_tendon, shown_shape, zero_lengths
 from tendril_model import Actuation, RobotDescription, TendrilModel, load_default_robot, parse_robot
 from tendril_model.calibration import (
     REQUIRED_COLUMNS,
@@ -91,8 +98,11 @@ def synthetic(robot: RobotDescription, t: np.ndarray, Q: np.ndarray, frame: dict
     act = Actuation(model)
     payout_m = act.payout_from_lengths(model.evaluate(model.tendon_lengths, Q)[0])
     shifted = np.column_stack([np.interp(t - time_offset_s, t, payout_m[:, k]) for k in range(9)])
-    Q_seen = model.evaluate(model.q_from_lengths, act.lengths_from_payout(shifted))[0]
-    p = model.evaluate(model.tip_pose, Q_seen)[0] * 1e3
+    # the robot's response, by the independent implementation (planner/independent)
+    spec = read_robot(robot.document, robot.source)
+    lengths = zero_lengths(spec)[None, :] + shifted[:, motor_of_tendon(spec)]
+    _, p, _ = chain_points(shown_shape(spec, geometric_shape(spec, lengths)), [[1.0]] * 3)
+    p = p * 1e3
     if mirror:
         p[:, 1] *= -1
     a = np.radians(frame["frame.yaw_deg"])
