@@ -260,3 +260,14 @@ def test_validate_applies_the_fitted_timing_to_the_validation_files_own_samples(
     e = whole.predict(whole.start_values(), "right")[21:] - data.tip_mm[21:]
     np.testing.assert_allclose(timed["validation"]["rms_xyz_mm"], np.sqrt(np.mean(e ** 2, axis=0)), atol=1e-3)
     assert not np.allclose(out["untimed"]["validation"]["rms_xyz_mm"], timed["validation"]["rms_xyz_mm"], atol=0.05)
+
+
+def test_auto_with_held_out_rows_says_the_choice_used_them(tmp_path):
+    """``--holdout rows:A-B`` under ``--model auto`` picks the model on those rows: the reason
+    says their error is then no independent test (``--validate`` is)."""
+    report = tmp_path / "r.json"
+    assert main(["calibrate", "--data", str(REAL), "--holdout", "rows:22-28", "--out", str(tmp_path / "f.toml"),
+                 "--report", str(report), "--no-plot"]) == 0
+    r = json.loads(report.read_text())
+    assert "the smallest held-out error" in r["why"]
+    assert "chosen on the held-out rows themselves" in r["why"] and "--validate" in r["why"]

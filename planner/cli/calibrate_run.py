@@ -178,6 +178,9 @@ def _auto(args: argparse.Namespace, robot: RobotDescription, data: Any, holdout:
         results[k].notes.append(f"not used by --model auto: {why}")
     chosen, why = choose({k: [float(x) for x in r.rms_holdout_mm] for k, r in results.items()}, "kinematic", judged,
                          folds, excluded)
+    if cv.kind == "rows":
+        why += ("; chosen on the held-out rows themselves, so their error is not an independent test of the "
+                "chosen model (give --validate FILE, or leave --holdout out for blocked cross-validation)")
     return results[chosen], results, why
 
 
