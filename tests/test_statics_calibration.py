@@ -271,3 +271,22 @@ def test_auto_with_held_out_rows_says_the_choice_used_them(tmp_path):
     r = json.loads(report.read_text())
     assert "the smallest held-out error" in r["why"]
     assert "chosen on the held-out rows themselves" in r["why"] and "--validate" in r["why"]
+
+
+def test_a_timing_variant_can_be_asked_for_by_name(tmp_path):
+    """``--model compression+timing`` fits the compression model with the time offset free, as
+    ``auto``'s candidate of that name does, and labels the report and the robot file the same;
+    the offset found is the tips' half-sample lead; a ``--fix time_offset_s`` still wins."""
+    r = {}
+    for name, extra in {"named": [], "fixed": ["--fix", "time_offset_s=0"]}.items():
+        report = tmp_path / f"{name}.json"
+        assert main(["calibrate", "--data", str(REAL), "--model", "compression+timing", "--holdout", "kfold:4",
+                     "--starts", "1", "--start", "frame.yaw_deg=77", "--handedness", "right", "--out",
+                     str(tmp_path / f"{name}.toml"), "--report", str(report), "--no-plot", *extra]) == 0
+        r[name] = json.loads(report.read_text())
+    named = r["named"]
+    assert named["chosen_model"] == "compression+timing" and named["model"] == "compression"
+    assert named["status"]["time_offset_s"] == "free (timing variant)"
+    assert abs(named["parameters"]["time_offset_s"] + 0.54) < 0.05          # the half-sample lead of the tips
+    assert tomllib.loads((tmp_path / "named.toml").read_text())["calibration"]["model"] == "compression+timing"
+    assert r["fixed"]["status"]["time_offset_s"] == "fixed (--fix)" and r["fixed"]["parameters"]["time_offset_s"] == 0

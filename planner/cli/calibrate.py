@@ -50,9 +50,11 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the random starts (default: 0)")
     p.add_argument("--starts", type=int, default=8, metavar="N",
                    help="starts per handedness; start 0 = base robot (default: 8)")
-    p.add_argument("--model", default=None, choices=("auto", "kinematic", "compression", "statics", "pcc", "slack"),
+    p.add_argument("--model", default=None,
+                   choices=("auto", "kinematic", "compression", "statics", "kinematic+timing", "compression+timing",
+                            "statics+timing", "pcc", "slack"),
                    help="model to fit: auto (every model the data allows, blocked cross-validation picks), "
-                   "kinematic or statics (measurement CSVs; docs/statics.md), pcc or slack (recordings; "
-                   "docs/calibration.md) (default: auto)")
+                   "kinematic, compression or statics, each also +timing (the time offset fitted) (measurement "
+                   "CSVs; docs/calibration.md, docs/statics.md), pcc or slack (recordings) (default: auto)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plot (default: write it)")
     p.set_defaults(func=cmd_calibrate)

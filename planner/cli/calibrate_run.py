@@ -91,13 +91,18 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
     if kind == "auto":
         result, comparison, selection = _auto(args, robot, data, holdout, base_text)
     else:
+        label, kind, timing = kind, kind.removesuffix(TIMING), kind.endswith(TIMING)
         params, notes = default_parameters(robot, data, kind)
+        if timing:      # what --model auto's timing variant of the model fits (a --fix below still wins)
+            params = [replace(p, free=True, status="free (timing variant)") if p.name == "time_offset_s" else p
+                      for p in params]
         params = apply_options(params, args.free, args.fix, args.start)
         problem = CalibrationProblem(robot, data, params, args.handedness, notes, model_kind=kind)
         result = calibrate_judged(problem, holdout, n_starts=args.starts, seed=args.seed)
-        comparison, selection = {kind: result}, None
+        result.label = label if timing else ""
+        comparison, selection = {label: result}, None
         if kind == "statics":
-            comparison = {"kinematic": _kinematic_fit(args, robot, data, holdout), "statics": result}
+            comparison = {"kinematic": _kinematic_fit(args, robot, data, holdout), label: result}
     toml_text = with_prediction_error(fitted_robot_text(result, base_text, data_label=str(Path(args.data))), result)
     fitted = validate_fitted(toml_text, str(out))
     reproduced_mm = check_written_robot(result, fitted)
@@ -108,7 +113,7 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
     report["comparison"] = {k: _model_summary(r) for k, r in comparison.items()}
     report["chosen_model"] = result.name
     report["regularised"] = result.regularised
-    report["why"] = selection or f"{kind}: given by --model"
+    report["why"] = selection or f"{result.name}: given by --model"
     report["validation"] = _validation(args, robot, result) if args.validate else None
     report["mapping"] = {"source": "the robot file's sections.*.motors (motor_k columns)",
                          "moving_motors": [int(k) for k in np.flatnonzero(data.moving_motors())]}
@@ -381,7 +386,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         return run(args)
     if args.model in ("pcc", "slack"):
         raise CalibrationDataError(f"--model {args.model}: for motion-capture recordings; {args.data} is a measurement "
-                                   f"CSV (expected auto, kinematic or statics)")
+                                   f"CSV (expected auto, kinematic, compression or statics, each also +timing)")
     if args.pull is not None:
         raise CalibrationDataError(f"--pull {args.pull}: for motion-capture recordings; {args.data} is a measurement "
                                    f"CSV, whose motor columns the robot file maps")
