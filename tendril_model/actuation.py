@@ -9,6 +9,7 @@ Schedules are per motor (motor index order 0..8); tendon order is section-major.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -177,7 +178,7 @@ class Actuation:
         lo_len = np.zeros(9)
         hi_len = np.zeros(9)
         secs = self.robot.sections
-        geometric_range = _geometric_length_ranges(secs)
+        geometric_range = _geometric_length_ranges(m)
         for j in range(3):
             for k in range(j + 1):
                 sk = secs[k]
@@ -188,7 +189,6 @@ class Actuation:
                                              cal.bending_gain_at(sk.length_max_m))
                 lo_len[3 * j:3 * j + 3] += s_lo - secs[j].tendon_radius_m * bend
                 hi_len[3 * j:3 * j + 3] += s_hi + secs[j].tendon_radius_m * bend
-        del m
         c_lo = self.counts_exact(lo_len)[0]
         c_hi = self.counts_exact(hi_len)[0]
         lo = np.minimum(c_lo, c_hi)
@@ -197,19 +197,16 @@ class Actuation:
         return round_counts(lo), round_counts(hi)
 
 
-def _geometric_length_ranges(sections: tuple) -> list[tuple[float, float]]:
-    """Per section, the geometric length range (m) the tendons see over its shown length
-    limits: ``s_g = z + (s - z - c dS)/g_e`` (docs/model.md §9), with ``dS`` the next distal
-    section's geometric extension over its own range (the tip first)."""
-    out: list[tuple[float, float]] = [(0.0, 0.0)] * len(sections)
-    distal: tuple[float, float] = (0.0, 0.0)
-    for j in reversed(range(len(sections))):
-        sec = sections[j]
-        cal = sec.calibration
-        z, g_e, c = cal.zero_length_m, cal.extension_gain, cal.distal_coupling
-        lows = [sec.length_min_m - z - c * d for d in distal]
-        highs = [sec.length_max_m - z - c * d for d in distal]
-        ends = [z + v / g_e for v in (*lows, *highs)]
-        out[j] = (min(ends), max(ends))
-        distal = (out[j][0] - z, out[j][1] - z)
-    return out
+def _geometric_length_ranges(model: TendrilModel) -> np.ndarray:
+    """Per section (3, 2) the geometric length range (m) the tendons see over the shown length
+    limits, through the model's own inverse map (``geometric_q``, docs/model.md §9). With the
+    coupling a section's geometric length depends on its own shown length and its distal
+    neighbour's, affinely, so the extremes are at the corners of the length box."""
+    secs = model.robot.sections
+    q = ca.SX.sym("q", 9)
+    geometric = ca.Function("geometric_q", [q], [model.geometric_q(q)])
+    corners = np.zeros((9, 2 ** len(secs)))
+    for i, lengths in enumerate(itertools.product(*[(s.length_min_m, s.length_max_m) for s in secs])):
+        corners[0::3, i] = lengths
+    s_g = np.asarray(geometric(corners))[0::3]          # (3, corners): the function maps over columns
+    return np.column_stack([s_g.min(axis=1), s_g.max(axis=1)])

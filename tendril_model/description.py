@@ -359,10 +359,6 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
         if unknown:
             raise f.fail(f"{cw}{unknown[0]}", f"one of {', '.join(CALIBRATION_KEYS)}", cal[unknown[0]])
         coupling = f.number(cal, "compression_mm_per_mm", cw, default=0.0)
-        distal_extends = j + 1 < N_SECTIONS and sections_doc[j + 1].get("extensible", True) is True
-        if coupling and not (extensible and distal_extends):
-            raise f.fail(f"{cw}compression_mm_per_mm", "0 here: only an extensible section with an extensible "
-                         "distal section has it", coupling)
         if not -1.0 <= coupling <= 1.0:
             raise f.fail(f"{cw}compression_mm_per_mm", "within [-1, 1] (mm of length per mm of the distal "
                          "section's extension)", coupling)
@@ -395,6 +391,11 @@ def parse_robot(doc: dict[str, Any], source: str = "<robot>") -> RobotDescriptio
         s_geom_min = z_len + (lmin - z_len) / g_e
         if r_tendon * bend_max * DEG / g_b_lowest >= s_geom_min:
             raise f.fail(f"{w}bend_max_deg", "small enough that R*bend < length_min (R kappa < 1)", bend_max)
+    for j, sec in enumerate(sections):          # the coupling needs a length to change and a distal one to follow
+        distal_extends = j + 1 < N_SECTIONS and sections[j + 1].extensible
+        if sec.calibration.distal_coupling and not (sec.extensible and distal_extends):
+            raise f.fail(f"sections[{j}].{sec.name}.calibration.compression_mm_per_mm", "0 here: only an extensible "
+                         "section with an extensible distal section has it", sec.calibration.distal_coupling)
 
     md = doc.get("motors")
     if not isinstance(md, dict):

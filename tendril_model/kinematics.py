@@ -60,22 +60,16 @@ def _section_calibration(cal: ca.SX | ca.DM, j: int) -> tuple:
 
 
 def _coupling(cal: ca.SX | ca.DM, j: int) -> ca.SX | ca.DM | None:
-    """Section j's coupling to its distal neighbour's geometric extension, or ``None`` where
-    there is none: the tip, or a numeric calibration whose coupling is exactly 0 (so a robot
-    without the term evaluates exactly the expressions it did before the term existed)."""
-    if j + 1 >= N_SECTIONS or cal.numel() <= COUPLING_OFFSET:
-        return None
-    c = cal[COUPLING_OFFSET + j]
-    if isinstance(c, ca.DM) and float(c) == 0.0:
-        return None
-    return c
+    """Section j's coupling to its distal neighbour's geometric extension; ``None`` for the tip,
+    which has no distal section. (A numeric coupling of 0 leaves the expressions as they were:
+    CasADi drops ``0 * x`` and ``x - 0``.)"""
+    return None if j + 1 >= N_SECTIONS else cal[COUPLING_OFFSET + j]
 
 
 def geometric_from_calibrated(q: ca.SX, cal: ca.SX | ca.DM) -> ca.SX:
     """The shape the tendons see (geometric) from the shape the robot shows (calibrated).
 
-    ``cal`` is the calibration vector (:data:`N_CALIBRATION` values; a 12-vector without the
-    couplings is read as couplings 0). Per section, ``s_g = z + (s - z - c dS)/g_e`` with
+    ``cal`` is the calibration vector (:data:`N_CALIBRATION` values). Per section, ``s_g = z + (s - z - c dS)/g_e`` with
     ``dS = s_g' - z'`` the next distal section's geometric extension (so the sections are
     solved from the tip down) and ``b_g = b / (g_b + k (s - z))``. The one formula both the
     model (constant ``cal``) and the calibration fit (symbolic ``cal``) use.
@@ -103,7 +97,7 @@ def calibrated_from_geometric(q_g: ca.SX, cal: ca.SX | ca.DM) -> ca.SX:
         s = z + g_e * (q_g[3 * j] - z)
         c = _coupling(cal, j)
         if c is not None:
-            s = s + c * (q_g[3 * (j + 1)] - cal[4 * (j + 1) + 3])
+            s = s + c * (q_g[3 * (j + 1)] - _section_calibration(cal, j + 1)[3])
         gain = g_b + slope * (s - z)
         out += [s, gain * q_g[3 * j + 1], gain * q_g[3 * j + 2]]
     return ca.vertcat(*out)

@@ -261,7 +261,7 @@ class StaticsModel:
         return np.column_stack([np.full(len(L), self.s_base), x]), res
 
     def _line_search(self, x: np.ndarray, d: np.ndarray, g: np.ndarray, L: np.ndarray, P: np.ndarray,
-                     first_halving: int = 0) -> np.ndarray:
+                     first_halving: int = 0, V0: np.ndarray | None = None) -> np.ndarray:
         """Per knot the largest 0.5^i (``first_halving`` <= i < ``first_halving`` + LINE_SEARCH)
         meeting Armijo on V. A knot where none does (a stiff, kinked energy: a very stiff section
         next to a tendon at its slack hinge makes the Newton step far too long) tries the next
@@ -270,7 +270,8 @@ class StaticsModel:
         K = len(x)
         a = 0.5 ** np.arange(first_halving, first_halving + LINE_SEARCH)
         trial = (x[None] + a[:, None, None] * d[None]).reshape(-1, NX)
-        V0 = self.model.evaluate(self.energy, x, L, P)[0][:, 0]
+        if V0 is None:
+            V0 = self.model.evaluate(self.energy, x, L, P)[0][:, 0]
         Vt = self.model.evaluate(self.energy, trial, np.tile(L, (LINE_SEARCH, 1)), P)[0][:, 0].reshape(LINE_SEARCH, K)
         ok = (Vt <= V0[None] + ARMIJO * a[:, None] * np.einsum("ki,ki->k", g, d)[None]) \
             & (np.minimum(trial[:, 2], trial[:, 5]).reshape(LINE_SEARCH, K) > S_FLOOR_M)
@@ -280,7 +281,7 @@ class StaticsModel:
         stuck = ~tiny & ~ok.any(axis=0)
         deeper = first_halving + LINE_SEARCH
         if stuck.any() and deeper < DEEPEST_HALVING:
-            alpha[stuck] = self._line_search(x[stuck], d[stuck], g[stuck], L[stuck], P, deeper)
+            alpha[stuck] = self._line_search(x[stuck], d[stuck], g[stuck], L[stuck], P, deeper, V0[stuck])
         return alpha
 
     def equilibrium_numeric(self, l_cmd: np.ndarray, x0: np.ndarray | None = None

@@ -1,7 +1,8 @@
 """The middle's coupling to the tip's extension (``[sections.calibration] compression_mm_per_mm``,
 docs/model.md §9): shown middle length ``s_m = z_m + g_e,m (s_g,m - z_m) + c (s_g,t - z_t)``.
-Checked against a hand computation, the inverse map, the independent checker's own reading of
-the robot file, and the calibration that fits it (the written robot must predict what was
+Checked against a hand computation, the independent checker's own reading of the robot file
+(the inverse map with couplings: tests/test_model_calibration_map.py), and the calibration that
+fits it (the written robot must predict what was
 fitted). Units: m and rad inside, mm in robot files and measurements.
 """
 
@@ -10,7 +11,6 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -32,7 +32,6 @@ from tendril_model.calibration import (
 from tendril_model.calibration.output import check_written_robot
 from tendril_model.calibration.problem import CalibrationResultError
 from tendril_model.description import default_robot_text
-from tendril_model.kinematics import N_CALIBRATION, calibrated_from_geometric, geometric_from_calibrated
 
 REAL = Path(__file__).resolve().parent / "data" / "shared" / "data" / "real" / "tip_circumnutation_fit.csv"
 
@@ -56,18 +55,6 @@ def test_tip_pay_out_lengthens_the_middle_by_the_coupling_times_the_tips_geometr
     np.testing.assert_allclose(q[[0, 3, 6]], [0.616, 0.290 + 0.010, 0.098 + 0.016], atol=1e-12)
     np.testing.assert_allclose(q[[1, 2, 4, 5, 7, 8]], 0.0, atol=1e-12)
     np.testing.assert_allclose(m.evaluate(m.tendon_lengths, q[None, :])[0][0], L, atol=1e-12)
-
-
-def test_maps_with_couplings_are_inverse_for_a_symbolic_calibration():
-    q = ca.SX.sym("q", 9)
-    cal = ca.SX.sym("cal", N_CALIBRATION)
-    back = ca.Function("back", [q, cal], [calibrated_from_geometric(geometric_from_calibrated(q, cal), cal)])
-    rng = np.random.default_rng(3)
-    for _ in range(5):
-        c = np.concatenate([np.tile([1.1, 0.6, 0.4, 0.3], 3) + rng.uniform(-0.1, 0.1, 12), rng.uniform(-0.8, 0.8, 3)])
-        lo = [0.6, -0.3, -0.3, 0.3, -0.3, -0.3, 0.1, -0.3, -0.3]
-        qv = rng.uniform(lo, [0.62, 0.3, 0.3, 0.5, 0.3, 0.3, 0.2, 0.3, 0.3])
-        np.testing.assert_allclose(np.asarray(back(qv, c)).ravel(), qv, atol=1e-12)
 
 
 def test_the_independent_checker_reads_the_same_coupled_shape_and_count_limits():

@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 from test_model_jacobians import central_difference
 
 from tendril_model import Actuation, RobotInputError, TendrilModel, parse_robot
-from tendril_model.kinematics import calibrated_from_geometric, geometric_from_calibrated
+from tendril_model.kinematics import N_CALIBRATION, calibrated_from_geometric, geometric_from_calibrated
 
 
 def slope_edit(doc: dict[str, Any]) -> None:
@@ -83,12 +83,13 @@ def test_calibrated_tip_function_matches_the_model(model: TendrilModel, sloped: 
 
 def test_maps_are_inverse_for_symbolic_calibration() -> None:
     q = ca.SX.sym("q", 9)
-    cal = ca.SX.sym("cal", 12)
+    cal = ca.SX.sym("cal", N_CALIBRATION)
     back = calibrated_from_geometric(geometric_from_calibrated(q, cal), cal)
     f = ca.Function("f", [q, cal], [back - q])
     rng = np.random.default_rng(1)
     for _ in range(5):
-        c = np.tile([1.2, 0.7, 0.5, 0.3], 3) + rng.uniform(-0.1, 0.1, 12)
+        # the per-section gains, slopes and zero lengths, then the three couplings
+        c = np.concatenate([np.tile([1.2, 0.7, 0.5, 0.3], 3) + rng.uniform(-0.1, 0.1, 12), rng.uniform(-0.8, 0.8, 3)])
         x = np.tile([0.4, 0.1, -0.2], 3) + rng.uniform(-0.05, 0.05, 9)
         assert np.abs(np.asarray(f(x, c))).max() < 1e-14
 

@@ -43,6 +43,7 @@ from tendril_model.calibration import (
 )
 from tendril_model.calibration.fit import calibrate_judged, forward_chain
 from tendril_model.calibration.output import check_written_robot
+from tendril_model.calibration.problem import split_option_items
 from tendril_model.calibration.select import choose, scores
 
 if TYPE_CHECKING:
@@ -94,8 +95,7 @@ def run_calibration(args: argparse.Namespace) -> tuple[CalibrationResult, RobotD
         label, kind, timing = kind, kind.removesuffix(TIMING), kind.endswith(TIMING)
         params, notes = default_parameters(robot, data, kind)
         if timing:      # what --model auto's timing variant of the model fits (a --fix below still wins)
-            params = [replace(p, free=True, status="free (timing variant)") if p.name == "time_offset_s" else p
-                      for p in params]
+            params = _with_timing(params)
         params = apply_options(params, args.free, args.fix, args.start)
         problem = CalibrationProblem(robot, data, params, args.handedness, notes, model_kind=kind)
         result = calibrate_judged(problem, holdout, n_starts=args.starts, seed=args.seed)
@@ -141,8 +141,8 @@ def _candidates(args: argparse.Namespace) -> list[tuple[str, str, bool]]:
     dwells, tests/data/shared/data/real/README.md). The timing variants are left out when the
     user set the time offset (``--free``/``--fix``/``--start time_offset_s``)."""
     out = [(k, k, False) for k in AUTO_MODELS]
-    named = [x.strip().partition("=")[0].strip() for item in (args.free or []) + (args.fix or []) + (args.start or [])
-             for x in item.split(",")]
+    named = [x.partition("=")[0].strip() for x in split_option_items([*(args.free or []), *(args.fix or []),
+                                                                       *(args.start or [])])]
     if "time_offset_s" not in named:
         out += [(k + TIMING, k, True) for k in AUTO_MODELS]
     return out
@@ -161,8 +161,7 @@ def _auto(args: argparse.Namespace, robot: RobotDescription, data: Any, holdout:
         params, notes = default_parameters(robot, data, kind)
         params = _apply_known(params, args)
         if timing:
-            params = [replace(p, free=True, status="free (timing variant)") if p.name == "time_offset_s" else p
-                      for p in params]
+            params = _with_timing(params)
         hand, starts = args.handedness, args.starts
         if label != "kinematic":
             # the other models start once, from the kinematic fit's frame and handedness
@@ -206,8 +205,7 @@ def zero_reference_problem(result: CalibrationResult, base_text: str) -> str | N
     problems = reach_problems(model, sm, np.asarray(T, dtype=float).reshape(1, -1))
     if not problems:
         return None
-    text = problems[0].replace("not reachable by the statics model: ", "").replace(" at t = 0.000 s (knot 0)", "")
-    return f"its robot file cannot hold the zero reference every schedule starts from ({text})"
+    return f"its robot file cannot hold the zero reference every schedule starts from ({problems[0]})"
 
 
 def _apply_known(params: list, args: argparse.Namespace) -> list:
@@ -215,10 +213,14 @@ def _apply_known(params: list, args: argparse.Namespace) -> list:
     known = {p.name for p in params}
 
     def keep(items: list[str] | None) -> list[str]:
-        parts = [x.strip() for item in items or [] for x in item.split(",") if x.strip()]
-        return [x for x in parts if x.partition("=")[0].strip() in known]
+        return [x for x in split_option_items(items) if x.partition("=")[0].strip() in known]
 
     return apply_options(params, keep(args.free), keep(args.fix), keep(args.start))
+
+
+def _with_timing(params: list) -> list:
+    """The parameters with ``time_offset_s`` free: a model's timing variant (:data:`TIMING`)."""
+    return [replace(p, free=True, status="free (timing variant)") if p.name == "time_offset_s" else p for p in params]
 
 
 def _model_summary(r: CalibrationResult) -> dict[str, Any]:
@@ -275,14 +277,7 @@ def _kinematic_fit(args: argparse.Namespace, robot: RobotDescription, data: Any,
     """The kinematic model's fit of the same data, for the side-by-side RMS of ``--model
     statics``: its default parameters with the --free/--fix/--start items that name them."""
     params, notes = default_parameters(robot, data, "kinematic")
-    known = {p.name for p in params}
-
-    def keep(items: list[str] | None) -> list[str]:
-        parts = [x.strip() for item in items or [] for x in item.split(",") if x.strip()]
-        return [x for x in parts if x.partition("=")[0].strip() in known]
-
-    params = apply_options(params, keep(args.free), keep(args.fix), keep(args.start))
-    problem = CalibrationProblem(robot, data, params, args.handedness, notes)
+    problem = CalibrationProblem(robot, data, _apply_known(params, args), args.handedness, notes)
     return calibrate(problem, holdout, n_starts=args.starts, seed=args.seed)
 
 

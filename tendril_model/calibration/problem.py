@@ -33,9 +33,8 @@ from tendril_model.kinematics import COUPLING_OFFSET, N_CALIBRATION, NQ, Tendril
 from tendril_model.statics import N_P, STATICS_FIELDS, StaticsModel, statics_vector
 
 DEG = math.pi / 180.0
-N_CAL = N_CALIBRATION
-N_THETA = N_CAL + 6          # cal (12 + 3 couplings), yaw, tilt_x, tilt_y (rad), x, y, z (m)
-YAW, TILT_X, TILT_Y, OFF_X, OFF_Y, OFF_Z = range(N_CAL, N_THETA)
+N_THETA = N_CALIBRATION + 6          # cal (12 + 3 couplings), yaw, tilt_x, tilt_y (rad), x, y, z (m)
+YAW, TILT_X, TILT_Y, OFF_X, OFF_Y, OFF_Z = range(N_CALIBRATION, N_THETA)
 HANDEDNESS = {"right": 1.0, "left": -1.0}
 MODELS = ("kinematic", "statics", "compression")
 COMPRESSION = "middle.compression_mm_per_mm"
@@ -223,7 +222,8 @@ def default_parameters(robot: RobotDescription, data: Measurements,
     return sections + _frame_parameters(duration) + _statics_parameters(robot, moving), notes
 
 
-def _split_names(items: list[str] | None) -> list[str]:
+def split_option_items(items: list[str] | None) -> list[str]:
+    """The comma-separated items of repeated ``--free``/``--fix``/``--start`` options, stripped."""
     return [x.strip() for item in items or [] for x in item.split(",") if x.strip()]
 
 
@@ -243,18 +243,18 @@ def apply_options(params: list[Parameter], free: list[str] | None = None, fix: l
             raise CalibrationDataError(f"{opt} {name!r}: unknown parameter; expected one of {known}")
         return by_name[name]
 
-    for item in _split_names(start):
+    for item in split_option_items(start):
         name, eq, text = item.partition("=")
         i = index("--start", name.strip())
         p = out[i]
         if not eq:
             raise CalibrationDataError(f"--start {item!r}: expected NAME=VALUE")
         out[i] = replace(p, value=_option_value("--start", item, p, text))
-    freed = _split_names(free)
+    freed = split_option_items(free)
     for name in freed:
         i = index("--free", name)
         out[i] = replace(out[i], free=True, status="free")
-    for item in _split_names(fix):
+    for item in split_option_items(fix):
         name, eq, text = item.partition("=")
         name = name.strip()
         i = index("--fix", name)
@@ -308,7 +308,7 @@ def measurement_function(model: TendrilModel) -> ca.Function:
     payout = ca.SX.sym("payout", NQ)
     theta = ca.SX.sym("theta", N_THETA)
     mirror = ca.SX.sym("mirror")
-    p, _q = model.calibrated_tip_function()(payout, theta[:N_CAL])
+    p, _q = model.calibrated_tip_function()(payout, theta[:N_CALIBRATION])
     R = _rot_z(theta[YAW]) @ _rot_x(theta[TILT_X]) @ _rot_y(theta[TILT_Y])
     handed = ca.vertcat(p[0], mirror * p[1], p[2])
     m = 1e3 * (theta[OFF_X:OFF_Z + 1] + R @ handed)
@@ -346,7 +346,7 @@ def statics_measurement_function(statics: StaticsModel) -> ca.Function:
     theta = ca.SX.sym("theta", N_THETA_STATICS)
     mirror = ca.SX.sym("mirror")
     l_cmd, P = statics_lengths(model, payout, theta), theta[N_THETA:]
-    p = model._chain(calibrated_from_geometric(statics.geometric(x), theta[:N_CAL]))[-1][1]
+    p = model._chain(calibrated_from_geometric(statics.geometric(x), theta[:N_CALIBRATION]))[-1][1]
     m = _frame(p, theta, mirror)
     G = statics.gradient(x, l_cmd, P)
     outs = [m, ca.jacobian(m, theta), ca.jacobian(m, x), ca.jacobian(G, x), ca.jacobian(G, theta),
