@@ -130,7 +130,9 @@ class PredictionError:
     it belongs to; ``euclidean_rmse_m``: the 3-D RMSE when given; ``robot_model_reproduces_fit``:
     whether this robot file's own model predicts what the calibration fitted (``False`` for a
     recordings calibration, whose slack mechanics the file's kinematics leave out; ``None`` when
-    the file does not say).
+    the file does not say); ``robot_model_rms_m``: when it does not, the same kind of error
+    measured for this file's own kinematics (``robot_model_prediction_rms_mm``), the model
+    plans are made with.
     """
 
     rms_m: tuple[float, float, float]
@@ -138,6 +140,13 @@ class PredictionError:
     model: str
     euclidean_rmse_m: float | None = None
     robot_model_reproduces_fit: bool | None = None
+    robot_model_rms_m: tuple[float, float, float] | None = None
+
+    @property
+    def planning_rms_m(self) -> tuple[float, float, float]:
+        """The error of the model plans use (m, x y z): the file's own kinematics' when the
+        file gives it, else the calibration's."""
+        return self.rms_m if self.robot_model_rms_m is None else self.robot_model_rms_m
 
 
 PREDICTION_ERROR_KINDS = ("blocked-cv", "held-out", "fit")
@@ -479,7 +488,16 @@ def parse_prediction_error(doc: dict[str, Any], f: _Fields) -> PredictionError |
     same = cal.get("robot_model_reproduces_fit")
     if same is not None and not isinstance(same, bool):
         raise f.fail("calibration.robot_model_reproduces_fit", "true or false", same)
-    return PredictionError(tuple(v * MM for v in rms), kind, model, eu, same)  # type: ignore[arg-type]
+    own = None
+    if "robot_model_prediction_rms_mm" in cal:
+        own = f.vector(cal, "robot_model_prediction_rms_mm", "calibration.", 3)
+        if any(not (math.isfinite(v) and v >= 0) for v in own):
+            raise f.fail("calibration.robot_model_prediction_rms_mm", "3 non-negative numbers (mm, x y z)", own)
+        if same is not False:
+            raise f.fail("calibration.robot_model_prediction_rms_mm", "only with robot_model_reproduces_fit = false "
+                         "(otherwise prediction_rms_mm is this file's own error)", own)
+        own = tuple(v * MM for v in own)
+    return PredictionError(tuple(v * MM for v in rms), kind, model, eu, same, own)  # type: ignore[arg-type]
 
 
 # Defaults of the [statics] table, file units (mm, N). All ASSUMED (docs/statics.md): the paper

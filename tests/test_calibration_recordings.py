@@ -13,7 +13,9 @@ import contextlib
 import io
 import json
 import math
+import tomllib
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -21,11 +23,18 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
 from planner.cli.main import main
+from planner.core.evaluation import prediction_sigma_m
+from planner.independent.frames import chain_points
+from planner.independent.record import read_sigma
+from planner.independent.robot_file import read_robot_toml
+from planner.independent.tendons import geometric_shape, shown_shape, zero_lengths
 from tendril_model import load_robot
+from tendril_model.calibration.file_model import FRAME_NAMES, GAIN_NAMES
 from tendril_model.calibration.mapping import identify_mapping
+from tendril_model.calibration.problem import CalibrationResultError
 from tendril_model.calibration.recordings import load_recording, parse_recording
 from tendril_model.calibration.tendon_fit import blocks
-from tendril_model.calibration.tendon_run import geometry, order_sections
+from tendril_model.calibration.tendon_run import check_file_model, geometry, order_sections
 from tendril_model.calibration.tendons import (
     Geometry,
     forward,
@@ -212,6 +221,109 @@ def test_fitted_robot_carries_the_mapping_and_its_prediction_error(lab_run):
                     "servo_6_mm", "servo_1_mm", "servo_7_mm"]
     header = (LAB / "train.csv").read_text().splitlines()[0].split(",")[2:11]
     assert [header[m] for s in fitted.sections for m in s.motors] == cols
+
+
+def _independent_file_tips(robot_path: Path, params: dict, pull_mm: np.ndarray) -> np.ndarray:
+    """Tips (n, 3, mm, tracker) of the fitted robot file's own kinematics by the independent
+    check's implementation (planner/independent: its own robot reader, tendon map and frame
+    integration), the frame and marker of the report's ``robot_file_model`` parameters."""
+    robot = read_robot_toml(robot_path)
+    Qg = geometric_shape(robot, zero_lengths(robot) - pull_mm * 1e-3)
+    for j, sec in enumerate(robot.sections):
+        Qg[:, 3 * j] = sec.zero_length                 # non-extensible: the pulls do not change its length
+    _pts, p, R = chain_points(shown_shape(robot, Qg), [np.array([1.0])] * 3)
+    w = np.radians([params[f"frame.rot_{a}_deg"] for a in "xyz"])
+    th = np.linalg.norm(w)
+    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) / th
+    Rf = np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * K @ K
+    marker = p * 1e3 + R @ np.array([params[f"marker.{a}_mm"] for a in "xyz"])
+    return marker @ Rf.T + np.array([params[f"frame.{a}_mm"] for a in "xyz"])
+
+
+def test_robot_file_records_the_error_of_its_own_kinematics(lab_run):
+    """The file's kinematics (what plans use) predict the validation split as the report says,
+    recomputed by the independent implementation; that error, not the slack model's, is the
+    file's planning error, and it is larger than the slack model's on every axis here."""
+    _code, stdout, out, r = lab_run
+    fm = r["robot_file_model"]
+    fitted = load_robot(out)
+    gains = [s.calibration.bending_gain for s in fitted.sections]
+    assert gains == pytest.approx([fm["parameters"][f"{s}.bending_gain"] for s in ("base", "middle", "tip")])
+    assert all(0.2 < g < 5.0 for g in gains) and max(abs(g - 1.0) for g in gains) > 0.02   # fitted, not defaults
+    val = load_recording(LAB / "val.csv", "val")
+    cols = [t["column"] for t in r["mapping"]["tendons"]]
+    names = [f"servo_{i}_mm" for i in val.servo_ids]
+    pull = val.servo_mm[:, [names.index(c) for c in cols]] * np.array([t["sign"] for t in r["mapping"]["tendons"]])
+    tips = _independent_file_tips(out, fm["parameters"], pull)
+    e = tips - val.tip_mm
+    np.testing.assert_allclose(np.sqrt(np.mean(e ** 2, axis=0)), fm["validation"]["rms_xyz_mm"], atol=2e-3)
+    assert np.mean(np.linalg.norm(e, axis=1)) == pytest.approx(fm["validation"]["mean_error_mm"], abs=2e-3)
+    pe = fitted.prediction_error
+    assert pe is not None and pe.robot_model_rms_m is not None
+    np.testing.assert_allclose(np.array(pe.robot_model_rms_m) * 1e3, fm["cross_validation"]["rms_xyz_mm"], atol=1e-3)
+    assert np.all(np.array(pe.robot_model_rms_m) > np.array(pe.rms_m))
+    assert prediction_sigma_m(fitted) == pytest.approx(max(pe.robot_model_rms_m))
+    assert r["robot_out_reproduces_file_model_mm"] <= 1e-3
+    assert "the robot file's own kinematics" in stdout
+
+
+def test_plans_with_a_recordings_robot_use_the_files_own_error(lab_run, tmp_path):
+    """A plan with the fitted robot holds its k-sigma margin to the file's own kinematics'
+    error; the independent check reads the same key, and refuses a record claiming the slack
+    model's smaller error."""
+    _code, _stdout, out, _r = lab_run
+    fitted = load_robot(out)
+    own = max(fitted.prediction_error.robot_model_rms_m) * 1e3
+    doc = tomllib.loads(out.read_text())
+    k, sigma, problems = read_sigma({"uncertainty_k": 2.0, "prediction_rms_mm": round(own, 6)}, doc)
+    assert problems == [] and sigma == pytest.approx(own * 1e-3)
+    slack = max(fitted.prediction_error.rms_m) * 1e3
+    _k, _s, problems = read_sigma({"uncertainty_k": 2.0, "prediction_rms_mm": slack}, doc)
+    assert problems and "robot_model_prediction_rms_mm" in problems[0]
+    code, stdout = _main(["plan", "--robot", str(out), "--scene", "builtin:iss-rack", "--task", "circumnutate",
+                          "--method", "heuristic", "--variant", "clean", "--out", str(tmp_path / "plan")])
+    assert code == 0, stdout
+    assert f"sigma {own:g} mm at the tip; sigma is this robot file's own kinematics' error" in stdout
+    code, stdout = _main(["verify", str(tmp_path / "plan"), "--independent"])
+    assert code == 0, stdout
+
+
+def test_check_refuses_a_file_whose_kinematics_differ_from_the_fit(lab_run, tmp_path):
+    """The read-back check (tendon_run.check_file_model) catches a written file whose own
+    kinematics do not give the tips its recorded error was measured on."""
+    _code, _stdout, out, r = lab_run
+    text = out.read_text().replace(f"bending_gain = {r['robot_file_model']['parameters']['tip.bending_gain']}",
+                                   "bending_gain = 1.2", 1)
+    assert "bending_gain = 1.2" in text
+    edited = tmp_path / "edited.toml"
+    edited.write_text(text)
+    fm = r["robot_file_model"]
+    values = np.array([fm["parameters"][n] for n in FRAME_NAMES + GAIN_NAMES])
+    cal = SimpleNamespace(file_model=SimpleNamespace(values=values),
+                          mapping=SimpleNamespace(pulls=lambda servo: servo[:, :9]))
+    data = load_recording(LAB / "val.csv", "val")
+    with pytest.raises(CalibrationResultError, match="does not reproduce the fit of its own kinematics"):
+        check_file_model(cal, load_robot(edited), data)
+    assert check_file_model(cal, load_robot(out), data) <= 1e-3
+
+
+@pytest.mark.parametrize(("edit", "expected"), [
+    ("robot_model_prediction_rms_mm = [1.0, 2.0]", "calibration.robot_model_prediction_rms_mm"),
+    ("robot_model_prediction_rms_mm = [1.0, -2.0, 3.0]", "3 non-negative numbers"),
+])
+def test_robot_model_error_is_checked_when_loaded(lab_run, tmp_path, capsys, edit, expected):
+    _code, _stdout, out, _r = lab_run
+    lines = [x if not x.startswith("robot_model_prediction_rms_mm") else edit for x in out.read_text().splitlines()]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("\n".join(lines) + "\n")
+    assert main(["robot", "show", "--robot", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expected in err[0] and str(bad) in err[0]
+    only = [x.replace("robot_model_reproduces_fit = false", "robot_model_reproduces_fit = true")
+            for x in out.read_text().splitlines()]
+    bad.write_text("\n".join(only) + "\n")
+    assert main(["robot", "show", "--robot", str(bad)]) == 2
+    assert "only with robot_model_reproduces_fit = false" in capsys.readouterr().err
 
 
 def test_kept_robot_file_is_the_labs_generation_config():

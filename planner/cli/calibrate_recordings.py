@@ -23,7 +23,9 @@ from tendril_model.calibration.recordings import load_recording, read_text
 from tendril_model.calibration.tendon_run import (
     TendonCalibration,
     calibrate_recordings,
+    check_file_model,
     correlated,
+    fit_file_model,
     fitted_text,
     geometry,
     order_sections,
@@ -59,15 +61,18 @@ def run(args: argparse.Namespace) -> int:
     if not args.pull:
         cal.notes.append(f"the mapping comes from the single pulls found in {data.source}; pulls from other "
                          f"states of the robot can misorder the sections: check it, or give --pull")
+    angles_only = validate_fitted(fitted_text(cal, base_text, str(Path(args.data)), data.sha256), str(out))
+    cal.file_model = fit_file_model(cal, angles_only, data, val)
     text = fitted_text(cal, base_text, str(Path(args.data)), data.sha256)
     fitted = validate_fitted(text, str(out))
+    reproduced_mm = check_file_model(cal, fitted, data)
     seconds = time.perf_counter() - t0
     report = {"format": "tendril-calibration/1", "data": {"source": data.source, "sha256": data.sha256,
                                                          "rows": data.n, "format": "recordings"},
               "pull": None if not args.pull else {"source": pull.source, "sha256": pull.sha256, "rows": pull.n},
               "validate": None if val is None else {"source": val.source, "sha256": val.sha256, "rows": val.n},
               "robot": robot.source, "robot_out": {"path": str(out), "sha256": fitted.sha256()},
-              **report_section(cal)}
+              "robot_out_reproduces_file_model_mm": reproduced_mm, **report_section(cal)}
     files = [(out, text.encode())]
     if report_path is not None:
         files.append((report_path, (json.dumps(report, indent=1, allow_nan=False) + "\n").encode()))
@@ -106,6 +111,14 @@ def print_summary(cal: TendonCalibration, source: str, written: list[str], secon
         w(_row(f"cross-validation ({r.cv.folds} blocks)", r.cv_scores))
         w(_row("forward chaining", r.forward_scores))
         w(_row("held-out (--validate)", r.validation))
+    fm = cal.file_model
+    if fm is not None:
+        w("  the robot file's own kinematics (what plans and their margins use; bending gains "
+          f"{', '.join(f'{g:.3f}' for g in fm.gains)}):\n")
+        w(_row("fit (training rows)", fm.fit_scores))
+        w(_row(f"cross-validation ({fm.folds} blocks)", fm.cv_scores))
+        w(_row("forward chaining", fm.forward_scores))
+        w(_row("held-out (--validate)", fm.validation))
     w(f"\n  chosen: {cal.reason}\n")
     for note in cal.notes:
         w(f"  note: {note}\n")

@@ -378,7 +378,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if _is_recording(args.data):
         from planner.cli.calibrate_recordings import run
 
-        return run(args)
+        try:
+            return run(args)
+        except CalibrationResultError as exc:
+            sys.stderr.write(f"tendril: calibrate: {exc}\n")
+            return EXIT_REJECTED
     if args.model in ("pcc", "slack"):
         raise CalibrationDataError(f"--model {args.model}: for motion-capture recordings; {args.data} is a measurement "
                                    f"CSV (expected auto, kinematic, compression or statics, each also +timing)")

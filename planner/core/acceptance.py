@@ -226,7 +226,10 @@ def sigma_words(facts: dict, model) -> str:
     ratio = facts.get("min_clearance_sigma")
     rule = f"rule k = {facts.get('uncertainty_k', 0):g}, sigma {facts.get('prediction_rms_mm', 0):g} mm at the tip"
     pe = model.robot.prediction_error
-    if pe is not None and pe.robot_model_reproduces_fit is False:
+    if pe is not None and pe.robot_model_rms_m is not None:
+        rule += (f"; sigma is this robot file's own kinematics' error, the {pe.model} model it was calibrated "
+                 f"with predicts {max(pe.rms_m) * 1e3:g} mm")
+    elif pe is not None and pe.robot_model_reproduces_fit is False:
         rule += f"; sigma is the {pe.model} model's, which this robot file's kinematics do not reproduce"
     if ratio is None:
         return f"beyond {SIGMA_REPORT_REACH:g} sigma from every object that is not attachable ({rule})"

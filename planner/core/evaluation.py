@@ -67,11 +67,13 @@ class SafetyDistances:
 
 def prediction_sigma_m(robot) -> float:
     """The tip's prediction error (m) the k-sigma rule uses: the largest axis of the robot
-    file's ``[calibration] prediction_rms_mm`` (the error of the distance to an object, the
-    tip error projected on the direction to it, has an RMS of at most the largest axis); 0
-    when the file states none (the margin is of the model only)."""
+    file's ``[calibration] robot_model_prediction_rms_mm`` (the error of the file's own
+    kinematics, which plans use, when the calibrated model is another), else of its
+    ``prediction_rms_mm`` (the error of the distance to an object, the tip error projected on
+    the direction to it, has an RMS of at most the largest axis); 0 when the file states none
+    (the margin is of the model only)."""
     pe = getattr(robot, "prediction_error", None)
-    return 0.0 if pe is None else float(max(pe.rms_m))
+    return 0.0 if pe is None else float(max(pe.planning_rms_m))
 
 
 @dataclass(frozen=True)

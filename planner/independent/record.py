@@ -42,7 +42,8 @@ def _nonneg(doc: dict, key: str) -> tuple[float, list[str]]:
 def read_sigma(doc: dict, robot_doc: dict | None) -> tuple[float, float, list[str]]:
     """(k, tip sigma m) of the record's k-sigma part, and why it cannot be the robot's: the
     recorded prediction error must be the largest axis of the robot file's
-    ``[calibration] prediction_rms_mm`` (0 without one), spread by arc length from the base."""
+    ``[calibration] robot_model_prediction_rms_mm`` (its own kinematics' error) when it has
+    one, else of ``prediction_rms_mm`` (0 without either), spread by arc length from the base."""
     k, p1 = _nonneg(doc, "uncertainty_k")
     rms, p2 = _nonneg(doc, "prediction_rms_mm")
     problems = p1 + p2
@@ -51,14 +52,16 @@ def read_sigma(doc: dict, robot_doc: dict | None) -> tuple[float, float, list[st
         problems.append(f"plan.json clearance_rule.sigma_along_backbone: {spread!r}, expected "
                         "\"arc-length-from-base\"")
     cal = (robot_doc or {}).get("calibration") or {}
-    own = cal.get("prediction_rms_mm") if isinstance(cal, dict) else None
+    key = "robot_model_prediction_rms_mm" if isinstance(cal, dict) and "robot_model_prediction_rms_mm" in cal \
+        else "prediction_rms_mm"
+    own = cal.get(key) if isinstance(cal, dict) else None
     try:
         mine = max(float(v) for v in own) if own is not None else 0.0
     except (TypeError, ValueError):
         mine = math.nan
     if not abs(mine - rms) <= 1e-6:
         problems.append(f"plan.json clearance_rule.prediction_rms_mm: {rms:g} mm, but the robot file's largest "
-                        f"prediction_rms_mm is {mine:g} mm")
+                        f"{key} is {mine:g} mm")
     return k, rms * 1e-3, problems
 
 

@@ -15,12 +15,15 @@ import numpy as np
 import tomlkit
 
 from tendril_model.calibration.data import CalibrationDataError
+from tendril_model.calibration.file_model import FRAME_NAMES, FileModel, FileModelFit, planner_tips
 from tendril_model.calibration.mapping import Mapping
+from tendril_model.calibration.problem import CalibrationResultError
 from tendril_model.calibration.recordings import Recording
 from tendril_model.calibration.select import choose, scores
 from tendril_model.calibration.tendon_fit import CrossValidation, Fit, blocked_cv, fit
 from tendril_model.calibration.tendons import Geometry, model_spec, predict, with_directions
 from tendril_model.description import RobotDescription
+from tendril_model.kinematics import TendrilModel
 
 TENDON_MODELS = ("pcc", "slack")
 BASELINE = "pcc"
@@ -61,6 +64,7 @@ class TendonCalibration:
     chosen: str
     reason: str
     notes: list[str] = field(default_factory=list)
+    file_model: FileModelFit | None = None      # the robot file's own kinematics (fit_file_model)
 
 
 ORDER_STRIDE = 4     # every 4th training row joins the single pulls in the section-order fits
@@ -164,8 +168,43 @@ def report_section(cal: TendonCalibration) -> dict[str, Any]:
     chosen = cal.runs[cal.chosen]
     return {"mapping": cal.mapping.as_dict(), "models": models, "chosen_model": cal.chosen, "why": cal.reason,
             "notes": list(cal.notes),
+            "robot_file_model": None if cal.file_model is None else cal.file_model.as_dict(),
             "validation": chosen.validation, "prediction_rms_mm": chosen.cv_scores["rms_xyz_mm"],
             "prediction_error_kind": "blocked-cv"}
+
+
+def fit_file_model(cal: TendonCalibration, fitted: RobotDescription, data: Recording,
+                   validate: Recording | None) -> FileModelFit:
+    """The robot file's own kinematics (:mod:`tendril_model.calibration.file_model`) fitted and
+    judged like the models: its bending gains, frame and marker on every training row, blocked
+    CV in the chosen model's folds, forward chaining, the validation file. ``fitted`` is the
+    robot with the mapping and the chosen model's tendon angles (:func:`fitted_text` without a
+    file model); the start is the chosen model's frame and marker with gains 1."""
+    run = cal.runs[cal.chosen]
+    v = dict(zip(run.fit.spec.names, run.fit.values, strict=True))
+    start = np.array([v[n] for n in FRAME_NAMES] + [1.0, 1.0, 1.0])
+    pull = cal.mapping.pulls(data.servo_mm)
+    val = (None, None) if validate is None else (cal.mapping.pulls(validate.servo_mm), validate.tip_mm)
+    return FileModel(TendrilModel(fitted)).judge(pull, data.tip_mm, start, run.cv.folds, *val)
+
+
+REPRODUCE_TOLERANCE_MM = 1e-3
+
+
+def check_file_model(cal: TendonCalibration, written: RobotDescription, data: Recording) -> float:
+    """The largest difference (mm) between the file model's fitted tips and those the written
+    robot file gives through the planner's own functions (:func:`planner_tips`) on the training
+    rows; above :data:`REPRODUCE_TOLERANCE_MM` raises :class:`CalibrationResultError` (exit 1,
+    nothing written): the margins would otherwise rest on an error measured for another model."""
+    fm = cal.file_model
+    assert fm is not None
+    pull = cal.mapping.pulls(data.servo_mm)
+    model = TendrilModel(written)
+    gap = float(np.max(np.abs(planner_tips(model, fm.values, pull) - FileModel(model).predict(fm.values, pull)[0])))
+    if not gap <= REPRODUCE_TOLERANCE_MM:
+        raise CalibrationResultError(f"the fitted robot description does not reproduce the fit of its own kinematics: "
+                                     f"its tips differ by up to {gap:.3g} mm; nothing written")
+    return gap
 
 
 def correlated(f: Fit, limit: float = 0.95) -> list[list[Any]]:
@@ -181,15 +220,23 @@ def correlated(f: Fit, limit: float = 0.95) -> list[list[Any]]:
 
 def fitted_text(cal: TendonCalibration, base_text: str, data_label: str, data_sha256: str) -> str:
     """The base robot file with the identified motors, the fitted tendon angles and the
-    ``[calibration]`` table (the chosen model, its parameters and its blocked-CV error)."""
+    ``[calibration]`` table (the chosen model, its parameters and its blocked-CV error); with
+    ``cal.file_model`` (:func:`fit_file_model`) also the bending gains of the file's own
+    kinematics and their blocked-CV error (``robot_model_prediction_rms_mm``)."""
     doc = tomlkit.parse(base_text)
     run = cal.runs[cal.chosen]
     v = dict(zip(run.fit.spec.names, run.fit.values, strict=True))
+    fm = cal.file_model
     for j, sec in enumerate(doc["sections"]):
         sec["motors"] = [int(cal.mapping.columns[3 * j + k]) for k in range(3)]
         sec["motors"].comment("identified by tendril calibrate: servo columns in file order, 0-based")
         sec["tendon_angles_deg"] = [round(v[f"tendon{3 * j + k}.angle_deg"], 4) for k in range(3)]
         sec["tendon_angles_deg"].comment(f"fitted by tendril calibrate ({cal.chosen})")
+        if fm is not None:
+            if "calibration" not in sec:
+                sec["calibration"] = tomlkit.table()
+            sec["calibration"]["bending_gain"] = round(fm.gains[j], 6)
+            sec["calibration"]["bending_gain"].comment("fitted by tendril calibrate: this file's own kinematics")
     if "calibration" in doc:
         del doc["calibration"]
     t = tomlkit.table()
@@ -200,8 +247,12 @@ def fitted_text(cal: TendonCalibration, base_text: str, data_label: str, data_sh
     t["prediction_error_kind"] = "blocked-cv"
     t["prediction_euclidean_rmse_mm"] = round(float(run.cv_scores["euclidean_rmse_mm"]), 3)
     # the file's kinematics (constant curvature, these tendon angles) leave out the chosen
-    # model's mechanics (slack, stretch, stiffness ratios): plans with it are off by more
+    # model's mechanics (slack, stretch, stiffness ratios): plans with it are off by more, by
+    # robot_model_prediction_rms_mm (the error the clearance margins use)
     t["robot_model_reproduces_fit"] = False
+    if fm is not None:
+        t["robot_model_prediction_rms_mm"] = [round(float(x), 3) for x in fm.cv_scores["rms_xyz_mm"]]
+        t["robot_model_prediction_euclidean_rmse_mm"] = round(float(fm.cv_scores["euclidean_rmse_mm"]), 3)
     t["data"] = data_label
     t["data_sha256"] = data_sha256
     t["servo_columns"] = [f"servo_{cal.mapping.servo_ids[c]}_mm" for c in cal.mapping.columns]
