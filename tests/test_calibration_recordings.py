@@ -29,7 +29,7 @@ from planner.independent.record import read_sigma
 from planner.independent.robot_file import read_robot_toml
 from planner.independent.tendons import geometric_shape, shown_shape, zero_lengths
 from tendril_model import load_robot
-from tendril_model.calibration.file_model import FRAME_NAMES, GAIN_NAMES
+from tendril_model.calibration.file_model import FRAME_NAMES, GAIN_NAMES, FileModel
 from tendril_model.calibration.mapping import identify_mapping
 from tendril_model.calibration.problem import CalibrationResultError
 from tendril_model.calibration.recordings import load_recording, parse_recording
@@ -45,6 +45,7 @@ from tendril_model.calibration.tendons import (
     slack_equilibrium,
     with_directions,
 )
+from tendril_model.kinematics import TendrilModel
 
 ROOT = Path(__file__).resolve().parents[1]
 LAB = Path(__file__).resolve().parent / "data" / "shared" / "external" / "opencr_mujoco_sysid" / "ftdcr_v4"
@@ -299,9 +300,10 @@ def test_check_refuses_a_file_whose_kinematics_differ_from_the_fit(lab_run, tmp_
     edited.write_text(text)
     fm = r["robot_file_model"]
     values = np.array([fm["parameters"][n] for n in FRAME_NAMES + GAIN_NAMES])
-    cal = SimpleNamespace(file_model=SimpleNamespace(values=values),
-                          mapping=SimpleNamespace(pulls=lambda servo: servo[:, :9]))
     data = load_recording(LAB / "val.csv", "val")
+    fitted_tips = FileModel(TendrilModel(load_robot(out))).predict(values, data.servo_mm[:, :9])[0]
+    cal = SimpleNamespace(file_model=SimpleNamespace(values=values, predicted_mm=fitted_tips),
+                          mapping=SimpleNamespace(pulls=lambda servo: servo[:, :9]))
     with pytest.raises(CalibrationResultError, match="does not reproduce the fit of its own kinematics"):
         check_file_model(cal, load_robot(edited), data)
     assert check_file_model(cal, load_robot(out), data) <= 1e-3

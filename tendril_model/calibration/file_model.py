@@ -82,6 +82,7 @@ class FileModelFit:
     fit, the blocked CV, the forward chaining and the validation file (or ``None``)."""
 
     values: np.ndarray
+    predicted_mm: np.ndarray        # the fit's tips on the training rows (n, 3, mm, tracker)
     fit_scores: dict[str, Any]
     cv_scores: dict[str, Any]
     forward_scores: dict[str, Any]
@@ -161,7 +162,8 @@ class FileModel:
         val = None
         if val_pull_mm is not None and val_tip_mm is not None:
             val = scores(self.predict(values, val_pull_mm)[0], val_tip_mm)
-        return FileModelFit(values, scores(self.predict(values, pull_mm)[0], tip_mm), scores(contiguous, tip_mm),
+        predicted = self.predict(values, pull_mm)[0]
+        return FileModelFit(values, predicted, scores(predicted, tip_mm), scores(contiguous, tip_mm),
                             scores(forward_, tip_mm), val, folds)
 
 

@@ -198,9 +198,8 @@ def check_file_model(cal: TendonCalibration, written: RobotDescription, data: Re
     nothing written): the margins would otherwise rest on an error measured for another model."""
     fm = cal.file_model
     assert fm is not None
-    pull = cal.mapping.pulls(data.servo_mm)
-    model = TendrilModel(written)
-    gap = float(np.max(np.abs(planner_tips(model, fm.values, pull) - FileModel(model).predict(fm.values, pull)[0])))
+    gap = float(np.max(np.abs(planner_tips(TendrilModel(written), fm.values, cal.mapping.pulls(data.servo_mm))
+                              - fm.predicted_mm)))
     if not gap <= REPRODUCE_TOLERANCE_MM:
         raise CalibrationResultError(f"the fitted robot description does not reproduce the fit of its own kinematics: "
                                      f"its tips differ by up to {gap:.3g} mm; nothing written")
