@@ -7,8 +7,8 @@ tendon_pull.csv, as ``tendril calibrate --pull`` does) and scores the lab's held
 * ``pull``: whether tendon_pull.csv's rows are already among the fitted ones;
 * ``capstan``: a distal tendon's tension falls by exp(-mu * sum of the proximal sections' bend
   angles) where it runs through them (fixed-point on the bends; the fit by finite differences);
-* ``bends``: the validation error of the plain fit binned by how far the tip drops (the size
-  of the combined bend).
+* ``bends``: the validation error of the plain fit by pattern group and binned by how far the
+  tip drops (the size of the combined bend), and the largest total bend in each file.
 
 Units: mm (errors: RMS per axis x, y, z; mean tip error; mean tip error with the mean offset
 removed), s, dimensionless mu. A study script, slow parts a minute each:
@@ -85,6 +85,19 @@ def main() -> None:
         print(f"capstan mu {mu:+.2f}: val {scores(capstan_predict(spec, v, geom, p_val, mu), val.tip_mm)}")
 
     pred = td.predict("slack", spec, v0, geom, p_val)
+    labels = np.array(val.labels)
+    for group in ("all3_same", "all3_scurve", "all3_spiral"):
+        rows = np.array([group in s for s in labels])
+        e = pred[rows] - val.tip_mm[rows]
+        print(f"val {group} rows: {rows.sum()}, RMS x, y, z {np.round(np.sqrt(np.mean(e ** 2, axis=0)), 2)}, "
+              f"mean error {np.linalg.norm(e, axis=1).mean():.2f}")
+    total = {}
+    for name, p in (("train", p_train), ("val", p_val)):
+        theta, _ = td.bends("slack", spec, v0, geom, p)
+        total[name] = np.degrees(np.linalg.norm(theta, axis=2)).sum(axis=1)
+    print(f"total bend (sum of the three sections' bend angles, slack model): train at most {total['train'].max():.1f}"
+          f" deg; val at most {total['val'].max():.1f} deg, {int((total['val'] > total['train'].max()).sum())} val "
+          f"rows beyond the training range")
     drop = train.tip_mm[:, 2].max() - val.tip_mm[:, 2]
     for lo, hi in ((0, 10), (10, 20), (20, 30), (30, 40), (40, 60), (60, 1e9)):
         rows = (drop >= lo) & (drop < hi)
