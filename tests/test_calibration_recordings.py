@@ -145,15 +145,38 @@ def test_mapping_from_the_pulls_is_the_labs_own():
 
 def test_section_order_from_the_training_file_alone_is_the_labs_own():
     """Without --pull the single pulls in train.csv misorder the sections by tip motion per mm;
-    the fits of the six orders put them right."""
+    the fits of the six orders put them right. The margin is that of the two best orders fitted
+    on every training row: the short fits of the wrong orders, no longer held more than 30 deg
+    from their tendons by the file's angles (their sections are turned), come within 7 %."""
     train = load_recording(LAB / "train.csv")
     robot = load_robot(ROBOT)
     nominal = [math.degrees(a) for s in robot.sections for a in s.tendon_angles_rad]
     m = order_sections(geometry(robot), train, nominal, train)
     assert [m.servo_ids[c] for c in m.columns] == ["4", "3", "9", "5", "2", "8", "6", "1", "7"]
     assert identify_mapping(train, nominal).columns != m.columns        # the slope order alone is wrong here
-    best = min(m.section_order.values())
-    assert sorted(m.section_order.values())[1] > 1.1 * best
+    assert m.section_turn_deg == (0.0, 0.0, 0.0)
+    best = min(m.section_order_full.values())
+    assert sorted(m.section_order_full.values())[1] > 1.1 * best
+
+
+def test_sections_turned_the_other_way_round_get_their_order_from_the_mechanics():
+    """A robot whose sections are turned -40 deg from the one below (the second robot's MuJoCo
+    data, tests/data/mujoco_second_robot) against ``robot init``'s assumed +40 deg: its middle and
+    tip pulls point about 40 deg from the file's angles, beyond the fits' +-30 deg bounds. Without
+    the turn the short fits took base and tip swapped (which matches the assumed +40 deg:
+    0.34 -> 2.15 mm for the wrong order against 2.75 mm for the right one)."""
+    data = Path(__file__).resolve().parent / "data" / "mujoco_second_robot"
+    truth = json.loads((data / "truth.json").read_text())
+    geom = Geometry(tuple(truth["section_lengths_mm"]), (truth["tendon_radius_mm"],) * 3,
+                    tuple(math.radians(a) for a in (0, 120, 240, 40, 160, 280, 80, 200, 320)))
+    pull, train = load_recording(data / "tendon_pull.csv"), load_recording(data / "train.csv")
+    m = order_sections(geom, pull, [math.degrees(a) for a in geom.angles_rad], train)
+    for j, section in enumerate(("base", "middle", "tip")):
+        want = {t["column"] for t in truth["mapping"] if t["section"] == section}
+        assert {f"servo_{m.servo_ids[c]}_mm" for c in m.columns[3 * j:3 * j + 3]} == want, section
+    assert m.section_turn_deg[0] == 0.0 and min(abs(t) for t in m.section_turn_deg[1:]) > 25.0
+    best = min(m.section_order_full.values())
+    assert sorted(m.section_order_full.values())[1] > 2 * best
 
 
 def test_blocked_folds_are_contiguous_and_in_time_order():

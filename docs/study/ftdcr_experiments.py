@@ -29,7 +29,7 @@ from scipy.optimize import least_squares
 from tendril_model.calibration import tendons as td
 from tendril_model.calibration.recordings import Recording, load_recording
 from tendril_model.calibration.robot_template import InitOptions, robot_init_text
-from tendril_model.calibration.tendon_run import geometry, order_sections, run_model
+from tendril_model.calibration.tendon_run import geometry, order_sections, run_model, turned
 from tendril_model.description import parse_robot
 
 LAB = Path("tests/data/shared/external/opencr_mujoco_sysid/ftdcr_v4")
@@ -56,6 +56,7 @@ def main() -> None:
     train, pull, val = (load_recording(LAB / f, f) for f in ("train.csv", "tendon_pull.csv", "val.csv"))
     nominal = [math.degrees(a) for s in robot.sections for a in s.tendon_angles_rad]
     mapping = order_sections(geom, pull, nominal, train)
+    geom = turned(geom, mapping)        # the fits' centre (no turn on the v4)
 
     base = run_model("slack", geom, train, mapping, val, None, 5)
     print("slack as built: CV", np.round(base.cv_scores["rms_xyz_mm"], 2), "| val", base.validation["mean_error_mm"])

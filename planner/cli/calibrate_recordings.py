@@ -95,6 +95,9 @@ def print_summary(cal: TendonCalibration, source: str, written: list[str], secon
         tried = ", ".join(f"{k} {v:.2f} mm" for k, v in m.section_order.items())
         w("    section orders tried (triples by tip motion per mm -> base, middle, tip), slack fit RMS of the "
           f"single pulls and every 4th training row: {tried}\n")
+    if m.section_order_full:
+        again = ", ".join(f"{k} {v:.2f} mm" for k, v in m.section_order_full.items())
+        w(f"    the best {len(m.section_order_full)} fitted again on every training row: {again}\n")
     for i, c in enumerate(m.columns):
         sec = ("base", "middle", "tip")[i // 3]
         w(f"    {sec:<6} tendon {i % 3}: servo_{m.servo_ids[c]}_mm  sign {m.signs[i]:+d}  direction "

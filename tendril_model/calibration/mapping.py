@@ -12,6 +12,18 @@ through, so the same pull spreads over more backbone and moves the tip less (a b
 bends only the base, with the whole robot as its lever). Within a section the tendons are
 numbered counter-clockwise (seen from the tip, about the tracker z axis).
 
+The robot file's tendon angles are the fits' start, prior centre and the centre of their
++-30 deg bounds (:func:`tendril_model.calibration.tendons.model_spec`). ``tendril robot init``
+ASSUMES each section turned 40 deg from the one below (the FTDCR v4's are turned about 29 deg);
+a robot built the other way round (-40 deg a section) has its middle and tip tendons about
+40 deg from those angles, beyond what the bounds leave for the fit, and the section order fits
+then prefer a wrong order (docs/calibration.md, the second robot). So a section whose pulls point, on average, more than
+``TURN_DEG`` from its file angles (relative to the base's tendon 0) is turned by that mean miss
+(``Mapping.section_turn_deg``); the fits centre on the turned angles. 25 deg: the v4's largest
+mean miss is 19.9 deg (its tip, which its fit puts 23.7 deg from the file angles), so the v4 is
+fitted as before; single-pull directions miss the fitted angles by up to 11 deg there, so a miss
+above 25 deg could put the answer outside the +-30 deg bounds.
+
 Units: displacements in mm, directions in deg in the tracker frame.
 """
 
@@ -27,6 +39,7 @@ from tendril_model.calibration.data import CalibrationDataError
 from tendril_model.calibration.recordings import Recording
 
 MARGIN_MM = 1.0
+TURN_DEG = 25.0
 MIN_ROWS = 3
 SECTIONS = ("base", "middle", "tip")
 
@@ -47,6 +60,12 @@ class Mapping:
     runner_up_spacing_error_deg: float
     source: str
     section_order: dict[str, float] | None = None   # fit RMS (mm) of each order tried, by order
+    section_order_full: dict[str, float] | None = None   # the best orders' RMS fitted on every training row
+    section_turn_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to each section's file angles
+
+    def nominal_deg(self, file_deg: np.ndarray) -> np.ndarray:
+        """(9,) the robot file's tendon angles (deg) with each section turned by ``section_turn_deg``."""
+        return np.asarray(file_deg, dtype=float) + np.repeat(self.section_turn_deg, 3)
 
     def pulls(self, servo_mm: np.ndarray) -> np.ndarray:
         """(n, 9) tendon pulls in section-major order, mm, + = pull."""
@@ -55,6 +74,8 @@ class Mapping:
     def as_dict(self) -> dict[str, object]:
         return {"source": self.source, "method": "single-tendon pulls (tendril_model.calibration.mapping)",
                 "section_order_fit_rms_mm": self.section_order,
+                "section_order_full_fit_rms_mm": self.section_order_full,
+                "section_turn_deg": [round(t, 3) for t in self.section_turn_deg],
                 "spacing_error_deg": round(self.spacing_error_deg, 3),
                 "runner_up_spacing_error_deg": round(self.runner_up_spacing_error_deg, 3),
                 "tendons": [{"section": SECTIONS[i // 3], "tendon": i % 3, "column": f"servo_{self.servo_ids[c]}_mm",
@@ -145,8 +166,14 @@ def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None,
 
         k0 = min(range(3), key=miss)
         cols += [ccw[(k0 + i) % 3] for i in range(3)]
+    turn = [0.0]
+    for j in (1, 2):
+        d = [direc[cols[3 * j + i]] - direc[cols[0]] - (nominal[3 * j + i] - nominal[0]) for i in range(3)]
+        mean = math.degrees(math.atan2(sum(math.sin(x) for x in d), sum(math.cos(x) for x in d)))
+        turn.append(mean if abs(mean) > TURN_DEG else 0.0)
     return Mapping(columns=tuple(cols), signs=tuple(int(sign[c]) for c in cols), servo_ids=rec.servo_ids,
                    directions_deg=tuple(math.degrees(direc[c]) for c in cols),
                    tip_mm_per_mm=tuple(float(slope[c]) for c in cols), pull_rows=tuple(int(count[c]) for c in cols),
                    single_pull_rows=tuple(int(i) for i in used),
-                   spacing_error_deg=err, runner_up_spacing_error_deg=scored[1][0], source=rec.source)
+                   spacing_error_deg=err, runner_up_spacing_error_deg=scored[1][0], source=rec.source,
+                   section_turn_deg=(turn[0], turn[1], turn[2]))

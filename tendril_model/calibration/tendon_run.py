@@ -15,7 +15,7 @@ import numpy as np
 import tomlkit
 
 from tendril_model.calibration.data import CalibrationDataError
-from tendril_model.calibration.mapping import Mapping
+from tendril_model.calibration.mapping import TURN_DEG, Mapping
 from tendril_model.calibration.recordings import Recording
 from tendril_model.calibration.select import choose, scores
 from tendril_model.calibration.tendon_fit import CrossValidation, Fit, blocked_cv, fit
@@ -36,6 +36,14 @@ def geometry(robot: RobotDescription) -> Geometry:
     return Geometry(tuple(s.length_min_m * 1e3 for s in robot.sections),   # type: ignore[arg-type]
                     tuple(s.tendon_radius_m * 1e3 for s in robot.sections),  # type: ignore[arg-type]
                     tuple(a for s in robot.sections for a in s.tendon_angles_rad))
+
+
+def turned(geom: Geometry, mapping: Mapping) -> Geometry:
+    """``geom`` with each section's tendon angles turned by ``mapping.section_turn_deg``."""
+    if not any(mapping.section_turn_deg):
+        return geom
+    return Geometry(geom.lengths_mm, geom.radii_mm,
+                    tuple(float(a) for a in np.radians(mapping.nominal_deg(np.degrees(geom.angles_rad)))))
 
 
 @dataclass
@@ -64,33 +72,46 @@ class TendonCalibration:
 
 
 ORDER_STRIDE = 4     # every 4th training row joins the single pulls in the section-order fits
+ORDER_REFITS = 2     # the best orders of those short fits, fitted again on every training row
 
 
 def order_sections(geom: Geometry, rec: Recording, nominal_deg: list[float], data: Recording) -> Mapping:
     """The mapping of ``rec`` with its triples assigned to sections in the order whose ``slack``
-    fit is best (every one of the 6 orders tried, a short fit each, on the single-pull rows of
-    ``rec`` and every ``ORDER_STRIDE``-th row of the training data ``data``: single pulls alone
-    hardly tell the orders apart, the combined motions do). The tip motion per mm orders them in
-    most robots; this checks it against the mechanics."""
+    fit is best: every one of the 6 orders tried, a short fit each, on the single-pull rows of
+    ``rec`` and every ``ORDER_STRIDE``-th row of the training data ``data`` (single pulls alone
+    hardly tell the orders apart, the combined motions do); the ``ORDER_REFITS`` best of them
+    fitted again on every row of ``data`` (the final fit's rows and evaluations), and the best of
+    those taken. The tip motion per mm orders them in most robots; this checks it against the
+    mechanics. Each order's fit is centred on the robot file's tendon angles turned by that
+    order's ``section_turn_deg`` (:mod:`tendril_model.calibration.mapping`)."""
     import itertools
     from dataclasses import replace
 
     from tendril_model.calibration.mapping import identify_mapping
 
-    best, rms = None, {}
+    rms: dict[str, float] = {}
+    tried: dict[str, tuple[Mapping, Geometry]] = {}
     for order in itertools.permutations(range(3)):
         m = identify_mapping(rec, np.asarray(nominal_deg), order)
+        g = turned(geom, m)
         rows = np.array(m.single_pull_rows)
-        spec = model_spec("slack", geom)
+        spec = model_spec("slack", g)
         pull = np.vstack([with_directions(m.pulls(rec.servo_mm))[rows],
                           with_directions(m.pulls(data.servo_mm))[::ORDER_STRIDE]])
         tip = np.vstack([rec.tip_mm[rows], data.tip_mm[::ORDER_STRIDE]])
-        f = fit("slack", spec, geom, pull, tip, _start("slack", geom, data, m, None), max_nfev=30)
+        f = fit("slack", spec, g, pull, tip, _start("slack", g, data, m, None), max_nfev=30)
         key = "".join(str(i) for i in order)
-        rms[key] = round(float(np.sqrt(np.mean((predict("slack", spec, f.values, geom, pull) - tip) ** 2))), 4)
-        if best is None or rms[key] < best[0]:
-            best = (rms[key], m)
-    return replace(best[1], section_order=rms)
+        rms[key] = round(float(np.sqrt(np.mean((predict("slack", spec, f.values, g, pull) - tip) ** 2))), 4)
+        tried[key] = (m, g)
+    full: dict[str, float] = {}
+    for key in sorted(rms, key=lambda k: rms[k])[:ORDER_REFITS]:
+        m, g = tried[key]
+        spec = model_spec("slack", g)
+        pull = with_directions(m.pulls(data.servo_mm))
+        f = fit("slack", spec, g, pull, data.tip_mm, _start("slack", g, data, m, None), max_nfev=100)
+        full[key] = round(float(np.sqrt(np.mean((predict("slack", spec, f.values, g, pull) - data.tip_mm) ** 2))), 4)
+    best = min(full, key=lambda k: full[k])
+    return replace(tried[best][0], section_order=rms, section_order_full=full)
 
 
 def _start(kind: str, geom: Geometry, data: Recording, mapping: Mapping, prev: Fit | None) -> np.ndarray:
@@ -133,7 +154,7 @@ def calibrate_recordings(robot: RobotDescription, data: Recording, mapping: Mapp
         raise CalibrationDataError(f"--model {model!r}: for recordings expected auto, {', '.join(TENDON_MODELS)}")
     if not 2 <= folds <= data.n // 10:
         raise CalibrationDataError(f"--folds {folds}: expected 2 to {data.n // 10} (at least 10 rows per block)")
-    geom = geometry(robot)
+    geom = turned(geometry(robot), mapping)
     runs: dict[str, ModelRun] = {}
     prev = None
     for kind in TENDON_MODELS if model == "auto" else (model,):
@@ -143,7 +164,14 @@ def calibrate_recordings(robot: RobotDescription, data: Recording, mapping: Mapp
         chosen, why = choose({k: r.cv_scores["rms_xyz_mm"] for k, r in runs.items()}, BASELINE)
     else:
         chosen, why = model, f"{model}: given by --model"
-    return TendonCalibration(mapping, geom, runs, chosen, why)
+    notes = []
+    if any(mapping.section_turn_deg):
+        turns = ", ".join(f"{s} {t:+.1f} deg" for s, t in zip(("base", "middle", "tip"), mapping.section_turn_deg,
+                                                              strict=True) if t)
+        notes.append(f"the single pulls point more than {TURN_DEG:g} deg from the robot file's tendon angles: the "
+                     f"fits start from and are bounded about those angles turned by {turns} "
+                     f"(mapping.section_turn_deg); check the file's tendon_angles_deg")
+    return TendonCalibration(mapping, geom, runs, chosen, why, notes)
 
 
 def report_section(cal: TendonCalibration) -> dict[str, Any]:
