@@ -30,7 +30,7 @@ from planner.independent.robot_file import read_robot_toml
 from planner.independent.tendons import geometric_shape, shown_shape, zero_lengths
 from tendril_model import load_robot
 from tendril_model.calibration.file_model import FRAME_NAMES, GAIN_NAMES, FileModel
-from tendril_model.calibration.mapping import identify_mapping
+from tendril_model.calibration.mapping import identify_mapping, tracker_axis
 from tendril_model.calibration.problem import CalibrationResultError
 from tendril_model.calibration.recordings import load_recording, parse_recording
 from tendril_model.calibration.tendon_fit import blocks
@@ -349,6 +349,53 @@ def test_robot_model_error_is_checked_when_loaded(lab_run, tmp_path, capsys, edi
     bad.write_text("\n".join(only) + "\n")
     assert main(["robot", "show", "--robot", str(bad)]) == 2
     assert "only with robot_model_reproduces_fit = false" in capsys.readouterr().err
+
+
+def _turned_recording(src: Path, dst: Path, R: np.ndarray, t: np.ndarray) -> None:
+    """``src`` with its tips moved to another tracker frame: p' = R p + t (mm)."""
+    lines = src.read_text().splitlines()
+    head = lines[0].split(",")
+    ix = [head.index(c) for c in ("tip_x", "tip_y", "tip_z")]
+    out = [lines[0]]
+    for line in lines[1:]:
+        cells = line.split(",")
+        p = R @ np.array([float(cells[i]) for i in ix]) + t
+        for i, v in zip(ix, p, strict=True):
+            cells[i] = f"{v:.6f}"
+        out.append(",".join(cells))
+    dst.write_text("\n".join(out) + "\n")
+
+
+@pytest.mark.parametrize("turn", [("x", 90.0), ("y", -20.0)])
+def test_tracker_axis_is_found_when_the_tracker_z_is_not_the_backbone(lab_run, tmp_path, turn):
+    """The same recordings with the tracker turned 90 deg about x (its y axis now runs along the
+    backbone, as with a y-up motion-capture setup) or tilted 20 deg: the backbone's direction is
+    found, and the mapping and the validation error are the untouched run's (a Euclidean error
+    does not depend on the frame). Before the axis was estimated these runs chose wrong mappings
+    and missed their validation rows by 33 and 23 mm on average."""
+    _code, _stdout, _out, r0 = lab_run
+    axis = tracker_axis(load_recording(LAB / "train.csv", "train"))
+    assert not axis.applied and axis.angle_deg < 10.0           # v4: its frame is 3 deg from z
+    a = math.radians(turn[1])
+    c, s = math.cos(a), math.sin(a)
+    R = np.array([[1, 0, 0], [0, c, -s], [0, s, c]]) if turn[0] == "x" else np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    for f in ("train.csv", "val.csv", "tendon_pull.csv"):
+        _turned_recording(LAB / f, tmp_path / f, R, np.array([100.0, -50.0, 300.0]))
+    turned_axis = tracker_axis(load_recording(tmp_path / "train.csv", "train"))
+    assert turned_axis.applied
+    assert math.degrees(math.acos(min(1.0, np.dot(turned_axis.axis, R @ np.array(axis.axis))))) < 1e-3
+    robot = tmp_path / "robot.toml"
+    assert _main(["robot", "init", "--out", str(robot), "--section-lengths-mm", "60,62.5,64",
+                  "--tendon-radius-mm", "4.5", "--outer-diameter-mm", "11"])[0] == 0
+    code, stdout = _main(["calibrate", "--robot", str(robot), "--data", str(tmp_path / "train.csv"),
+                          "--validate", str(tmp_path / "val.csv"), "--pull", str(tmp_path / "tendon_pull.csv"),
+                          "--out", str(tmp_path / "fitted.toml"), "--report", str(tmp_path / "r.json")])
+    assert code == 0, stdout
+    r = json.loads((tmp_path / "r.json").read_text())
+    assert [t["column"] for t in r["mapping"]["tendons"]] == [t["column"] for t in r0["mapping"]["tendons"]]
+    assert r["mapping"]["tracker_axis"]["turned"] is True
+    assert r["validation"]["mean_error_mm"] == pytest.approx(r0["validation"]["mean_error_mm"], abs=0.05)
+    assert "deg from its z axis" in stdout
 
 
 def test_kept_robot_file_is_the_labs_generation_config():

@@ -100,6 +100,11 @@ def print_summary(cal: TendonCalibration, source: str, written: list[str], secon
         tried = ", ".join(f"{k} {v:.2f} mm" for k, v in m.section_order.items())
         w("    section orders tried (triples by tip motion per mm -> base, middle, tip), slack fit RMS of the "
           f"single pulls and every 4th training row: {tried}\n")
+    ax = m.tracker_axis
+    if ax is not None and ax.applied:
+        axis = ", ".join(f"{x:.3f}" for x in ax.axis)
+        w(f"    the backbone points ({axis}) in the tracker frame, {ax.angle_deg:.1f} deg from its z axis: pull "
+          "signs and directions below are in a frame turned to put it along z\n")
     if m.section_order_full:
         again = ", ".join(f"{k} {v:.2f} mm" for k, v in m.section_order_full.items())
         w(f"    the best {len(m.section_order_full)} fitted again on every training row: {again}\n")

@@ -24,14 +24,27 @@ mean miss is 19.9 deg (its tip, which its fit puts 23.7 deg from the file angles
 fitted as before; single-pull directions miss the fitted angles by up to 11 deg there, so a miss
 above 25 deg could put the answer outside the +-30 deg bounds.
 
-Units: displacements in mm, directions in deg in the tracker frame.
+The pull signs and directions (and the fits' start, :mod:`tendril_model.calibration.tendon_run`)
+take the tracker's z axis as the straight backbone's. A tracker set up otherwise (y up, say)
+is caught by :func:`tracker_axis`: the backbone's direction estimated from the training tips
+(their direction of least spread: a bending robot's tip sweeps a dome, wider than it is
+deep, and the straight pose is its top). When it lies more than ``AXIS_TURN_DEG`` from the
+tracker z the tips are turned to put it along z for the mapping (``Mapping.tracker_axis``).
+10 deg: the estimate is off by 3-6 deg (the v4's frame is 3 deg from z, estimated 6.3; the
+simulated second robot's 6, estimated 11.1), and the v4's recordings with the tracker turned
+further give the right mapping untouched up to 14 deg (estimated 19.7) but not at 18 or 22 deg
+(mean validation error 23 mm), and turned by the estimate at every angle tried (10 to 180 deg:
+5.66-5.67 mm, the untouched 5.66).
+
+Units: displacements in mm, directions in deg in the tracker frame (in the turned frame when
+``tracker_axis.applied``).
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -40,8 +53,56 @@ from tendril_model.calibration.recordings import Recording
 
 MARGIN_MM = 1.0
 TURN_DEG = 25.0
+AXIS_TURN_DEG = 10.0
+HOME_FRACTION = 0.02       # the rows nearest the zero reference (smallest largest |servo - median|) that
+                           # mark the straight pose: the top of the tips' dome
 MIN_ROWS = 3
 SECTIONS = ("base", "middle", "tip")
+
+
+@dataclass(frozen=True)
+class TrackerAxis:
+    """The straight backbone's direction (unit, base to tip, tracker frame) as estimated by
+    :func:`tracker_axis`, its angle from the tracker z axis (deg) and whether the mapping turns
+    the tips to put it along z (more than :data:`AXIS_TURN_DEG` away)."""
+
+    axis: tuple[float, float, float]
+    angle_deg: float
+    applied: bool
+
+    def rotation(self) -> np.ndarray:
+        """(3, 3): the frame the mapping works in from the tracker frame (``p_work = R p``);
+        the identity unless applied; else the smallest rotation taking ``axis`` to z."""
+        if not self.applied:
+            return np.eye(3)
+        a = np.asarray(self.axis, dtype=float)
+        v = np.cross(a, [0.0, 0.0, 1.0])
+        s, c = float(np.linalg.norm(v)), float(a[2])
+        if s < 1e-12:
+            return np.diag([1.0, -1.0, -1.0]) if c < 0 else np.eye(3)
+        K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]) / s
+        return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+    def as_dict(self) -> dict[str, object]:
+        return {"axis": [round(x, 4) for x in self.axis], "angle_from_tracker_z_deg": round(self.angle_deg, 2),
+                "turned": self.applied, "method": "direction of least spread of the training tips, signed "
+                                                  "towards the straight pose (tendril_model.calibration.mapping)"}
+
+
+def tracker_axis(rec: Recording) -> TrackerAxis:
+    """The straight backbone's direction in the tracker frame from the tips of ``rec``: the
+    eigenvector of their covariance with the smallest eigenvalue, signed so that the rows nearest
+    the zero reference (:data:`HOME_FRACTION` of them) lie above the mean."""
+    P = rec.tip_mm - rec.tip_mm.mean(axis=0)
+    _, V = np.linalg.eigh(np.cov(P.T))
+    a = V[:, 0]
+    S = rec.servo_mm
+    near = np.abs(S - np.median(S, axis=0)).max(axis=1)
+    home = np.argsort(near, kind="stable")[:max(3, int(HOME_FRACTION * rec.n))]
+    if float(P[home].mean(axis=0) @ a) < 0:
+        a = -a
+    angle = math.degrees(math.acos(max(-1.0, min(1.0, float(a[2])))))
+    return TrackerAxis((float(a[0]), float(a[1]), float(a[2])), angle, angle > AXIS_TURN_DEG)
 
 
 @dataclass(frozen=True)
@@ -62,6 +123,7 @@ class Mapping:
     section_order: dict[str, float] | None = None   # fit RMS (mm) of each order tried, by order
     section_order_full: dict[str, float] | None = None   # the best orders' RMS fitted on every training row
     section_turn_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to each section's file angles
+    tracker_axis: TrackerAxis | None = None     # the backbone's direction found in the tracker frame
 
     def nominal_deg(self, file_deg: np.ndarray) -> np.ndarray:
         """(9,) the robot file's tendon angles (deg) with each section turned by ``section_turn_deg``."""
@@ -76,6 +138,7 @@ class Mapping:
                 "section_order_fit_rms_mm": self.section_order,
                 "section_order_full_fit_rms_mm": self.section_order_full,
                 "section_turn_deg": [round(t, 3) for t in self.section_turn_deg],
+                "tracker_axis": None if self.tracker_axis is None else self.tracker_axis.as_dict(),
                 "spacing_error_deg": round(self.spacing_error_deg, 3),
                 "runner_up_spacing_error_deg": round(self.runner_up_spacing_error_deg, 3),
                 "tendons": [{"section": SECTIONS[i // 3], "tendon": i % 3, "column": f"servo_{self.servo_ids[c]}_mm",
@@ -133,17 +196,21 @@ def _partitions(items: list[int]):
 
 
 def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None,
-                     order: tuple[int, int, int] = (0, 1, 2)) -> Mapping:
+                     order: tuple[int, int, int] = (0, 1, 2), axis: TrackerAxis | None = None) -> Mapping:
     """The mapping of a recording with single-tendon pulls (see the module docstring).
 
     ``nominal_deg`` (9, the robot file's tendon angles) picks which tendon of a section is its
     tendon 0: the one whose direction, relative to the base's tendon 0, is nearest nominal.
     ``order`` permutes the triples (sorted base to tip by tip motion per mm) into sections:
     :func:`tendril_model.calibration.tendon_run.order_sections` tries every order by a fit.
+    ``axis`` (:func:`tracker_axis`, usually of the training data): the tips are turned by its
+    rotation first.
     """
     if rec.servo_mm.shape[1] != 9:
         raise CalibrationDataError(f"{rec.source}: header: {rec.servo_mm.shape[1]} servo_<id>_mm columns; expected 9 "
                                    f"(three sections of three tendons)")
+    if axis is not None and axis.applied:
+        rec = replace(rec, tip_mm=rec.tip_mm @ axis.rotation().T)
     sign, direc, slope, count, used = _pull_evidence(rec)
     scored = sorted((sum(_triple_error(direc[list(t)]) for t in part) / 3.0, part)
                     for part in _partitions(list(range(9))))
@@ -176,4 +243,4 @@ def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None,
                    tip_mm_per_mm=tuple(float(slope[c]) for c in cols), pull_rows=tuple(int(count[c]) for c in cols),
                    single_pull_rows=tuple(int(i) for i in used),
                    spacing_error_deg=err, runner_up_spacing_error_deg=scored[1][0], source=rec.source,
-                   section_turn_deg=(turn[0], turn[1], turn[2]))
+                   section_turn_deg=(turn[0], turn[1], turn[2]), tracker_axis=axis)

@@ -91,12 +91,13 @@ def order_sections(geom: Geometry, rec: Recording, nominal_deg: list[float], dat
     import itertools
     from dataclasses import replace
 
-    from tendril_model.calibration.mapping import identify_mapping
+    from tendril_model.calibration.mapping import identify_mapping, tracker_axis
 
+    axis = tracker_axis(data)
     rms: dict[str, float] = {}
     tried: dict[str, tuple[Mapping, Geometry]] = {}
     for order in itertools.permutations(range(3)):
-        m = identify_mapping(rec, np.asarray(nominal_deg), order)
+        m = identify_mapping(rec, np.asarray(nominal_deg), order, axis)
         g = turned(geom, m)
         rows = np.array(m.single_pull_rows)
         spec = model_spec("slack", g)
@@ -120,13 +121,22 @@ def order_sections(geom: Geometry, rec: Recording, nominal_deg: list[float], dat
 
 def _start(kind: str, geom: Geometry, data: Recording, mapping: Mapping, prev: Fit | None) -> np.ndarray:
     """Start values: the frame yaw from the mapping's base tendon 0 direction, the origin from
-    the first row; values shared with the previous model's fit taken from it."""
+    the first row, both about the backbone axis the mapping found (``mapping.tracker_axis``,
+    the tracker z unless turned); values shared with the previous model's fit taken from it."""
+    from scipy.spatial.transform import Rotation
+
     spec = model_spec(kind, geom)
     s = spec.start.copy()
     names = list(spec.names)
-    s[names.index("frame.rot_z_deg")] = math.remainder(mapping.directions_deg[0] - math.degrees(geom.angles_rad[0]),
-                                                       360.0)
-    origin = data.tip_mm[0] - np.array([0.0, 0.0, sum(geom.lengths_mm)])
+    yaw = math.remainder(mapping.directions_deg[0] - math.degrees(geom.angles_rad[0]), 360.0)
+    turn = np.eye(3) if mapping.tracker_axis is None else mapping.tracker_axis.rotation()
+    if np.array_equal(turn, np.eye(3)):
+        s[names.index("frame.rot_z_deg")] = yaw
+    else:
+        rotvec = Rotation.from_matrix(turn.T @ Rotation.from_euler("z", yaw, degrees=True).as_matrix())
+        for a, v in zip("xyz", rotvec.as_rotvec(degrees=True), strict=True):
+            s[names.index(f"frame.rot_{a}_deg")] = v
+    origin = data.tip_mm[0] - turn.T @ np.array([0.0, 0.0, sum(geom.lengths_mm)])
     for a, v in zip("xyz", origin, strict=True):
         s[names.index(f"frame.{a}_mm")] = v
     if prev is not None:
