@@ -8,7 +8,11 @@ tendon_pull.csv, as ``tendril calibrate --pull`` does) and scores the lab's held
 * ``capstan``: a distal tendon's tension falls by exp(-mu * sum of the proximal sections' bend
   angles) where it runs through them (fixed-point on the bends; the fit by finite differences);
 * ``bends``: the validation error of the plain fit by pattern group and binned by how far the
-  tip drops (the size of the combined bend), and the largest total bend in each file.
+  tip drops (the size of the combined bend), and the largest total bend in each file;
+* ``stiffening``: each section's bending stiffness K_j (1 + beta |theta_j|^2) (a backbone that
+  stiffens at large bends; fixed point on the secant stiffness);
+* ``gravity``: a distributed weight along the backbone axis, mu sum_k w_k z_k added to the
+  energy (mu > 0 pulls the tip towards +z, a robot hanging tip down; fixed point).
 
 Units: mm (errors: RMS per axis x, y, z; mean tip error; mean tip error with the mean offset
 removed), s, dimensionless mu. A study script, slow parts a minute each:
@@ -85,6 +89,13 @@ def main() -> None:
         v[free] = sol.x
         print(f"capstan mu {mu:+.2f}: val {scores(capstan_predict(spec, v, geom, p_val, mu), val.tip_mm)}")
 
+    for beta in (0.3, 1.0, 3.0, 10.0):
+        v = refit(lambda v, p, beta=beta: stiffening_predict(spec, v, geom, p, beta), spec, v0, p_train, train.tip_mm)
+        print(f"stiffening beta {beta:g}: val {scores(stiffening_predict(spec, v, geom, p_val, beta), val.tip_mm)}")
+    for mu in (-1e-5, 1e-5):
+        v = refit(lambda v, p, mu=mu: gravity_predict(spec, v, geom, p, mu), spec, v0, p_train, train.tip_mm)
+        print(f"gravity mu {mu:+g}: val {scores(gravity_predict(spec, v, geom, p_val, mu), val.tip_mm)}")
+
     pred = td.predict("slack", spec, v0, geom, p_val)
     labels = np.array(val.labels)
     for group in ("all3_same", "all3_scurve", "all3_spiral"):
@@ -105,6 +116,78 @@ def main() -> None:
         e = pred[rows] - val.tip_mm[rows]
         print(f"val rows whose tip drops {lo}-{hi:g} mm: {rows.sum()}, mean error x, y, z "
               f"{np.round(e.mean(axis=0), 2)}, RMS {np.round(np.sqrt(np.mean(e ** 2, axis=0)), 2)}")
+
+
+def refit(model, spec: td.Spec, v0: np.ndarray, pull: np.ndarray, tip: np.ndarray, nfev: int = 30) -> np.ndarray:
+    """The free parameters of ``spec`` refitted from ``v0`` for ``model(values, pull) -> tips``
+    (finite differences, as the capstan experiment)."""
+    free = spec.lower < spec.upper
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        v = v0.copy()
+        v[free] = x
+        return (model(v, pull) - tip).ravel()
+
+    sol = least_squares(residual, v0[free], bounds=(spec.lower[free], spec.upper[free]), x_scale="jac",
+                        max_nfev=nfev, diff_step=1e-6)
+    v = v0.copy()
+    v[free] = sol.x
+    return v
+
+
+def _fixed_point_tips(spec: td.Spec, values: np.ndarray, geom: td.Geometry, pull: np.ndarray, stiffness,
+                      force, damping: float) -> np.ndarray:
+    """Tips (n, 3, mm) of the slack equilibrium with the section stiffness ``stiffness(x)`` (n, 6)
+    and an extra generalised force ``force(x)`` (n, 6) at the bends x, by damped fixed point."""
+    b, A, K, c = td._slack_terms(spec, values, geom, pull)
+    n = b.shape[0]
+    L = np.asarray(geom.lengths_mm, float)
+    x = np.zeros((n, 6))
+    active = b > 0
+    for _ in range(12):
+        H = np.einsum("ni,ia,ib->nab", c * active, A, A) + stiffness(x, K)[:, :, None] * np.eye(6)[None]
+        new = np.linalg.solve(H, (np.einsum("ni,ia->na", c * active * b, A) + force(x, L))[..., None])[..., 0]
+        active = b - new @ A.T > 0
+        if np.max(np.abs(new - x)) < 1e-9:
+            x = new
+            break
+        x = damping * x + (1.0 - damping) * new
+    R, t = td.frame_transform(spec, values)
+    return td.forward(x.reshape(n, 3, 2), L, td.marker(spec, values)) @ R.T + t
+
+
+def stiffening_predict(spec: td.Spec, values: np.ndarray, geom: td.Geometry, pull: np.ndarray,
+                       beta: float) -> np.ndarray:
+    """Tips with each section's stiffness K_j (1 + beta |theta_j|^2) (secant)."""
+    def stiffness(x: np.ndarray, K: np.ndarray) -> np.ndarray:
+        angle = np.linalg.norm(x.reshape(len(x), 3, 2), axis=2)
+        return np.repeat(K[None] * (1.0 + beta * angle ** 2), 2, axis=1)
+    return _fixed_point_tips(spec, values, geom, pull, stiffness, lambda x, L: 0.0, 0.0)
+
+
+def gravity_predict(spec: td.Spec, values: np.ndarray, geom: td.Geometry, pull: np.ndarray, mu: float) -> np.ndarray:
+    """Tips with mu sum_k w_k z_k (the axial height of each section's midpoint and end, weighted
+    by half its length) added to the energy; its gradient by forward differences."""
+    def height(x: np.ndarray, L: np.ndarray) -> np.ndarray:
+        n, total = len(x), 0.0
+        for j in range(3):
+            for f in (0.5, 1.0):
+                th, Lm = x.reshape(n, 3, 2).copy(), L.copy()
+                th[:, j] *= f
+                Lm[j] *= f
+                th[:, j + 1:], Lm[j + 1:] = 0.0, 0.0
+                total = total + 0.5 * L[j] * td.forward(th, Lm)[:, 2]
+        return total
+
+    def force(x: np.ndarray, L: np.ndarray, h: float = 1e-6) -> np.ndarray:
+        z0 = height(x, L)
+        out = np.zeros_like(x)
+        for a in range(x.shape[1]):
+            x2 = x.copy()
+            x2[:, a] += h
+            out[:, a] = (height(x2, L) - z0) / h
+        return mu * out
+    return _fixed_point_tips(spec, values, geom, pull, lambda x, K: np.tile(np.repeat(K, 2), (len(x), 1)), force, 0.5)
 
 
 def capstan_predict(spec: td.Spec, values: np.ndarray, geom: td.Geometry, pull: np.ndarray, mu: float) -> np.ndarray:
