@@ -18,6 +18,7 @@ from typing import Any
 
 from planner.output.atomic import check_output_path, write_files_atomic
 from tendril_model.calibration.data import CalibrationDataError
+from tendril_model.calibration.mapping import SPLIT_MARGIN_DEG, Mapping
 from tendril_model.calibration.output import validate_fitted
 from tendril_model.calibration.recordings import load_recording, read_text
 from tendril_model.calibration.tendon_run import (
@@ -89,6 +90,24 @@ def _row(label: str, s: dict[str, Any] | None) -> str:
             f"{s['mean_error_mean_aligned_mm']:7.2f}   {s['rows']}\n")
 
 
+def _print_splits(m: Mapping, w: Any) -> None:
+    """The candidate splits of the directions (several when two sections' tendons point alike),
+    each with its section orders' fits."""
+    w(f"    {len(m.splits)} splits of the directions within {SPLIT_MARGIN_DEG:g} deg of the best spacing error "
+      "(the directions cannot tell them apart; the most alike tip motion per mm within triples first), each "
+      "in every section order (triples by tip motion per mm -> base, middle, tip), slack fit RMS of the single "
+      "pulls and every 4th training row; [on every training row]:\n")
+    fits = m.split_fits or ()
+    for i, sp in enumerate(m.splits):
+        triples = " | ".join(" ".join(f"servo_{m.servo_ids[c]}" for c in t) for t in sp.triples)
+        f = fits[i] if i < len(fits) else {}
+        full = f.get("section_order_full_fit_rms_mm", {})
+        tried = ", ".join(f"{k} {v:.2f}" + (f" [{full[k]:.2f}]" if k in full else "") + " mm"
+                          for k, v in f.get("section_order_fit_rms_mm", {}).items())
+        w(f"    {'*' if i == m.split else ' '} split {i} ({triples}; spacing error {sp.spacing_error_deg:.1f} deg, "
+          f"tip motion per mm spread {100 * sp.slope_spread:.1f} %): {tried}\n")
+
+
 def print_summary(cal: TendonCalibration, source: str, written: list[str], seconds: float,
                   stream: Any = None) -> None:
     """Mapping, every model's fit / blocked-CV / forward-chaining / validation table, the choice."""
@@ -96,7 +115,7 @@ def print_summary(cal: TendonCalibration, source: str, written: list[str], secon
     m = cal.mapping
     w(f"tendril calibrate: recordings {source}\n  mapping (from {m.source}; 120-deg spacing error "
       f"{m.spacing_error_deg:.1f} deg, next best split {m.runner_up_spacing_error_deg:.1f} deg):\n")
-    if m.section_order:
+    if m.section_order and len(m.splits) <= 1:
         tried = ", ".join(f"{k} {v:.2f} mm" for k, v in m.section_order.items())
         w("    section orders tried (triples by tip motion per mm -> base, middle, tip), slack fit RMS of the "
           f"single pulls and every 4th training row: {tried}\n")
@@ -105,9 +124,11 @@ def print_summary(cal: TendonCalibration, source: str, written: list[str], secon
         axis = ", ".join(f"{x:.3f}" for x in ax.axis)
         w(f"    the backbone points ({axis}) in the tracker frame, {ax.angle_deg:.1f} deg from its z axis: pull "
           "signs and directions below are in a frame turned to put it along z\n")
-    if m.section_order_full:
+    if m.section_order_full and len(m.splits) <= 1:
         again = ", ".join(f"{k} {v:.2f} mm" for k, v in m.section_order_full.items())
         w(f"    the best {len(m.section_order_full)} fitted again on every training row: {again}\n")
+    if len(m.splits) > 1:
+        _print_splits(m, w)
     for i, c in enumerate(m.columns):
         sec = ("base", "middle", "tip")[i // 3]
         w(f"    {sec:<6} tendon {i % 3}: servo_{m.servo_ids[c]}_mm  sign {m.signs[i]:+d}  direction "

@@ -6,10 +6,15 @@ the sign of the slope of tip z on the column's value gives the pull sign (the ti
 the backbone bends, whichever way it bends); the slope of tip x, y over the more pulled half
 of the rows (past any slack) gives the bending direction and the tip motion per mm.
 The nine directions are split into three triples as close to 120 deg apart as possible (each
-section's tendons are spread around it), and the triples are ordered base to tip by their tip
-motion per mm, largest first: a tendon that ends further out bends every section it passes
-through, so the same pull spreads over more backbone and moves the tip less (a base tendon
-bends only the base, with the whole robot as its lever). Within a section the tendons are
+section's tendons are spread around it). When two sections are turned about 0 or 60 deg from
+each other, each tendon of one points within a few degrees of one of the other's and several
+splits are about as close to 120 deg: every split within ``SPLIT_MARGIN_DEG`` of the best is a
+candidate (:func:`candidate_splits`), ranked by how alike the tip motion per mm is within its
+triples, at most ``SPLITS_MAX`` kept, and the section-order fits choose among them
+(:func:`tendril_model.calibration.tendon_run.order_sections`). The triples are ordered base to
+tip by their tip motion per mm, largest first: a tendon that ends further out bends every
+section it passes through, so the same pull spreads over more backbone and moves the tip less
+(a base tendon bends only the base, with the whole robot as its lever). Within a section the tendons are
 numbered counter-clockwise (seen from the tip, about the tracker z axis).
 
 The robot file's tendon angles are the fits' start, prior centre and the centre of their
@@ -57,6 +62,8 @@ AXIS_TURN_DEG = 10.0
 HOME_FRACTION = 0.02       # the rows nearest the zero reference (smallest largest |servo - median|) that
                            # mark the straight pose: the top of the tips' dome
 MIN_ROWS = 3
+SPLITS_MAX = 3             # candidate splits of the directions tried by the order fits
+SPLIT_MARGIN_DEG = 8.0     # splits within this of the best spacing error are candidates
 SECTIONS = ("base", "middle", "tip")
 
 
@@ -124,6 +131,10 @@ class Mapping:
     section_order_full: dict[str, float] | None = None   # the best orders' RMS fitted on every training row
     section_turn_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to each section's file angles
     tracker_axis: TrackerAxis | None = None     # the backbone's direction found in the tracker frame
+    splits: tuple[Split, ...] = ()              # the candidate splits (candidate_splits), this one's is split
+    split: int = 0                              # index of this mapping's split in splits
+    outside_margin_spacing_error_deg: float = math.inf   # the best spacing error of the splits not candidates
+    split_fits: tuple[dict[str, object], ...] | None = None   # per split: its orders' fit RMS (order_sections)
 
     def nominal_deg(self, file_deg: np.ndarray) -> np.ndarray:
         """(9,) the robot file's tendon angles (deg) with each section turned by ``section_turn_deg``."""
@@ -133,6 +144,20 @@ class Mapping:
         """(n, 9) tendon pulls in section-major order, mm, + = pull."""
         return servo_mm[:, list(self.columns)] * np.asarray(self.signs, dtype=float)
 
+    def _split_evidence(self) -> dict[str, object]:
+        fits = self.split_fits or ()
+        return {"method": f"the splits within {SPLIT_MARGIN_DEG:g} deg of the best spacing error, ranked by "
+                          f"the spread of tip motion per mm within their triples, at most {SPLITS_MAX} (the best "
+                          "by spacing always kept); each split's six orders fitted as for section_order_fit_rms_mm",
+                "chosen": self.split,
+                "outside_margin_spacing_error_deg": (None if not math.isfinite(self.outside_margin_spacing_error_deg)
+                                                     else round(self.outside_margin_spacing_error_deg, 3)),
+                "splits": [{"triples": [[f"servo_{self.servo_ids[c]}_mm" for c in t] for t in sp.triples],
+                            "spacing_error_deg": round(sp.spacing_error_deg, 3),
+                            "tip_mm_per_mm_spread": round(sp.slope_spread, 4),
+                            **(fits[i] if i < len(fits) else {})}
+                           for i, sp in enumerate(self.splits)]}
+
     def as_dict(self) -> dict[str, object]:
         return {"source": self.source, "method": "single-tendon pulls (tendril_model.calibration.mapping)",
                 "section_order_fit_rms_mm": self.section_order,
@@ -141,6 +166,7 @@ class Mapping:
                 "tracker_axis": None if self.tracker_axis is None else self.tracker_axis.as_dict(),
                 "spacing_error_deg": round(self.spacing_error_deg, 3),
                 "runner_up_spacing_error_deg": round(self.runner_up_spacing_error_deg, 3),
+                "split_candidates": self._split_evidence(),
                 "tendons": [{"section": SECTIONS[i // 3], "tendon": i % 3, "column": f"servo_{self.servo_ids[c]}_mm",
                              "sign": self.signs[i], "direction_deg": round(self.directions_deg[i], 2),
                              "tip_mm_per_mm": round(self.tip_mm_per_mm[i], 3), "pull_rows": self.pull_rows[i]}
@@ -184,6 +210,61 @@ def _triple_error(angles: np.ndarray) -> float:
     return float(np.sqrt(np.mean((np.degrees(gaps) - 120.0) ** 2)))
 
 
+@dataclass(frozen=True)
+class Split:
+    """The nine pull columns split into three triples (file columns; sorted by their mean tip
+    motion per mm, largest first), the split's 120 deg spacing error (deg, the mean over its
+    triples of :func:`_triple_error`) and the spread of tip motion per mm within its triples
+    (the log's deviations from each triple's mean, root of their sum of squares over the six
+    degrees of freedom; dimensionless, 0.05 is about 5 %)."""
+
+    triples: tuple[tuple[int, int, int], ...]
+    spacing_error_deg: float
+    slope_spread: float
+
+
+def candidate_splits(direc: np.ndarray, slope: np.ndarray) -> tuple[list[Split], list[Split], float]:
+    """The splits of the nine pull directions ``direc`` (rad) that the directions cannot tell
+    apart, at most :data:`SPLITS_MAX`; the two best splits by spacing error; the smallest spacing
+    error outside the margin (inf if none).
+
+    Every split into three triples is scored by its 120 deg spacing error; those within
+    :data:`SPLIT_MARGIN_DEG` of the best are candidates. A wrong split can score better than the
+    right one only by trading directions that nearly coincide (two sections turned about 0 or
+    60 deg from each other), and by at most the right split's own error, which is the scatter of
+    the pulls' directions about 120 deg. The candidates are ranked by ``slope`` (tip motion per
+    mm) alike within their triples (:class:`Split`, smallest spread first): a section's three
+    tendons pull through the same lever on the same backbone, and sections differ. The best split
+    by spacing is always kept (it alone when no other is within the margin: then nothing differs
+    from a split by spacing alone).
+
+    Measured (docs/calibration.md, the second robot with its sections turned 0 to +-62 deg and
+    mixed): the right split's error is 5.8-7.9 deg (v4: 6.5 from tendon_pull.csv, 8.7 from
+    train.csv), the best split's beat it by up to 3.1 deg (0 deg turn, where it was the 34th
+    best), and the right split had the smallest spread in every case; 8 deg leaves the v4's next
+    split (10.0 deg above its best, tendon_pull.csv) out. Each candidate costs six short fits."""
+    ls = np.log(np.maximum(slope, 1e-9))
+    scored = sorted((sum(_triple_error(direc[list(t)]) for t in part) / 3.0, part)
+                    for part in _partitions(list(range(len(direc)))))
+    best = scored[0][0]
+    limit = best + SPLIT_MARGIN_DEG
+    inside = [(e, p) for e, p in scored if e <= limit]
+    outside = scored[len(inside)][0] if len(inside) < len(scored) else math.inf
+
+    def spread(part: list[tuple[int, ...]]) -> float:
+        return float(np.sqrt(sum(float(np.sum((ls[list(t)] - ls[list(t)].mean()) ** 2)) for t in part) / 6.0))
+
+    def split(e: float, part: list[tuple[int, ...]]) -> Split:
+        trip = sorted((tuple(t) for t in part), key=lambda t: -float(np.mean(slope[list(t)])))
+        return Split(tuple(trip), e, spread(part))     # type: ignore[arg-type]
+
+    first = split(*inside[0])
+    kept = sorted((split(e, p) for e, p in inside), key=lambda sp: sp.slope_spread)[:SPLITS_MAX]
+    if first not in kept:
+        kept = [*kept[:SPLITS_MAX - 1], first]
+    return kept, [split(*ep) for ep in scored[:2]], outside
+
+
 def _partitions(items: list[int]):
     if not items:
         yield []
@@ -196,7 +277,8 @@ def _partitions(items: list[int]):
 
 
 def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None,
-                     order: tuple[int, int, int] = (0, 1, 2), axis: TrackerAxis | None = None) -> Mapping:
+                     order: tuple[int, int, int] = (0, 1, 2), axis: TrackerAxis | None = None,
+                     split: int = 0) -> Mapping:
     """The mapping of a recording with single-tendon pulls (see the module docstring).
 
     ``nominal_deg`` (9, the robot file's tendon angles) picks which tendon of a section is its
@@ -204,7 +286,9 @@ def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None,
     ``order`` permutes the triples (sorted base to tip by tip motion per mm) into sections:
     :func:`tendril_model.calibration.tendon_run.order_sections` tries every order by a fit.
     ``axis`` (:func:`tracker_axis`, usually of the training data): the tips are turned by its
-    rotation first.
+    rotation first. ``split`` picks one of :func:`candidate_splits` (0: the most alike tip
+    motion per mm within triples; the only one when the directions leave no doubt);
+    :func:`~tendril_model.calibration.tendon_run.order_sections` tries each.
     """
     if rec.servo_mm.shape[1] != 9:
         raise CalibrationDataError(f"{rec.source}: header: {rec.servo_mm.shape[1]} servo_<id>_mm columns; expected 9 "
@@ -212,11 +296,12 @@ def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None,
     if axis is not None and axis.applied:
         rec = replace(rec, tip_mm=rec.tip_mm @ axis.rotation().T)
     sign, direc, slope, count, used = _pull_evidence(rec)
-    scored = sorted((sum(_triple_error(direc[list(t)]) for t in part) / 3.0, part)
-                    for part in _partitions(list(range(9))))
-    err, part = scored[0]
-    part = sorted(part, key=lambda t: -float(np.mean(slope[list(t)])))
-    part = [part[i] for i in order]
+    splits, two_best, outside = candidate_splits(direc, slope)
+    if not 0 <= split < len(splits):
+        raise ValueError(f"split {split}: expected 0 to {len(splits) - 1}")
+    err = splits[split].spacing_error_deg
+    runner_up = next(sp for sp in two_best if set(sp.triples) != set(splits[split].triples)).spacing_error_deg
+    part = [splits[split].triples[i] for i in order]
     nominal = np.zeros(9) if nominal_deg is None else np.radians(nominal_deg)
     cols: list[int] = []
     for j, triple in enumerate(part):
@@ -242,5 +327,6 @@ def identify_mapping(rec: Recording, nominal_deg: np.ndarray | None = None,
                    directions_deg=tuple(math.degrees(direc[c]) for c in cols),
                    tip_mm_per_mm=tuple(float(slope[c]) for c in cols), pull_rows=tuple(int(count[c]) for c in cols),
                    single_pull_rows=tuple(int(i) for i in used),
-                   spacing_error_deg=err, runner_up_spacing_error_deg=scored[1][0], source=rec.source,
-                   section_turn_deg=(turn[0], turn[1], turn[2]), tracker_axis=axis)
+                   spacing_error_deg=err, runner_up_spacing_error_deg=runner_up, source=rec.source,
+                   section_turn_deg=(turn[0], turn[1], turn[2]), tracker_axis=axis, splits=tuple(splits),
+                   split=split, outside_margin_spacing_error_deg=outside)

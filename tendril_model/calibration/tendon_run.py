@@ -80,35 +80,42 @@ ORDER_REFITS = 2     # the best orders of those short fits, fitted again on ever
 
 
 def order_sections(geom: Geometry, rec: Recording, nominal_deg: list[float], data: Recording) -> Mapping:
-    """The mapping of ``rec`` with its triples assigned to sections in the order whose ``slack``
-    fit is best: every one of the 6 orders tried, a short fit each, on the single-pull rows of
-    ``rec`` and every ``ORDER_STRIDE``-th row of the training data ``data`` (single pulls alone
-    hardly tell the orders apart, the combined motions do); the ``ORDER_REFITS`` best of them
-    fitted again on every row of ``data`` (the final fit's rows and evaluations), and the best of
-    those taken. The tip motion per mm orders them in most robots; this checks it against the
-    mechanics. Each order's fit is centred on the robot file's tendon angles turned by that
-    order's ``section_turn_deg`` (:mod:`tendril_model.calibration.mapping`)."""
+    """The mapping of ``rec`` with its pull columns split into sections, and the triples assigned
+    to sections, as the ``slack`` fits find best: every candidate split of the directions
+    (:func:`tendril_model.calibration.mapping.candidate_splits`: one unless the directions leave
+    several about equally near 120 deg apart, at most ``SPLITS_MAX``) in each of the 6 orders, a
+    short fit each, on the single-pull rows of ``rec`` and every ``ORDER_STRIDE``-th row of the
+    training data ``data`` (single pulls alone hardly tell the orders apart, the combined motions
+    do); the ``ORDER_REFITS`` best of all of them fitted again on every row of ``data`` (the final
+    fit's rows and evaluations), and the best of those taken. The tip motion per mm orders them
+    in most robots; this checks it against the mechanics. Each fit is centred on the robot file's
+    tendon angles turned by that mapping's ``section_turn_deg``
+    (:mod:`tendril_model.calibration.mapping`). The returned mapping's ``section_order`` and
+    ``section_order_full`` are its own split's fits; ``split_fits`` every split's."""
     import itertools
     from dataclasses import replace
 
     from tendril_model.calibration.mapping import identify_mapping, tracker_axis
 
     axis = tracker_axis(data)
-    rms: dict[str, float] = {}
-    tried: dict[str, tuple[Mapping, Geometry]] = {}
-    for order in itertools.permutations(range(3)):
-        m = identify_mapping(rec, np.asarray(nominal_deg), order, axis)
-        g = turned(geom, m)
-        rows = np.array(m.single_pull_rows)
-        spec = model_spec("slack", g)
-        pull = np.vstack([with_directions(m.pulls(rec.servo_mm))[rows],
-                          with_directions(m.pulls(data.servo_mm))[::ORDER_STRIDE]])
-        tip = np.vstack([rec.tip_mm[rows], data.tip_mm[::ORDER_STRIDE]])
-        f = fit("slack", spec, g, pull, tip, _start("slack", g, data, m, None), max_nfev=30)
-        key = "".join(str(i) for i in order)
-        rms[key] = round(float(np.sqrt(np.mean((predict("slack", spec, f.values, g, pull) - tip) ** 2))), 4)
-        tried[key] = (m, g)
-    full: dict[str, float] = {}
+    nominal = np.asarray(nominal_deg)
+    n_splits = len(identify_mapping(rec, nominal, (0, 1, 2), axis).splits)
+    rms: dict[tuple[int, str], float] = {}
+    tried: dict[tuple[int, str], tuple[Mapping, Geometry]] = {}
+    for split in range(n_splits):
+        for order in itertools.permutations(range(3)):
+            m = identify_mapping(rec, nominal, order, axis, split)
+            g = turned(geom, m)
+            rows = np.array(m.single_pull_rows)
+            spec = model_spec("slack", g)
+            pull = np.vstack([with_directions(m.pulls(rec.servo_mm))[rows],
+                              with_directions(m.pulls(data.servo_mm))[::ORDER_STRIDE]])
+            tip = np.vstack([rec.tip_mm[rows], data.tip_mm[::ORDER_STRIDE]])
+            f = fit("slack", spec, g, pull, tip, _start("slack", g, data, m, None), max_nfev=30)
+            key = (split, "".join(str(i) for i in order))
+            rms[key] = round(float(np.sqrt(np.mean((predict("slack", spec, f.values, g, pull) - tip) ** 2))), 4)
+            tried[key] = (m, g)
+    full: dict[tuple[int, str], float] = {}
     for key in sorted(rms, key=lambda k: rms[k])[:ORDER_REFITS]:
         m, g = tried[key]
         spec = model_spec("slack", g)
@@ -116,7 +123,14 @@ def order_sections(geom: Geometry, rec: Recording, nominal_deg: list[float], dat
         f = fit("slack", spec, g, pull, data.tip_mm, _start("slack", g, data, m, None), max_nfev=100)
         full[key] = round(float(np.sqrt(np.mean((predict("slack", spec, f.values, g, pull) - data.tip_mm) ** 2))), 4)
     best = min(full, key=lambda k: full[k])
-    return replace(tried[best][0], section_order=rms, section_order_full=full)
+
+    def of(split: int, d: dict[tuple[int, str], float]) -> dict[str, float]:
+        return {k: v for (s, k), v in d.items() if s == split}
+
+    fits = tuple({"section_order_fit_rms_mm": of(s, rms), "section_order_full_fit_rms_mm": of(s, full)}
+                 for s in range(n_splits))
+    return replace(tried[best][0], section_order=of(best[0], rms), section_order_full=of(best[0], full),
+                   split_fits=fits)
 
 
 def _start(kind: str, geom: Geometry, data: Recording, mapping: Mapping, prev: Fit | None) -> np.ndarray:
@@ -185,6 +199,10 @@ def calibrate_recordings(robot: RobotDescription, data: Recording, mapping: Mapp
         notes.append(f"the single pulls point more than {TURN_DEG:g} deg from the robot file's tendon angles: the "
                      f"fits start from and are bounded about those angles turned by {turns} "
                      f"(mapping.section_turn_deg); check the file's tendon_angles_deg")
+    if len(mapping.splits) > 1:
+        notes.append(f"the pull directions leave {len(mapping.splits)} splits into sections about equally near 120 deg "
+                     f"apart (two sections' tendons point alike): the section-order fits chose split {mapping.split} "
+                     f"(mapping.split_candidates); check the mapping")
     return TendonCalibration(mapping, geom, runs, chosen, why, notes)
 
 
