@@ -12,6 +12,12 @@ assumes +40 deg), servo columns in another order (sorted by servo id: middle and
 clockwise), another tracker frame, a marker off the backbone's end and 0.3 mm of Gaussian
 tracker noise (truth.json).
 
+A third data set (tests/data/mujoco_second_robot_turn0, the same robot and script with
+``--seg-offsets-deg 30,30,30``: all three sections turned alike, so each of the base's tendons
+points within a few degrees of one of the middle's and one of the tip's) checks the case where
+the pull directions alone cannot split the columns into sections (docs/calibration.md, "The
+mapping").
+
 What it proves: on a robot whose lengths, servo order, section turns and tracker frame all
 differ from the v4's, the pipeline finds the mapping (which column pulls which section's
 tendon, in which counter-clockwise order, with which sign) and predicts held-out rows within a
@@ -19,9 +25,7 @@ few tenths of a millimetre of the tracker noise, so nothing in it is tuned to th
 does not prove: anything about a real robot's mechanics (friction, hysteresis, creep, timing,
 tendons that wrap or stretch unevenly, the marker wobble): the simulator shares tendril's
 ``slack`` model's main assumptions (elastic backbone, parallel tendons that can only pull,
-stretchy tendons), so the error here is far below a real robot's (v4: 5.66 mm). Nor robots
-whose sections' tendons point within a few degrees of each other (turned about 0 or 60 deg):
-the direction split of docs/calibration.md cannot tell those sections apart.
+stretchy tendons), so the error here is far below a real robot's (v4: 5.66 mm).
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from planner.cli.main import main
 
 DATA = Path(__file__).resolve().parent / "data" / "mujoco_second_robot"
 TRUTH = json.loads((DATA / "truth.json").read_text())
+TURN0 = Path(__file__).resolve().parent / "data" / "mujoco_second_robot_turn0"
 # Measured (docs/calibration.md): validation mean tip error 0.63 mm; the tracker noise alone
 # gives 0.48 mm (the mean length of a 3-D Gaussian of 0.3 mm per axis, 0.3 * 2 sqrt(2 / pi)).
 # A robot file with the v4's section lengths (60, 62.5, 64 mm) gives 0.94 mm; the mapping found
@@ -52,21 +57,24 @@ def _main(args: list[str]) -> tuple[int, str]:
     return code, buf.getvalue()
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    d = tmp_path_factory.mktemp("second_robot")
+def _calibrate(d: Path, data: Path, truth: dict) -> tuple[dict, str]:
     robot = d / "robot.toml"
     code, out = _main(["robot", "init", "--out", str(robot),
-                       "--section-lengths-mm", ",".join(f"{x:g}" for x in TRUTH["section_lengths_mm"]),
-                       "--tendon-radius-mm", f"{TRUTH['tendon_radius_mm']:g}",
-                       "--outer-diameter-mm", f"{TRUTH['outer_diameter_mm']:g}"])
+                       "--section-lengths-mm", ",".join(f"{x:g}" for x in truth["section_lengths_mm"]),
+                       "--tendon-radius-mm", f"{truth['tendon_radius_mm']:g}",
+                       "--outer-diameter-mm", f"{truth['outer_diameter_mm']:g}"])
     assert code == 0, out
     report = d / "report.json"
-    code, out = _main(["calibrate", "--robot", str(robot), "--data", str(DATA / "train.csv"), "--validate",
-                       str(DATA / "val.csv"), "--pull", str(DATA / "tendon_pull.csv"), "--out",
+    code, out = _main(["calibrate", "--robot", str(robot), "--data", str(data / "train.csv"), "--validate",
+                       str(data / "val.csv"), "--pull", str(data / "tendon_pull.csv"), "--out",
                        str(d / "fitted.toml"), "--report", str(report)])
     assert code == 0, out
     return json.loads(report.read_text()), out
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    return _calibrate(tmp_path_factory.mktemp("second_robot"), DATA, TRUTH)
 
 
 def _cycle(columns: list[str]) -> tuple[str, ...]:
@@ -76,13 +84,18 @@ def _cycle(columns: list[str]) -> tuple[str, ...]:
     return tuple(columns[i:] + columns[:i])
 
 
-def test_the_mapping_is_the_truth(run):
-    r, out = run
+def _assert_mapping_is(truth_mapping: list[dict], r: dict, out: str) -> None:
     for section in ("base", "middle", "tip"):
-        truth = sorted((m for m in TRUTH["mapping"] if m["section"] == section), key=lambda m: m["mujoco_tendon"])
+        truth = sorted((m for m in truth_mapping if m["section"] == section), key=lambda m: m["mujoco_tendon"])
         found = [t for t in r["mapping"]["tendons"] if t["section"] == section]
         assert _cycle([t["column"] for t in found]) == _cycle([m["column"] for m in truth]), (section, out)
         assert [t["sign"] for t in found] == [m["sign"] for m in truth]
+
+
+def test_the_mapping_is_the_truth(run):
+    r, out = run
+    _assert_mapping_is(TRUTH["mapping"], r, out)
+    assert len(r["mapping"]["split_candidates"]["splits"]) == 1      # the directions leave no doubt here
 
 
 def test_held_out_rows_are_predicted_near_the_tracker_noise(run):
@@ -90,4 +103,34 @@ def test_held_out_rows_are_predicted_near_the_tracker_noise(run):
     v = r["validation"]
     assert v["rows"] == TRUTH["stats"]["val"]["rows"]
     assert v["mean_error_mm"] < MEAN_ERROR_MAX_MM, out
+    assert r["chosen_model"] == "slack"
+
+
+# Measured (docs/calibration.md): with the sections turned alike the validation mean tip error is
+# 0.62 mm with the right mapping, 6.52 mm with the split by directions alone (base, middle and
+# tip tendons mixed); the tracker noise alone gives 0.48 mm. 0.80 mm as above.
+TURN0_MEAN_ERROR_MAX_MM = 0.80
+
+
+@pytest.fixture(scope="module")
+def run_turn0(tmp_path_factory):
+    return _calibrate(tmp_path_factory.mktemp("second_robot_turn0"), TURN0,
+                      json.loads((TURN0 / "truth.json").read_text()))
+
+
+def test_sections_turned_alike_get_the_true_mapping_from_the_mechanics(run_turn0):
+    """The best split by direction alone is a wrong one (it mixes sections whose tendons point
+    alike); the candidates' section-order fits choose the true one, far better than the others."""
+    r, out = run_turn0
+    truth = json.loads((TURN0 / "truth.json").read_text())
+    _assert_mapping_is(truth["mapping"], r, out)
+    cand = r["mapping"]["split_candidates"]
+    chosen = cand["splits"][cand["chosen"]]
+    assert chosen["spacing_error_deg"] > min(s["spacing_error_deg"] for s in cand["splits"]), out
+    best_other = min(v for i, s in enumerate(cand["splits"]) if i != cand["chosen"]
+                     for v in s["section_order_fit_rms_mm"].values())
+    assert min(chosen["section_order_fit_rms_mm"].values()) < 0.5 * best_other, out
+    v = r["validation"]
+    assert v["rows"] == truth["stats"]["val"]["rows"]
+    assert v["mean_error_mm"] < TURN0_MEAN_ERROR_MAX_MM, out
     assert r["chosen_model"] == "slack"

@@ -40,7 +40,9 @@ Run (not part of CI; needs MuJoCo and opencr-mujoco, kept out of tendril's depen
     /tmp/mjenv/bin/python docs/study/mujoco_second_robot.py            # ~1 min on 2 cores
 
 Options: ``--out DIR`` (default tests/data/mujoco_second_robot), ``--seg-offsets-deg A,B,C``
-(other section turns, for experiments).
+(other section turns, for experiments). ``tests/data/mujoco_second_robot_turn0`` is
+``--out tests/data/mujoco_second_robot_turn0 --seg-offsets-deg 30,30,30`` (every section turned
+alike; truth.json's ``what`` names the folder and the option).
 """
 
 from __future__ import annotations
@@ -211,10 +213,12 @@ def main(argv: list[str] | None = None) -> int:
     angles = [[math.degrees(seg_offsets[s] + i * 2 * math.pi / 3 + ROBOT["tendon_angle_deltas"][s][i])
                for i in range(3)] for s in range(3)]
     sections = ("base", "middle", "tip")
+    where = str(out.resolve().relative_to(ROOT)) if out.resolve().is_relative_to(ROOT) else str(out)
+    given = "" if args.seg_offsets_deg is None else f" --seg-offsets-deg {args.seg_offsets_deg}"
     from opencr_mujoco.generators import unified_tdcr_generator
     from opencr_mujoco.sysid import trajectory_simulator
     truth = {
-        "what": "tests/data/mujoco_second_robot: written by docs/study/mujoco_second_robot.py",
+        "what": f"{where}: written by docs/study/mujoco_second_robot.py{given}",
         "section_lengths_mm": [1000 * cfg["segment_lengths"][k] for k in "123"],
         "tendon_radius_mm": 1000 * ROBOT["distance_to_backbone"],
         "outer_diameter_mm": 2000 * ROBOT["radius"],
