@@ -92,7 +92,7 @@ def main() -> None:
     for beta in (0.3, 1.0, 3.0, 10.0):
         v = refit(lambda v, p, beta=beta: stiffening_predict(spec, v, geom, p, beta), spec, v0, p_train, train.tip_mm)
         print(f"stiffening beta {beta:g}: val {scores(stiffening_predict(spec, v, geom, p_val, beta), val.tip_mm)}")
-    for mu in (-1e-5, 1e-5):
+    for mu in (-2e-5, -1e-5, 1e-5):
         v = refit(lambda v, p, mu=mu: gravity_predict(spec, v, geom, p, mu), spec, v0, p_train, train.tip_mm)
         print(f"gravity mu {mu:+g}: val {scores(gravity_predict(spec, v, geom, p_val, mu), val.tip_mm)}")
 
