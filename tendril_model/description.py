@@ -145,8 +145,13 @@ class PredictionError:
     @property
     def planning_rms_m(self) -> tuple[float, float, float]:
         """The error of the model plans use (m, x y z): the file's own kinematics' when the
-        file gives it, else the calibration's."""
+        file gives it, else the calibration's (the key: :attr:`planning_key`)."""
         return self.rms_m if self.robot_model_rms_m is None else self.robot_model_rms_m
+
+    @property
+    def planning_key(self) -> str:
+        """The ``[calibration]`` key :attr:`planning_rms_m` comes from."""
+        return "prediction_rms_mm" if self.robot_model_rms_m is None else "robot_model_prediction_rms_mm"
 
 
 PREDICTION_ERROR_KINDS = ("blocked-cv", "held-out", "fit")

@@ -77,16 +77,8 @@ def main() -> None:
     spec, v0 = base.fit.spec, base.fit.values
     p_train = td.with_directions(mapping.pulls(train.servo_mm))
     p_val = td.with_directions(mapping.pulls(val.servo_mm))
-    free = spec.lower < spec.upper
     for mu in (-0.15, 0.1, 0.3):
-        def residual(x: np.ndarray, mu: float = mu) -> np.ndarray:
-            v = v0.copy()
-            v[free] = x
-            return (capstan_predict(spec, v, geom, p_train, mu) - train.tip_mm).ravel()
-        sol = least_squares(residual, v0[free], bounds=(spec.lower[free], spec.upper[free]), x_scale="jac",
-                            max_nfev=30, diff_step=1e-6)
-        v = v0.copy()
-        v[free] = sol.x
+        v = refit(lambda v, p, mu=mu: capstan_predict(spec, v, geom, p, mu), spec, v0, p_train, train.tip_mm)
         print(f"capstan mu {mu:+.2f}: val {scores(capstan_predict(spec, v, geom, p_val, mu), val.tip_mm)}")
 
     for beta in (0.3, 1.0, 3.0, 10.0):
@@ -120,7 +112,7 @@ def main() -> None:
 
 def refit(model, spec: td.Spec, v0: np.ndarray, pull: np.ndarray, tip: np.ndarray, nfev: int = 30) -> np.ndarray:
     """The free parameters of ``spec`` refitted from ``v0`` for ``model(values, pull) -> tips``
-    (finite differences, as the capstan experiment)."""
+    (bounded least squares, finite differences)."""
     free = spec.lower < spec.upper
 
     def residual(x: np.ndarray) -> np.ndarray:

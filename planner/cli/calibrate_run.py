@@ -375,14 +375,19 @@ def _is_recording(path: str) -> bool:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
 
+    try:
+        return _calibrate(args)
+    except CalibrationResultError as exc:
+        sys.stderr.write(f"tendril: calibrate: {exc}\n")
+        return EXIT_REJECTED
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    """``tendril calibrate`` (:func:`cmd_calibrate`, which turns a refused result into exit 1)."""
     if _is_recording(args.data):
         from planner.cli.calibrate_recordings import run
 
-        try:
-            return run(args)
-        except CalibrationResultError as exc:
-            sys.stderr.write(f"tendril: calibrate: {exc}\n")
-            return EXIT_REJECTED
+        return run(args)
     if args.model in ("pcc", "slack"):
         raise CalibrationDataError(f"--model {args.model}: for motion-capture recordings; {args.data} is a measurement "
                                    f"CSV (expected auto, kinematic, compression or statics, each also +timing)")
@@ -390,11 +395,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         raise CalibrationDataError(f"--pull {args.pull}: for motion-capture recordings; {args.data} is a measurement "
                                    f"CSV, whose motor columns the robot file maps")
     start = time.perf_counter()
-    try:
-        result, fitted, (out, toml_text), (report_path, report), (plot_path, png) = run_calibration(args)
-    except CalibrationResultError as exc:
-        sys.stderr.write(f"tendril: calibrate: {exc}\n")
-        return EXIT_REJECTED
+    result, fitted, (out, toml_text), (report_path, report), (plot_path, png) = run_calibration(args)
     files = [(out, toml_text.encode())]
     if report_path is not None:
         files.append((report_path, (json.dumps(report, indent=1, allow_nan=False) + "\n").encode()))

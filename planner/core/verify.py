@@ -254,15 +254,10 @@ def sigma_record_problems(robot: RobotDescription, rule: ClearanceRule) -> list[
     own = prediction_sigma_m(robot)
     if abs(own - rule.prediction_rms_m) <= 1e-9:
         return []
-    return [f"clearance_rule.prediction_rms_mm {rule.prediction_rms_m * 1e3:g} mm is not the robot file's prediction "
-            f"error ({own * 1e3:g} mm, the largest axis of [calibration] {_sigma_key(robot)})"]
-
-
-def _sigma_key(robot: RobotDescription) -> str:
-    """The ``[calibration]`` key the k-sigma rule's error comes from (:func:`prediction_sigma_m`)."""
     pe = robot.prediction_error
-    return "robot_model_prediction_rms_mm" if pe is not None and pe.robot_model_rms_m is not None \
-        else "prediction_rms_mm"
+    key = "prediction_rms_mm" if pe is None else pe.planning_key
+    return [f"clearance_rule.prediction_rms_mm {rule.prediction_rms_m * 1e3:g} mm is not the robot file's prediction "
+            f"error ({own * 1e3:g} mm, the largest axis of [calibration] {key})"]
 
 
 def rule_record_problems(ctx: Context, rule: ClearanceRule) -> list[str]:

@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from tendril_model.calibration.select import scores
-from tendril_model.calibration.tendon_fit import blocks
+from tendril_model.calibration.tendon_fit import blocked_predictions, least_squares_exact
 from tendril_model.calibration.tendons import _rotvec_matrix
 from tendril_model.kinematics import CALIBRATION_FIELDS, N_SECTIONS, TendrilModel
 
@@ -121,43 +121,24 @@ class FileModel:
     def fit(self, pull_mm: np.ndarray, tip_mm: np.ndarray, start: np.ndarray) -> np.ndarray:
         """Least squares (trust-region reflective, exact Jacobian) of the tip residuals from
         ``start``; the gains within :data:`GAIN_BOUNDS`."""
-        from scipy.optimize import least_squares  # lazy: keeps ``tendril`` start-up quick
-
         lo = np.r_[np.full(len(FRAME_NAMES), -np.inf), np.full(N_SECTIONS, GAIN_BOUNDS[0])]
         hi = np.r_[np.full(len(FRAME_NAMES), np.inf), np.full(N_SECTIONS, GAIN_BOUNDS[1])]
-        cache: dict[str, np.ndarray] = {}
 
-        def evaluate(x: np.ndarray) -> None:
-            if "x" not in cache or not np.array_equal(cache["x"], x):
-                m, J = self.predict(x, pull_mm)
-                cache.update(x=x.copy(), r=(m - tip_mm).ravel(), J=J.reshape(-1, len(x)))
+        def residual_and_jacobian(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            m, J = self.predict(x, pull_mm)
+            return (m - tip_mm).ravel(), J.reshape(-1, len(x))
 
-        def residual(x: np.ndarray) -> np.ndarray:
-            evaluate(x)
-            return cache["r"]
-
-        def jacobian(x: np.ndarray) -> np.ndarray:
-            evaluate(x)
-            return cache["J"]
-
-        sol = least_squares(residual, np.clip(start, lo, hi), jac=jacobian, bounds=(lo, hi), method="trf",
-                            x_scale="jac", ftol=1e-10, xtol=1e-10, max_nfev=200)
-        return sol.x
+        return least_squares_exact(residual_and_jacobian, start, lo, hi, 1e-10, 200).x
 
     def judge(self, pull_mm: np.ndarray, tip_mm: np.ndarray, start: np.ndarray, folds: int,
               val_pull_mm: np.ndarray | None = None, val_tip_mm: np.ndarray | None = None) -> FileModelFit:
         """Fit on every row, blocked CV in ``folds`` contiguous folds and forward chaining (each
         fold from ``start``, as :func:`tendril_model.calibration.tendon_fit.blocked_cv`), and
         the validation rows when given."""
-        n = len(tip_mm)
-        bs = blocks(n, folds)
-        contiguous, forward_ = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
-        for b in bs:
-            train = np.setdiff1d(np.arange(n), b)
-            contiguous[b] = self.predict(self.fit(pull_mm[train], tip_mm[train], start), pull_mm[b])[0]
-        for k in range(1, len(bs)):
-            train = np.concatenate(bs[:k])
-            forward_[bs[k]] = self.predict(self.fit(pull_mm[train], tip_mm[train], start), pull_mm[bs[k]])[0]
+        def fit_predict(train: np.ndarray, rows: np.ndarray) -> np.ndarray:
+            return self.predict(self.fit(pull_mm[train], tip_mm[train], start), pull_mm[rows])[0]
+
+        contiguous, forward_ = blocked_predictions(len(tip_mm), folds, fit_predict)
         values = self.fit(pull_mm, tip_mm, start)
         val = None
         if val_pull_mm is not None and val_tip_mm is not None:

@@ -82,13 +82,9 @@ class TrackerAxis:
         the identity unless applied; else the smallest rotation taking ``axis`` to z."""
         if not self.applied:
             return np.eye(3)
-        a = np.asarray(self.axis, dtype=float)
-        v = np.cross(a, [0.0, 0.0, 1.0])
-        s, c = float(np.linalg.norm(v)), float(a[2])
-        if s < 1e-12:
-            return np.diag([1.0, -1.0, -1.0]) if c < 0 else np.eye(3)
-        K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]) / s
-        return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+        from scipy.spatial.transform import Rotation  # lazy: keeps ``tendril`` start-up quick
+
+        return Rotation.align_vectors([[0.0, 0.0, 1.0]], [self.axis])[0].as_matrix()
 
     def as_dict(self) -> dict[str, object]:
         return {"axis": [round(x, 4) for x in self.axis], "angle_from_tracker_z_deg": round(self.angle_deg, 2),

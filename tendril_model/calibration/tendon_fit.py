@@ -16,7 +16,9 @@ ratios).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -46,27 +48,49 @@ def _prior_rows(spec: Spec, free: np.ndarray) -> np.ndarray:
 def fit(kind: str, spec: Spec, geom: Geometry, pull: np.ndarray, tip: np.ndarray, start: np.ndarray,
         max_nfev: int = 100) -> Fit:
     """Fit ``kind`` to ``pull`` (n, 9, mm) and ``tip`` (n, 3, mm) from ``start`` (display units)."""
-    from scipy.optimize import least_squares  # lazy: keeps ``tendril`` start-up quick
-
     free = spec.lower < spec.upper
     pr = _prior_rows(spec, free)
     scale = NOISE_MM / spec.prior_sd[free][pr]
     mean = spec.prior_mean[free][pr]
-    cache: dict[str, np.ndarray] = {}
 
     def full(x: np.ndarray) -> np.ndarray:
         v = spec.start.copy()
         v[free] = x
         return v
 
+    def residual_and_jacobian(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        m, J = predict_jacobian(kind, spec, full(x), geom, pull)
+        Jf = J[:, :, free].reshape(-1, int(free.sum()))
+        Jp = np.zeros((pr.size, Jf.shape[1]))
+        Jp[np.arange(pr.size), pr] = scale
+        return np.concatenate([(m - tip).ravel(), scale * (x[pr] - mean)]), np.vstack([Jf, Jp])
+
+    sol = least_squares_exact(residual_and_jacobian, start[free], spec.lower[free], spec.upper[free], 1e-8,
+                              max_nfev)
+    J = residual_and_jacobian(sol.x)[1]
+    dof = max(len(sol.fun) - J.shape[1], 1)
+    sigma2 = 2.0 * sol.cost / dof
+    cov = np.linalg.pinv(J.T @ J) * sigma2
+    se = np.full(len(spec.names), np.nan)
+    se[free] = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+    return Fit(kind, spec, full(sol.x), float(sol.cost), int(sol.nfev), se, cov / np.outer(d, d))
+
+
+def least_squares_exact(residual_and_jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+                        start: np.ndarray, lower: np.ndarray, upper: np.ndarray, tol: float,
+                        max_nfev: int) -> Any:
+    """``scipy.optimize.least_squares`` (trust-region reflective, ``x_scale="jac"``, ftol = xtol =
+    ``tol``) of a function giving the residuals and their Jacobian together, each point
+    evaluated once; from ``start`` clipped into the bounds. Returns scipy's result."""
+    from scipy.optimize import least_squares  # lazy: keeps ``tendril`` start-up quick
+
+    cache: dict[str, np.ndarray] = {}
+
     def evaluate(x: np.ndarray) -> None:
         if "x" not in cache or not np.array_equal(cache["x"], x):
-            m, J = predict_jacobian(kind, spec, full(x), geom, pull)
-            Jf = J[:, :, free].reshape(-1, int(free.sum()))
-            Jp = np.zeros((pr.size, Jf.shape[1]))
-            Jp[np.arange(pr.size), pr] = scale
-            cache.update(x=x.copy(), r=np.concatenate([(m - tip).ravel(), scale * (x[pr] - mean)]),
-                         J=np.vstack([Jf, Jp]))
+            r, J = residual_and_jacobian(x)
+            cache.update(x=x.copy(), r=r, J=J)
 
     def residual(x: np.ndarray) -> np.ndarray:
         evaluate(x)
@@ -76,17 +100,8 @@ def fit(kind: str, spec: Spec, geom: Geometry, pull: np.ndarray, tip: np.ndarray
         evaluate(x)
         return cache["J"]
 
-    x0 = np.clip(start[free], spec.lower[free], spec.upper[free])
-    sol = least_squares(residual, x0, jac=jacobian, bounds=(spec.lower[free], spec.upper[free]), method="trf",
-                        x_scale="jac", ftol=1e-8, xtol=1e-8, max_nfev=max_nfev)
-    J = jacobian(sol.x)
-    dof = max(len(sol.fun) - J.shape[1], 1)
-    sigma2 = 2.0 * sol.cost / dof
-    cov = np.linalg.pinv(J.T @ J) * sigma2
-    se = np.full(len(spec.names), np.nan)
-    se[free] = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
-    return Fit(kind, spec, full(sol.x), float(sol.cost), int(sol.nfev), se, cov / np.outer(d, d))
+    return least_squares(residual, np.clip(start, lower, upper), jac=jacobian, bounds=(lower, upper), method="trf",
+                         x_scale="jac", ftol=tol, xtol=tol, max_nfev=max_nfev)
 
 
 def blocks(n: int, k: int) -> list[np.ndarray]:
@@ -107,16 +122,23 @@ def blocked_cv(kind: str, spec: Spec, geom: Geometry, pull: np.ndarray, tip: np.
                folds: int = 5, max_nfev: int = 60) -> CrossValidation:
     """Contiguous K-fold (each block predicted by a fit on the others) and forward chaining
     (block k+1 predicted by a fit on blocks 1..k). Each fold starts from ``start``."""
-    n = len(tip)
+    def fit_predict(train: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        f = fit(kind, spec, geom, pull[train], tip[train], start, max_nfev)
+        return predict(kind, spec, f.values, geom, pull[rows])
+
+    return CrossValidation(folds, *blocked_predictions(len(tip), folds, fit_predict))
+
+
+def blocked_predictions(n: int, folds: int, fit_predict: Callable[[np.ndarray, np.ndarray], np.ndarray]
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(contiguous, forward) held-out predictions (n, 3; NaN where a scheme predicts nothing)
+    of ``n`` rows in ``folds`` contiguous blocks: each block by ``fit_predict(train rows,
+    block rows)`` fitted on the other blocks, and block k+1 fitted on blocks 1..k."""
     bs = blocks(n, folds)
     contiguous = np.full((n, 3), np.nan)
     forward_ = np.full((n, 3), np.nan)
     for b in bs:
-        train = np.setdiff1d(np.arange(n), b)
-        f = fit(kind, spec, geom, pull[train], tip[train], start, max_nfev)
-        contiguous[b] = predict(kind, spec, f.values, geom, pull[b])
+        contiguous[b] = fit_predict(np.setdiff1d(np.arange(n), b), b)
     for k in range(1, len(bs)):
-        train = np.concatenate(bs[:k])
-        f = fit(kind, spec, geom, pull[train], tip[train], start, max_nfev)
-        forward_[bs[k]] = predict(kind, spec, f.values, geom, pull[bs[k]])
-    return CrossValidation(folds, contiguous, forward_)
+        forward_[bs[k]] = fit_predict(np.concatenate(bs[:k]), bs[k])
+    return contiguous, forward_

@@ -144,12 +144,9 @@ def _start(kind: str, geom: Geometry, data: Recording, mapping: Mapping, prev: F
     names = list(spec.names)
     yaw = math.remainder(mapping.directions_deg[0] - math.degrees(geom.angles_rad[0]), 360.0)
     turn = np.eye(3) if mapping.tracker_axis is None else mapping.tracker_axis.rotation()
-    if np.array_equal(turn, np.eye(3)):
-        s[names.index("frame.rot_z_deg")] = yaw
-    else:
-        rotvec = Rotation.from_matrix(turn.T @ Rotation.from_euler("z", yaw, degrees=True).as_matrix())
-        for a, v in zip("xyz", rotvec.as_rotvec(degrees=True), strict=True):
-            s[names.index(f"frame.rot_{a}_deg")] = v
+    rotvec = Rotation.from_matrix(turn.T @ Rotation.from_euler("z", yaw, degrees=True).as_matrix())
+    for a, v in zip("xyz", rotvec.as_rotvec(degrees=True), strict=True):
+        s[names.index(f"frame.rot_{a}_deg")] = v
     origin = data.tip_mm[0] - turn.T @ np.array([0.0, 0.0, sum(geom.lengths_mm)])
     for a, v in zip("xyz", origin, strict=True):
         s[names.index(f"frame.{a}_mm")] = v
